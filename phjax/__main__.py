@@ -1,0 +1,5 @@
+import sys
+
+from phjax.cli import main
+
+sys.exit(main())

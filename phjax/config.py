@@ -1,0 +1,166 @@
+"""TOML configuration files: loading and schema checks that name the bad key.
+
+A schema is a dict mapping each allowed key to either a nested schema (a TOML table) or a
+:class:`Field`.  :func:`load_config` reads a file, rejects unknown keys, wrong types and bad
+values with a ``ValueError`` that names the dotted key (``"planner.n_pop"``), and fills defaults.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+__all__ = ["Field", "REQUIRED", "load_config", "parse_config", "read_toml"]
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+#: Marker default for keys that must be present.
+REQUIRED: Any = _Required()
+
+
+@dataclass(frozen=True)
+class Field:
+    """One config value.
+
+    Attributes:
+      kind: ``float``, ``int``, ``bool``, ``str``, ``"pose"`` (3 numbers), ``"point"`` (2 numbers),
+        ``"floats"`` (a non-empty list of numbers), ``"poses"`` (a non-empty list of poses) or
+        ``"list"`` (any non-empty list, items checked by ``check``).
+      default: value when absent, or :data:`REQUIRED`.
+      check: optional predicate on the converted value, with ``why`` as the message.
+      angle: poses/angles may be given in degrees with a ``_deg`` suffix on the key.
+    """
+
+    kind: Any
+    default: Any = REQUIRED
+    check: Callable[[Any], bool] | None = None
+    why: str = ""
+
+
+def read_toml(path: str | Path) -> dict:
+    """Read a TOML file; a missing file or a syntax error names the path."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"config file {str(path)!r} does not exist")
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _numbers(key: str, x: Any, n: int | None) -> list[float]:
+    if not isinstance(x, (list, tuple)) or not all(_is_number(v) for v in x):
+        raise ValueError(f"{key} must be a list of numbers, got {x!r}")
+    if n is not None and len(x) != n:
+        raise ValueError(f"{key} must have {n} numbers, got {len(x)}: {x!r}")
+    if n is None and len(x) == 0:
+        raise ValueError(f"{key} must not be empty")
+    vals = [float(v) for v in x]
+    if not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"{key} must be finite, got {x!r}")
+    return vals
+
+
+def _convert(key: str, field: Field, x: Any) -> Any:
+    kind = field.kind
+    if kind is float:
+        if not _is_number(x) or not math.isfinite(float(x)):
+            raise ValueError(f"{key} must be a finite number, got {x!r}")
+        return float(x)
+    if kind is int:
+        if not isinstance(x, int) or isinstance(x, bool):
+            raise ValueError(f"{key} must be an integer, got {x!r}")
+        return int(x)
+    if kind is bool:
+        if not isinstance(x, bool):
+            raise ValueError(f"{key} must be true or false, got {x!r}")
+        return x
+    if kind is str:
+        if not isinstance(x, str):
+            raise ValueError(f"{key} must be a string, got {x!r}")
+        return x
+    if kind == "pose":
+        return _numbers(key, x, 3)
+    if kind == "point":
+        return _numbers(key, x, 2)
+    if kind == "floats":
+        return _numbers(key, x, None)
+    if kind == "poses":
+        if not isinstance(x, list) or len(x) == 0:
+            raise ValueError(f"{key} must be a non-empty list of [x, y, heading] poses, got {x!r}")
+        return [_numbers(f"{key}[{i}]", v, 3) for i, v in enumerate(x)]
+    if kind == "list":
+        if not isinstance(x, list) or len(x) == 0:
+            raise ValueError(f"{key} must be a non-empty list, got {x!r}")
+        return x
+    raise TypeError(f"unknown field kind {kind!r} for {key}")  # pragma: no cover
+
+
+def parse_config(data: Mapping[str, Any], schema: Mapping[str, Any], prefix: str = "") -> dict:
+    """Check ``data`` against ``schema`` (see module docstring) and return a filled copy.
+
+    A key ``name_deg`` is accepted in place of an angle-valued key ``name`` given in radians;
+    for ``"pose"``/``"poses"`` fields the ``_deg`` form converts the heading from degrees.
+    """
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{prefix.rstrip('.') or 'config'} must be a table, got {data!r}")
+    out: dict[str, Any] = {}
+    seen = set()
+    for key, spec in schema.items():
+        full = prefix + key
+        if isinstance(spec, Mapping):
+            sub = data.get(key, {})
+            seen.add(key)
+            out[key] = parse_config(sub, spec, full + ".")
+            continue
+        deg_key = key + "_deg"
+        if key in data and deg_key in data:
+            raise ValueError(f"give either {full} or {prefix + deg_key}, not both")
+        if deg_key in data:
+            seen.add(deg_key)
+            val = _convert(prefix + deg_key, spec, data[deg_key])
+            if spec.kind == "pose":
+                val = [val[0], val[1], math.radians(val[2])]
+            elif spec.kind == "poses":
+                val = [[p[0], p[1], math.radians(p[2])] for p in val]
+            elif spec.kind is float:
+                val = math.radians(val)
+            else:
+                raise ValueError(f"{prefix + deg_key}: {full} is not an angle")
+        elif key in data:
+            seen.add(key)
+            val = _convert(full, spec, data[key])
+        elif spec.default is REQUIRED:
+            raise ValueError(f"{full} is required")
+        else:
+            val = spec.default
+        if spec.check is not None and val is not None and not spec.check(val):
+            raise ValueError(f"{full} {spec.why or 'is invalid'}, got {val!r}")
+        out[key] = val
+    unknown = sorted(set(data) - seen)
+    if unknown:
+        allowed = sorted(schema)
+        raise ValueError(f"unknown key {prefix + unknown[0]!r} (allowed here: {', '.join(allowed)})")
+    return out
+
+
+def load_config(path: str | Path, schema: Mapping[str, Any]) -> dict:
+    """:func:`read_toml` then :func:`parse_config`."""
+    return parse_config(read_toml(path), schema)

@@ -1,0 +1,761 @@
+r"""Planar Pythagorean-hodograph (PH) quintics: construction and exact geometry.
+
+Identify the plane with the complex numbers.  A planar PH quintic has the hodograph
+
+.. math::  r'(t) = w(t)^2,\qquad w(t) = w_0 (1-t)^2 + 2 w_1 (1-t) t + w_2 t^2,\quad t\in[0,1],
+
+so with :math:`w = u + i v` the components are :math:`x' = u^2 - v^2`, :math:`y' = 2uv` and the
+parametric speed :math:`\sigma(t) = |r'(t)| = u^2 + v^2` is a polynomial (Farouki & Neff 1995;
+Farouki, *Pythagorean-Hodograph Curves*, Springer 2008, ch. 17 and 25).  Everything here follows
+from that one identity; ``docs/errata.md`` lists where the paper's printed equations (3)-(16)
+differ from it.
+
+All functions are pure, ``jit``/``vmap``-safe and agnostic of leading batch axes.  A
+:class:`PHQuintic` produced by :func:`hermite` or :func:`from_poses` carries a trailing axis of
+length 4, the four interpolants of the first-order Hermite problem, in the fixed order of
+:data:`BRANCHES`.
+
+Invalid input inside ``jit`` (non-finite data, a zero end derivative, coincident end points) is
+not an exception but a ``valid=False`` flag on the curve; geometric measures of an invalid curve
+are ``+inf`` (length, energy, curvature, rotation index) and points on it are NaN, so an optimiser
+that minimises any of them never picks it.  Outside ``jit`` the same inputs raise ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from phjax import _validate as V
+
+__all__ = [
+    "BRANCHES",
+    "PHQuintic",
+    "CurveMetrics",
+    "hermite",
+    "from_poses",
+    "control_points",
+    "evaluate",
+    "hodograph",
+    "speed",
+    "arc_length",
+    "arc_length_at",
+    "param_at_length",
+    "curvature",
+    "tangent_angle",
+    "max_curvature",
+    "bending_energy",
+    "rotation_index",
+    "metrics",
+    "select",
+]
+
+#: Order of the four Hermite interpolants along the trailing branch axis: pairs
+#: ``(sign of w2, sign of the square root in w1)`` with ``w0`` the principal square root of
+#: ``d0`` and ``w2 = (sign) * sqrt(d1)`` (principal root), see :func:`hermite`.
+BRANCHES: tuple[tuple[int, int], ...] = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+
+#: Default number of uniform samples used to bracket the curvature maximum.
+DEFAULT_CURVATURE_SAMPLES = 32
+#: Default Gauss-Legendre rule for the bending energy: panels x nodes per panel.
+DEFAULT_ENERGY_PANELS = 2
+DEFAULT_ENERGY_NODES = 16
+
+
+class PHQuintic(NamedTuple):
+    r"""A (batch of) planar PH quintic(s) ``r(t) = p0 + \int_0^t w(\tau)^2 d\tau``.
+
+    Attributes:
+      p0: ``(..., 2)`` start point.
+      w0, w1, w2: ``(..., 2)`` Bernstein coefficients ``(u_k, v_k)`` of the preimage ``w(t)``.
+      valid: ``(...)`` bool; False marks a curve built from invalid data (see module docstring).
+    """
+
+    p0: jax.Array
+    w0: jax.Array
+    w1: jax.Array
+    w2: jax.Array
+    valid: jax.Array
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return tuple(self.valid.shape)
+
+    @property
+    def dtype(self):
+        return self.p0.dtype
+
+
+class CurveMetrics(NamedTuple):
+    """Scalar measures of a curve, each with the curve's batch shape."""
+
+    length: jax.Array
+    max_curvature: jax.Array
+    energy: jax.Array
+    rotation_index: jax.Array
+    valid: jax.Array
+
+
+# ---------------------------------------------------------------------------------------------
+# complex arithmetic on (..., 2) real pairs (kept real so float32/float64 follow the inputs)
+
+
+def _cmul(a, b):
+    return jnp.stack(
+        [a[..., 0] * b[..., 0] - a[..., 1] * b[..., 1], a[..., 0] * b[..., 1] + a[..., 1] * b[..., 0]],
+        axis=-1,
+    )
+
+
+def _csq(a):
+    return _cmul(a, a)
+
+
+def _csqrt(z):
+    """Principal complex square root, Re >= 0, branch cut on the negative real axis."""
+    x, y = z[..., 0], z[..., 1]
+    r = jnp.hypot(x, y)
+    re = jnp.sqrt(jnp.maximum((r + x) * 0.5, 0.0))
+    im = jnp.sqrt(jnp.maximum((r - x) * 0.5, 0.0))
+    im = jnp.where(y < 0, -im, im)
+    return jnp.stack([re, im], axis=-1)
+
+
+# ---------------------------------------------------------------------------------------------
+# construction
+
+
+def _float_dtype(*xs):
+    dt = jnp.result_type(*[jnp.asarray(x).dtype for x in xs])
+    if not jnp.issubdtype(dt, jnp.floating):
+        dt = jnp.result_type(float)
+    return dt
+
+
+def hermite(p0, p5, d0, d1) -> PHQuintic:
+    r"""The four planar PH quintics interpolating first-order Hermite data.
+
+    Solves :math:`r(0)=p_0`, :math:`r(1)=p_5`, :math:`r'(0)=d_0`, :math:`r'(1)=d_1` with
+    :math:`r' = w^2` (Farouki & Neff 1995; Farouki 2008, sec. 25.3):
+
+    .. math::
+       w_0 = \sqrt{d_0},\quad w_2 = \pm\sqrt{d_1},\quad
+       w_1 = -\tfrac34 (w_0 + w_2) \pm \tfrac14\sqrt{120 (p_5 - p_0) - 15 (d_0 + d_1) + 10 w_0 w_2}.
+
+    Flipping the sign of the whole of ``w`` leaves ``r`` unchanged, so fixing ``w0`` leaves exactly
+    four distinct interpolants, ordered as :data:`BRANCHES`.
+
+    Args:
+      p0, p5: ``(..., 2)`` end points.
+      d0, d1: ``(..., 2)`` end derivatives ``r'(0)``, ``r'(1)`` (note: ``5 (p1 - p0) = d0``).
+
+    Returns:
+      :class:`PHQuintic` with batch shape ``broadcast(...) + (4,)``.
+
+    Example:
+      >>> c = hermite([0.8, 1.4], [4.2, 3.6], [8.0, -3.0], [8.0, -3.0])
+      >>> c.batch_shape
+      (4,)
+    """
+    dtype = _float_dtype(p0, p5, d0, d1)
+    args = {}
+    for name, x in (("p0", p0), ("p5", p5), ("d0", d0), ("d1", d1)):
+        arr = V.as_float_array(name, x, dtype)
+        V.check_trailing(name, arr, 2)
+        V.check_finite(name, arr)
+        args[name] = arr
+    p0, p5, d0, d1 = args["p0"], args["p5"], args["d0"], args["d1"]
+    if V.is_concrete(d0) and np.any(np.all(np.asarray(d0) == 0, axis=-1)):
+        raise ValueError(f"d0 (start tangent r'(0)) must be non-zero, got {np.asarray(d0)}")
+    if V.is_concrete(d1) and np.any(np.all(np.asarray(d1) == 0, axis=-1)):
+        raise ValueError(f"d1 (end tangent r'(1)) must be non-zero, got {np.asarray(d1)}")
+    if V.is_concrete(p0) and V.is_concrete(p5) and np.any(np.all(np.asarray(p0) == np.asarray(p5), axis=-1)):
+        raise ValueError(f"p0 and p5 (end points) must differ, both are {np.asarray(p0)}")
+    return _hermite(p0, p5, d0, d1)
+
+
+def _hermite(p0, p5, d0, d1) -> PHQuintic:
+    p0, p5, d0, d1 = jnp.broadcast_arrays(p0, p5, d0, d1)
+    finite = jnp.all(jnp.isfinite(jnp.stack([p0, p5, d0, d1])), axis=(0, -1))
+    valid = (
+        finite
+        & jnp.any(d0 != 0, axis=-1)
+        & jnp.any(d1 != 0, axis=-1)
+        & jnp.any(p0 != p5, axis=-1)
+    )
+    # Replace invalid data by a harmless straight segment so the arithmetic stays finite.
+    one = jnp.zeros_like(p0).at[..., 0].set(1.0)
+    keep = valid[..., None]
+    p0 = jnp.where(keep, p0, 0.0)
+    p5 = jnp.where(keep, p5, one)
+    d0 = jnp.where(keep, d0, one)
+    d1 = jnp.where(keep, d1, one)
+
+    w0 = _csqrt(d0)
+    w2p = _csqrt(d1)
+    base = 120.0 * (p5 - p0) - 15.0 * (d0 + d1)
+    w0s, w1s, w2s = [], [], []
+    for s2, s1 in BRANCHES:
+        w2 = s2 * w2p
+        q = _csqrt(base + 10.0 * _cmul(w0, w2))
+        w0s.append(w0)
+        w1s.append(-0.75 * (w0 + w2) + (0.25 * s1) * q)
+        w2s.append(w2)
+    stack = lambda xs: jnp.stack(xs, axis=-2)  # noqa: E731
+    p0b = jnp.broadcast_to(p0[..., None, :], p0.shape[:-1] + (4, 2))
+    validb = jnp.broadcast_to(valid[..., None], valid.shape + (4,))
+    return PHQuintic(p0b, stack(w0s), stack(w1s), stack(w2s), validb)
+
+
+def from_poses(start, goal, eps0, eps1) -> PHQuintic:
+    r"""The four PH quintics joining two poses with tangent lengths ``eps0``, ``eps1``.
+
+    Poses are ``(x, y, theta)`` with the heading ``theta`` in radians.  ``eps`` is the length of
+    the end derivative, :math:`r'(0) = \varepsilon_0 (\cos\theta_s, \sin\theta_s)` and
+    :math:`r'(1) = \varepsilon_1 (\cos\theta_f, \sin\theta_f)`, i.e. five times the first leg of
+    the control polygon.  That is the reading of the paper's eq. (9) and (14), and the one that
+    reproduces its Table 1 (see ``docs/reproduction.md`` for the evidence: with the control-leg
+    reading the table's curvatures come out about 5x too large at short eps).
+
+    Args:
+      start, goal: ``(..., 3)`` poses.
+      eps0, eps1: ``(...)`` positive tangent lengths (broadcast against the poses).
+
+    Returns:
+      :class:`PHQuintic` with batch shape ``broadcast(...) + (4,)``.
+    """
+    dtype = _float_dtype(start, goal, eps0, eps1)
+    start = V.as_float_array("start", start, dtype)
+    goal = V.as_float_array("goal", goal, dtype)
+    V.check_trailing("start", start, 3)
+    V.check_trailing("goal", goal, 3)
+    V.check_finite("start", start)
+    V.check_finite("goal", goal)
+    eps0 = V.as_float_array("eps0", eps0, dtype)
+    eps1 = V.as_float_array("eps1", eps1, dtype)
+    V.check_positive("eps0", eps0)
+    V.check_positive("eps1", eps1)
+    if V.is_concrete(start) and V.is_concrete(goal):
+        if np.any(np.all(np.asarray(start)[..., :2] == np.asarray(goal)[..., :2], axis=-1)):
+            raise ValueError(
+                f"start and goal positions must differ, both are {np.asarray(start)[..., :2]}"
+            )
+    return _from_poses(start, goal, eps0, eps1)
+
+
+def _from_poses(start, goal, eps0, eps1) -> PHQuintic:
+    """Unchecked :func:`from_poses`; ``eps`` <= 0 or non-finite gives ``valid=False``."""
+    ts, tf = start[..., 2], goal[..., 2]
+    d0 = eps0[..., None] * jnp.stack([jnp.cos(ts), jnp.sin(ts)], axis=-1)
+    d1 = eps1[..., None] * jnp.stack([jnp.cos(tf), jnp.sin(tf)], axis=-1)
+    c = _hermite(start[..., :2], goal[..., :2], d0, d1)
+    ok = (eps0 > 0) & (eps1 > 0) & jnp.isfinite(eps0) & jnp.isfinite(eps1)
+    ok = jnp.broadcast_to(ok, c.valid.shape[:-1])
+    return c._replace(valid=c.valid & ok[..., None])
+
+
+# ---------------------------------------------------------------------------------------------
+# polynomial forms
+
+
+def _expand(c: PHQuintic, ndim: int) -> PHQuintic:
+    """Append ``ndim`` singleton axes after the batch axes (for outer evaluation in t)."""
+    if ndim == 0:
+        return c
+    idx = (Ellipsis,) + (None,) * ndim
+    vec = lambda a: a[idx + (slice(None),)]  # noqa: E731
+    return PHQuintic(vec(c.p0), vec(c.w0), vec(c.w1), vec(c.w2), c.valid[idx])
+
+
+def _uv_power(c: PHQuintic):
+    """Power-basis coefficients of u(t) = a0 + a1 t + a2 t^2 and v(t) = b0 + b1 t + b2 t^2."""
+    u0, v0 = c.w0[..., 0], c.w0[..., 1]
+    u1, v1 = c.w1[..., 0], c.w1[..., 1]
+    u2, v2 = c.w2[..., 0], c.w2[..., 1]
+    a = (u0, 2.0 * (u1 - u0), u0 - 2.0 * u1 + u2)
+    b = (v0, 2.0 * (v1 - v0), v0 - 2.0 * v1 + v2)
+    return a, b
+
+
+def _curv_polys(c: PHQuintic):
+    """Coefficients (ascending) of n(t) = u v' - u' v (deg 2) and sigma(t) = u^2 + v^2 (deg 4).
+
+    Curvature is kappa = 2 n / sigma^2 (paper eq. 18, Farouki 2008 eq. 17.8).
+    """
+    (a0, a1, a2), (b0, b1, b2) = _uv_power(c)
+    n = (a0 * b1 - a1 * b0, 2.0 * (a0 * b2 - a2 * b0), a1 * b2 - a2 * b1)
+    s = (
+        a0 * a0 + b0 * b0,
+        2.0 * (a0 * a1 + b0 * b1),
+        a1 * a1 + b1 * b1 + 2.0 * (a0 * a2 + b0 * b2),
+        2.0 * (a1 * a2 + b1 * b2),
+        a2 * a2 + b2 * b2,
+    )
+    return n, s
+
+
+def _horner(coeffs, t):
+    acc = coeffs[-1]
+    for k in coeffs[-2::-1]:
+        acc = acc * t + k
+    return acc
+
+
+def _deriv(coeffs):
+    return tuple(k * coeffs[k] for k in range(1, len(coeffs)))
+
+
+def _sigma_bernstein(c: PHQuintic):
+    """Bernstein coefficients of sigma (degree 4), Farouki 2008 eq. (17.13)."""
+    dot = lambda a, b: a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]  # noqa: E731
+    s0 = dot(c.w0, c.w0)
+    s1 = dot(c.w0, c.w1)
+    s2 = (2.0 * dot(c.w1, c.w1) + dot(c.w0, c.w2)) / 3.0
+    s3 = dot(c.w1, c.w2)
+    s4 = dot(c.w2, c.w2)
+    return s0, s1, s2, s3, s4
+
+
+def _bernstein(n: int, t):
+    """Bernstein basis values B_k^n(t), k=0..n, stacked on a new last axis."""
+    one_t = 1.0 - t
+    return jnp.stack(
+        [math.comb(n, k) * t**k * one_t ** (n - k) for k in range(n + 1)], axis=-1
+    )
+
+
+def _inf_if_invalid(c: PHQuintic, x):
+    return jnp.where(c.valid, x, jnp.inf)
+
+
+# ---------------------------------------------------------------------------------------------
+# points and derivatives
+
+
+def control_points(c: PHQuintic) -> jax.Array:
+    r"""Bezier control points ``(..., 6, 2)`` of the quintic (Farouki 2008 eq. 17.6).
+
+    ``p1 = p0 + w0^2/5``, ``p2 = p1 + w0 w1/5``, ``p3 = p2 + (2 w1^2 + w0 w2)/15``,
+    ``p4 = p3 + w1 w2/5``, ``p5 = p4 + w2^2/5`` (complex products).
+    """
+    p1 = c.p0 + _csq(c.w0) / 5.0
+    p2 = p1 + _cmul(c.w0, c.w1) / 5.0
+    p3 = p2 + (2.0 * _csq(c.w1) + _cmul(c.w0, c.w2)) / 15.0
+    p4 = p3 + _cmul(c.w1, c.w2) / 5.0
+    p5 = p4 + _csq(c.w2) / 5.0
+    pts = jnp.stack([c.p0, p1, p2, p3, p4, p5], axis=-2)
+    return jnp.where(c.valid[..., None, None], pts, jnp.nan)
+
+
+def _as_t(c: PHQuintic, t):
+    t = jnp.asarray(t, dtype=c.dtype)
+    return t, _expand(c, t.ndim)
+
+
+def evaluate(c: PHQuintic, t) -> jax.Array:
+    """Points ``r(t)``, shape ``batch + t.shape + (2,)`` (outer product over ``t``).
+
+    For a separate ``t`` per curve, ``vmap`` over the batch.  NaN for invalid curves.
+    """
+    t, ce = _as_t(c, t)
+    pts = control_points(ce)  # batch + (1,)*t.ndim + (6, 2)
+    basis = _bernstein(5, t)  # t.shape + (6,)
+    return jnp.sum(pts * basis[..., :, None], axis=-2)
+
+
+def _w_at(c: PHQuintic, t):
+    one_t = 1.0 - t
+    b0, b1, b2 = one_t * one_t, 2.0 * one_t * t, t * t
+    return c.w0 * b0[..., None] + c.w1 * b1[..., None] + c.w2 * b2[..., None]
+
+
+def hodograph(c: PHQuintic, t) -> jax.Array:
+    """Derivatives ``r'(t) = w(t)^2``, shape ``batch + t.shape + (2,)``."""
+    t, ce = _as_t(c, t)
+    h = _csq(_w_at(ce, t))
+    return jnp.where(ce.valid[..., None], h, jnp.nan)
+
+
+def speed(c: PHQuintic, t) -> jax.Array:
+    """Parametric speed ``sigma(t) = |r'(t)| = u(t)^2 + v(t)^2``, shape ``batch + t.shape``."""
+    t, ce = _as_t(c, t)
+    w = _w_at(ce, t)
+    return jnp.where(ce.valid, w[..., 0] ** 2 + w[..., 1] ** 2, jnp.nan)
+
+
+def tangent_angle(c: PHQuintic, t) -> jax.Array:
+    """Heading ``atan2(y', x')`` of the tangent at ``t`` (radians, in (-pi, pi])."""
+    h = hodograph(c, t)
+    return jnp.arctan2(h[..., 1], h[..., 0])
+
+
+def curvature(c: PHQuintic, t) -> jax.Array:
+    r"""Signed curvature ``kappa(t) = 2 (u v' - u' v) / (u^2 + v^2)^2`` (paper eq. 18).
+
+    Positive for a counter-clockwise turn.  ``+inf`` where the speed vanishes (a cusp); NaN on
+    invalid curves.  Shape ``batch + t.shape``.
+    """
+    t, ce = _as_t(c, t)
+    n, s = _curv_polys(ce)
+    num = 2.0 * _horner(n, t)
+    den = _horner(s, t) ** 2
+    k = jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), jnp.inf)
+    return jnp.where(ce.valid, k, jnp.nan)
+
+
+# ---------------------------------------------------------------------------------------------
+# arc length
+
+
+def arc_length(c: PHQuintic) -> jax.Array:
+    r"""Total arc length, exactly: :math:`S = (\sigma_0 + \dots + \sigma_4)/5` (Farouki 2008 eq. 17.15)."""
+    s0, s1, s2, s3, s4 = _sigma_bernstein(c)
+    return _inf_if_invalid(c, (s0 + s1 + s2 + s3 + s4) / 5.0)
+
+
+def _cumulative_bernstein(c: PHQuintic):
+    """Bernstein coefficients (degree 5) of s(t) = int_0^t sigma."""
+    sig = _sigma_bernstein(c)
+    out = [jnp.zeros_like(sig[0])]
+    acc = out[0]
+    for sk in sig:
+        acc = acc + sk / 5.0
+        out.append(acc)
+    return jnp.stack(out, axis=-1)
+
+
+def arc_length_at(c: PHQuintic, t) -> jax.Array:
+    """Cumulative arc length ``s(t)``, a quintic polynomial; shape ``batch + t.shape``."""
+    t, ce = _as_t(c, t)
+    coef = _cumulative_bernstein(ce)
+    s = jnp.sum(coef * _bernstein(5, t), axis=-1)
+    return jnp.where(ce.valid, s, jnp.nan)
+
+
+def param_at_length(c: PHQuintic, s, iterations: int = 24) -> jax.Array:
+    """Parameter ``t`` with ``s(t) = s``: the inverse of :func:`arc_length_at`.
+
+    ``s(t)`` is a strictly increasing quintic, so a bracketed Newton iteration (bisection where a
+    Newton step leaves the bracket) converges to machine precision; ``s`` outside ``[0, S]`` is
+    clamped to the end points.  This is what a constant-speed time parametrisation needs.
+
+    Args:
+      c: curves.
+      s: arc lengths; result shape ``batch + s.shape``.
+      iterations: fixed number of safeguarded Newton steps (static).
+    """
+    s, ce = _as_t(c, s)
+    coef = _cumulative_bernstein(ce)
+    (sig0, sig1, sig2, sig3, sig4) = _sigma_bernstein(ce)
+    sig_b = jnp.stack([sig0, sig1, sig2, sig3, sig4], axis=-1)
+    total = coef[..., -1]
+    target = jnp.clip(s, 0.0, total)
+    lo = jnp.zeros_like(target)
+    hi = jnp.ones_like(target)
+    t0 = jnp.where(total > 0, target / jnp.where(total > 0, total, 1.0), 0.0)
+
+    def body(_, state):
+        t, lo, hi = state
+        f = jnp.sum(coef * _bernstein(5, t), axis=-1) - target
+        df = jnp.sum(sig_b * _bernstein(4, t), axis=-1)
+        lo = jnp.where(f < 0, t, lo)
+        hi = jnp.where(f >= 0, t, hi)
+        tn = t - f / jnp.where(df > 0, df, 1.0)
+        ok = (df > 0) & (tn > lo) & (tn < hi)
+        return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
+
+    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi))
+    t = jnp.where(target >= total, 1.0, jnp.where(target <= 0, 0.0, t))
+    return jnp.where(ce.valid, t, jnp.nan)
+
+
+# ---------------------------------------------------------------------------------------------
+# curvature extremum, energy and rotation index
+
+
+def _w_roots_real_parts(c: PHQuintic):
+    """Real and imaginary parts of the two roots of the complex quadratic w(t).
+
+    sigma = |w|^2 is smallest near the real parts of these roots, and |kappa| peaks there with a
+    width of about |Im z|: a near-cusp peak far narrower than any uniform sampling.
+    """
+    a = c.w0 - 2.0 * c.w1 + c.w2
+    b = 2.0 * (c.w1 - c.w0)
+    cc = c.w0
+    disc = _csqrt(_csq(b) - 4.0 * _cmul(a, cc))
+    # choose the sign that avoids cancellation in -(b +- sqrt(disc))/2
+    flip = (b[..., 0] * disc[..., 0] + b[..., 1] * disc[..., 1]) < 0
+    disc = jnp.where(flip[..., None], -disc, disc)
+    q = -0.5 * (b + disc)
+
+    def cdiv(x, y):
+        den = y[..., 0] ** 2 + y[..., 1] ** 2
+        ok = den > 0
+        den = jnp.where(ok, den, 1.0)
+        re = (x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1]) / den
+        im = (x[..., 1] * y[..., 0] - x[..., 0] * y[..., 1]) / den
+        return jnp.where(ok, re, jnp.inf), jnp.where(ok, im, jnp.inf)
+
+    return cdiv(q, a), cdiv(cc, q)
+
+
+def _refine_max(n, s, t0, lo, hi, iterations):
+    """Bracketed Newton for a local maximum of |n/s^2| in [lo, hi], started at t0."""
+    dn, ds = _deriv(n), _deriv(s)
+    d2n, d2s = _deriv(dn), _deriv(ds)
+
+    def stat(t):
+        # d/dt log|kappa| = n'/n - 2 s'/s has the sign of d|kappa|/dt and is far closer to
+        # linear near a peak than n' s - 2 n s', so Newton needs only a few steps.
+        nv, sv = _horner(n, t), _horner(s, t)
+        dnv, dsv = _horner(dn, t), _horner(ds, t)
+        ok = (nv != 0) & (sv > 0)
+        nv, sv = jnp.where(ok, nv, 1.0), jnp.where(ok, sv, 1.0)
+        rn, rs = dnv / nv, dsv / sv
+        g = rn - 2.0 * rs
+        dg = (_horner(d2n, t) / nv - rn * rn) - 2.0 * (_horner(d2s, t) / sv - rs * rs)
+        return jnp.where(ok, g, 0.0), jnp.where(ok, dg, 0.0)
+
+    def body(_, state):
+        t, lo, hi = state
+        g, dg = stat(t)
+        lo = jnp.where(g > 0, t, lo)
+        hi = jnp.where(g <= 0, t, hi)
+        tn = t - g / jnp.where(dg < 0, dg, -1.0)
+        ok = (dg < 0) & (tn > lo) & (tn < hi)
+        return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
+
+    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi), unroll=True)
+    return t
+
+
+def _abs_kappa(n, s, t):
+    sv = _horner(s, t)
+    return jnp.where(sv > 0, 2.0 * jnp.abs(_horner(n, t)) / (sv * sv), jnp.inf)
+
+
+def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, iterations: int = 16):
+    """max_t |2 n / s^2| on [0, 1]; n, s ascending coefficient tuples with a common batch shape.
+
+    Candidate peaks, each bracketed by samples and then refined together by a bracketed Newton
+    iteration on the stationarity condition n' s - 2 n s' = 0 (a quintic, so at most five
+    interior extrema):
+      * the ``peaks`` largest local maxima among ``samples + 1`` uniform samples (end points
+        included), since the largest sample need not lie next to the largest peak;
+      * for each root z of w(t), the largest of ``local`` samples spaced evenly in
+        phi = atan((t - Re z)/|Im z|): they crowd around Re z and so resolve the near-cusp
+        peak of width ~|Im z| that uniform samples miss.
+    """
+    dtype = c.dtype
+    ex = lambda p: tuple(x[..., None] for x in p)  # noqa: E731
+    tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
+    fk = _abs_kappa(ex(n), ex(s), tk)
+    best = jnp.max(fk, axis=-1)
+    pad = jnp.full(fk.shape[:-1] + (1,), -jnp.inf, dtype)
+    left = jnp.concatenate([pad, fk[..., :-1]], axis=-1)
+    right = jnp.concatenate([fk[..., 1:], pad], axis=-1)
+    score = jnp.where((fk >= left) & (fk >= right), fk, -jnp.inf)
+    _, i = jax.lax.top_k(score, peaks)
+    h = 1.0 / samples
+    t_i = i.astype(dtype) * h
+    starts, los, his = [t_i], [jnp.clip(t_i - h, 0.0, 1.0)], [jnp.clip(t_i + h, 0.0, 1.0)]
+    frac = jnp.linspace(0.0, 1.0, local, dtype=dtype)
+    for re, im in _w_roots_real_parts(c):
+        ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
+        re = jnp.where(ok, re, 0.5)[..., None]
+        im = jnp.where(ok, jnp.abs(im), 1.0)[..., None]
+        # equal steps in phi = atan((t - Re z)/|Im z|) over t in [0, 1]: dense near Re z
+        phi0, phi1 = jnp.arctan((0.0 - re) / im), jnp.arctan((1.0 - re) / im)
+        tj = jnp.clip(re + im * jnp.tan(phi0 + (phi1 - phi0) * frac), 0.0, 1.0)
+        tj = tj.at[..., 0].set(0.0).at[..., -1].set(1.0)
+        fj = _abs_kappa(ex(n), ex(s), tj)
+        best = jnp.maximum(best, jnp.max(fj, axis=-1))
+        j = jnp.argmax(fj, axis=-1)[..., None]
+        take = lambda k: jnp.take_along_axis(tj, jnp.clip(k, 0, local - 1), -1)  # noqa: E731
+        starts.append(take(j))
+        los.append(jnp.where(j == 0, 0.0, take(j - 1)))
+        his.append(jnp.where(j == local - 1, 1.0, take(j + 1)))
+    t0 = jnp.concatenate(starts, axis=-1)
+    t = _refine_max(ex(n), ex(s), t0, jnp.concatenate(los, -1), jnp.concatenate(his, -1), iterations)
+    return jnp.maximum(best, jnp.max(_abs_kappa(ex(n), ex(s), t), axis=-1))
+
+
+def max_curvature(c: PHQuintic, samples: int = DEFAULT_CURVATURE_SAMPLES) -> jax.Array:
+    r"""Maximum of ``|kappa(t)|`` over ``t in [0, 1]``.
+
+    ``kappa = 2 n / sigma^2`` is rational; its interior extrema are roots of the quintic
+    ``n' sigma - 2 n sigma'``.  ``samples + 1`` uniform samples bracket the largest value and a
+    bracketed Newton iteration refines it to rounding level (tested at 1e-9 relative in float64
+    against dense sampling with root polishing).  ``+inf`` at a cusp and for invalid curves.
+
+    Args:
+      samples: number of uniform intervals used to bracket the maximum (static).
+    """
+    n, s = _curv_polys(c)
+    return _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples))
+
+
+@lru_cache(maxsize=None)
+def _gauss_legendre(panels: int, nodes: int):
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    edges = np.linspace(0.0, 1.0, panels + 1)
+    t = ((x[None, :] + 1.0) * 0.5 * np.diff(edges)[:, None] + edges[:-1, None]).ravel()
+    wt = (w[None, :] * 0.5 * np.diff(edges)[:, None]).ravel()
+    return t, wt
+
+
+def _energy(c, n, s, dtype, panels: int, nodes: int):
+    """int_0^1 4 n^2 / s^3 dt by Gauss-Legendre in the Cauchy variable of the nearest w-root."""
+    u, wu = _gauss_legendre(panels, nodes)
+    u = jnp.asarray(u, dtype)
+    wu = jnp.asarray(wu, dtype)
+    (ra, ia), (rb, ib) = _w_roots_real_parts(c)
+    def fix(re, im):
+        ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
+        return jnp.where(ok, re, 0.5), jnp.where(ok, jnp.abs(im), 1.0)
+    ra, ia = fix(ra, ia)
+    rb, ib = fix(rb, ib)
+    swap = rb < ra
+    ra, rb, ia, ib = jnp.where(swap, rb, ra), jnp.where(swap, ra, rb), jnp.where(swap, ib, ia), jnp.where(swap, ia, ib)
+    mid = jnp.clip(0.5 * (ra + rb), 0.0, 1.0)
+    nk = [q[..., None] for q in n]
+    sk = [q[..., None] for q in s]
+    total = 0.0
+    mid = mid[..., None]
+    for lo, hi, re, im in ((0.0, mid, ra, ia), (mid, 1.0, rb, ib)):
+        re, im = re[..., None], im[..., None]
+        p0 = jnp.arctan((lo - re) / im)
+        p1 = jnp.arctan((hi - re) / im)
+        phi = p0 + (p1 - p0) * u
+        t = re + im * jnp.tan(phi)
+        jac = (p1 - p0) * im / jnp.cos(phi) ** 2
+        nv = _horner(nk, t)
+        sv = _horner(sk, t)
+        f = jnp.where(sv > 0, 4.0 * nv * nv / (sv * sv * sv), jnp.inf)
+        total = total + jnp.sum(f * jac * wu, axis=-1)
+    return total
+
+
+def bending_energy(
+    c: PHQuintic, panels: int = DEFAULT_ENERGY_PANELS, nodes: int = DEFAULT_ENERGY_NODES
+) -> jax.Array:
+    r"""Bending energy :math:`E = \int \kappa^2 ds = \int_0^1 \kappa^2 \sigma dt = \int_0^1 4 n^2/\sigma^3 dt`.
+
+    Paper eq. (17).  Farouki's partial-fraction closed form (CAGD 13(3), 1996) is unstable for
+    nearly straight data, so the rational integrand is integrated numerically.  Its poles are
+    the roots z of w(t) and their conjugates, and near a root close to [0, 1] the integrand is a
+    sharp peak of width |Im z|.  [0, 1] is therefore cut between the real parts of the two roots
+    and each piece is integrated by Gauss-Legendre (``panels`` x ``nodes``, static) in the
+    Cauchy variable phi = atan((t - Re z)/|Im z|) of its root, which flattens the peak.  The
+    default 2 x 16 rule per piece (64 nodes) matches adaptive quadrature to 5e-10 relative (worst
+    of 80 random selected branches) and 2e-7 on arbitrary branches, float64 (see the tests).
+    """
+    n, s = _curv_polys(c)
+    return _inf_if_invalid(c, _energy(c, n, s, c.dtype, panels, nodes))
+
+
+def _quadratic_roots01(n):
+    """The (up to two) roots of n0 + n1 t + n2 t^2 in (0, 1), sorted; absent roots -> 0 or 1."""
+    n0, n1, n2 = n
+    disc = n1 * n1 - 4.0 * n0 * n2
+    has = disc >= 0
+    sq = jnp.sqrt(jnp.maximum(disc, 0.0))
+    q = -0.5 * (n1 + jnp.where(n1 >= 0, sq, -sq))
+    safe = lambda d: jnp.where(d != 0, d, 1.0)  # noqa: E731
+    r1 = jnp.where((n2 != 0) & has, q / safe(n2), -1.0)
+    r2 = jnp.where((q != 0) & has, n0 / safe(q), -1.0)
+    # a linear n (n2 == 0) has the single root -n0/n1
+    r1 = jnp.where(n2 == 0, jnp.where(n1 != 0, -n0 / safe(n1), -1.0), r1)
+    r2 = jnp.where(n2 == 0, -1.0, r2)
+    r1 = jnp.clip(jnp.where(jnp.isfinite(r1), r1, -1.0), 0.0, 1.0)
+    r2 = jnp.clip(jnp.where(jnp.isfinite(r2), r2, -1.0), 0.0, 1.0)
+    return jnp.minimum(r1, r2), jnp.maximum(r1, r2)
+
+
+def _rotation(c: PHQuintic, n):
+    """Absolute rotation index from the exact tangent turning between inflections."""
+    ta, tb = _quadratic_roots01(n)
+    knots = [jnp.zeros_like(ta), ta, tb, jnp.ones_like(ta)]
+    total = jnp.zeros_like(ta)
+    for a, b in zip(knots[:-1], knots[1:]):
+        wa, wb = _w_at(c, a), _w_at(c, b)
+        cross = wa[..., 0] * wb[..., 1] - wa[..., 1] * wb[..., 0]
+        dot = wa[..., 0] * wb[..., 0] + wa[..., 1] * wb[..., 1]
+        delta = jnp.arctan2(cross, dot)  # increment of arg w, modulo 2 pi
+        sgn = jnp.sign(_horner(n, 0.5 * (a + b)))
+        # arg w is monotone between inflections, with the sign of n: undo the modulo.
+        delta = jnp.where(delta * sgn < 0, delta + 2.0 * jnp.pi * sgn, delta)
+        total = total + jnp.where(b > a, jnp.abs(delta), 0.0)
+    # tangent angle theta = 2 arg w, so (1/2pi) int |kappa| ds = (1/2pi) sum 2|delta|
+    return total / jnp.pi
+
+
+def rotation_index(c: PHQuintic) -> jax.Array:
+    r"""Absolute rotation index :math:`R_{abs} = \frac{1}{2\pi}\int |\kappa| ds`, in closed form.
+
+    The tangent angle is ``theta = 2 arg w(t)`` and ``d(arg w)/dt = n/sigma``, so between the
+    (at most two) real roots of the quadratic ``n`` in ``(0, 1)`` the angle is monotone and its
+    exact change follows from ``w`` at the knots.  Farouki & Neff pick the interpolant that
+    minimises this quantity.
+    """
+    n, _ = _curv_polys(c)
+    return _inf_if_invalid(c, _rotation(c, n))
+
+
+def metrics(
+    c: PHQuintic,
+    samples: int = DEFAULT_CURVATURE_SAMPLES,
+    panels: int = DEFAULT_ENERGY_PANELS,
+    nodes: int = DEFAULT_ENERGY_NODES,
+) -> CurveMetrics:
+    """Length, max |curvature|, bending energy and rotation index in one fused pass."""
+    n, s = _curv_polys(c)
+    length = arc_length(c)
+    kmax = _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples))
+    energy = _inf_if_invalid(c, _energy(c, n, s, c.dtype, panels, nodes))
+    rot = _inf_if_invalid(c, _rotation(c, n))
+    return CurveMetrics(length, kmax, energy, rot, c.valid)
+
+
+_SELECTORS = {
+    "energy": bending_energy,
+    "rotation": rotation_index,
+    "length": arc_length,
+}
+
+
+def select(c: PHQuintic, by: str = "energy") -> PHQuintic:
+    """Pick one of the four branches (trailing axis) per problem.
+
+    Args:
+      c: curves with a trailing branch axis of length 4 (from :func:`hermite`/:func:`from_poses`).
+      by: ``"energy"`` (the paper's choice: minimum bending energy), ``"rotation"`` (Farouki &
+        Neff: minimum absolute rotation index) or ``"length"`` (shortest).  Ties go to the lower
+        branch index.
+
+    Returns:
+      :class:`PHQuintic` with the branch axis removed.
+    """
+    if by not in _SELECTORS:
+        raise ValueError(f"by must be one of {sorted(_SELECTORS)}, got {by!r}")
+    if len(c.batch_shape) < 1 or c.batch_shape[-1] != 4:
+        raise ValueError(f"c must have a trailing branch axis of 4, got batch shape {c.batch_shape}")
+    score = _SELECTORS[by](c)
+    idx = jnp.argmin(score, axis=-1)
+    return take_branch(c, idx)
+
+
+def take_branch(c: PHQuintic, idx) -> PHQuintic:
+    """Gather branch ``idx`` (shape = batch shape without the branch axis) from ``c``."""
+    idx = jnp.asarray(idx)
+
+    def take(a, trailing):
+        ii = idx.reshape(idx.shape + (1,) + (1,) * trailing)
+        return jnp.take_along_axis(a, ii, axis=idx.ndim).squeeze(idx.ndim)
+
+    return PHQuintic(take(c.p0, 1), take(c.w0, 1), take(c.w1, 1), take(c.w2, 1), take(c.valid, 0))
