@@ -216,11 +216,13 @@ def from_poses(start, goal, eps0, eps1) -> PHQuintic:
     r"""The four PH quintics joining two poses with tangent lengths ``eps0``, ``eps1``.
 
     Poses are ``(x, y, theta)`` with the heading ``theta`` in radians.  ``eps`` is the length of
-    the end derivative, :math:`r'(0) = \varepsilon_0 (\cos\theta_s, \sin\theta_s)` and
-    :math:`r'(1) = \varepsilon_1 (\cos\theta_f, \sin\theta_f)`, i.e. five times the first leg of
-    the control polygon.  That is the reading of the paper's eq. (9) and (14), and the one that
-    reproduces its Table 1 (see ``docs/reproduction.md`` for the evidence: with the control-leg
-    reading the table's curvatures come out about 5x too large at short eps).
+    the first (last) leg of the Bezier control polygon, ``|p1 - p0|`` and ``|p5 - p4|``, so the end
+    derivatives are :math:`r'(0) = 5\varepsilon_0 (\cos\theta_s, \sin\theta_s)` and
+    :math:`r'(1) = 5\varepsilon_1 (\cos\theta_f, \sin\theta_f)`.  This is the reading that
+    reproduces the paper's Table 1 (the d/15 and d/10 columns to within 1%, all six headings);
+    reading eps as ``|r'(0)|`` instead gives curvatures 13x (d/15) to 2x (2d/3) too large.  It is
+    also the reading of the paper's eqs (14)-(15) once their misprinted factor 5 is restored
+    (``docs/errata.md``).
 
     Args:
       start, goal: ``(..., 3)`` poses.
@@ -251,6 +253,7 @@ def from_poses(start, goal, eps0, eps1) -> PHQuintic:
 def _from_poses(start, goal, eps0, eps1) -> PHQuintic:
     """Unchecked :func:`from_poses`; ``eps`` <= 0 or non-finite gives ``valid=False``."""
     ts, tf = start[..., 2], goal[..., 2]
+    eps0, eps1 = 5.0 * eps0, 5.0 * eps1  # control-polygon leg -> |r'|
     d0 = eps0[..., None] * jnp.stack([jnp.cos(ts), jnp.sin(ts)], axis=-1)
     d1 = eps1[..., None] * jnp.stack([jnp.cos(tf), jnp.sin(tf)], axis=-1)
     c = _hermite(start[..., :2], goal[..., :2], d0, d1)
