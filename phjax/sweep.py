@@ -1,0 +1,540 @@
+r"""Parameter sweeps: many PH problems x parameters in batched, compiled, chunked calls.
+
+A sweep evaluates a *point function* -- by default :func:`pose_metrics`, the measures of the
+paper's minimum-energy PH quintic for one pose pair and one ``(eps0, eps1)`` -- on every point of
+an outer-product grid (or a zipped list) of named parameter axes:
+
+* ``problem``: pairs of poses ``start[i], goal[i]`` (always present; length 1 for one problem),
+* ``theta_s``, ``theta_f``: headings (radians) overriding those of the poses,
+* ``eps0``, ``eps1`` or the tied ``eps`` (``eps0 = eps1``): control-polygon legs (m), or fractions
+  of ``d = |P0 P5|`` with ``relative=True`` (the paper's Table 1 and Fig. 7),
+* ``kappa_max``, ``lambda1``, ``lambda2``: the curvature bound and the weights of eq. (19),
+* any further keyword of a user-supplied point function (``extra=``).
+
+A parameter given as a scalar is held fixed; a 1-D sequence makes it an axis.  The flat grid is
+processed ``chunk_size`` points at a time by one compiled function (the grid coordinates of a
+chunk are computed *inside* it from the flat index, so no full-size input is ever built); the
+chunk results are copied into the result arrays (``store=True``), streamed to a CSV file, and/or
+folded into running reductions (min / max / argmin per field and a feasible count), so with
+``store=False`` peak memory is bounded by the chunk whatever the grid size.
+
+When several devices are visible (GPUs, TPU cores, forced host devices, or hosts joined with
+``jax.distributed``) every chunk is spread over all of them along a one-axis device mesh with a
+:class:`jax.sharding.NamedSharding`; the user's code does not change, and results equal the
+single-device ones.
+
+Example:
+  >>> import math
+  >>> r = sweep([0, 0, 0], [600, 800, 2 * math.pi / 3],
+  ...           theta_s=[0.0, math.pi / 6], eps=[1 / 15, 1 / 10], relative=True)
+  >>> r.axes, r.shape
+  (('problem', 'theta_s', 'eps'), (1, 2, 2))
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from phjax import _validate as V
+from phjax import ph
+
+__all__ = ["SweepResult", "sweep", "pose_metrics", "AXES", "FIELDS"]
+
+#: Built-in parameter axes, in the order they appear in a result.
+AXES = ("problem", "theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
+
+#: Fields returned by :func:`pose_metrics`.
+FIELDS = (
+    "length",
+    "max_curvature",
+    "energy",
+    "rotation_index",
+    "objective",
+    "branch",
+    "valid",
+    "feasible",
+)
+
+_SELECT = {"energy": 2, "rotation": 3, "length": 0}  # index into CurveMetrics
+
+
+def pose_metrics(
+    start,
+    goal,
+    eps0,
+    eps1,
+    kappa_max,
+    lambda1,
+    lambda2,
+    *,
+    relative: bool = False,
+    by: str = "energy",
+) -> dict[str, jax.Array]:
+    r"""Measures of the selected PH quintic joining two poses (one point of a sweep).
+
+    Builds the four Hermite interpolants (paper eqs. 3-16, corrected, see ``docs/errata.md``),
+    picks one by ``by`` (the paper: minimum bending energy :math:`E=\int\kappa^2\sigma\,dt`,
+    eq. 17) and returns its exact length (eq. 1), max :math:`|\kappa|` (eq. 18), energy, absolute
+    rotation index, the objective :math:`J = \lambda_1 s + \lambda_2 E` (eq. 19) and
+    ``feasible = valid & (max|kappa| <= kappa_max)`` (constraint 1).  ``objective`` is ``+inf``
+    where infeasible.
+
+    Args:
+      start, goal: ``(3,)`` poses ``(x, y, heading)``.
+      eps0, eps1: scalars, control-polygon legs ``|p1-p0|``, ``|p5-p4|`` (fractions of
+        ``d = |P0 P5|`` when ``relative``).
+      kappa_max, lambda1, lambda2: scalars.
+      relative: eps given as fractions of ``d`` (static).
+      by: ``"energy"``, ``"rotation"`` or ``"length"`` (static).
+
+    Returns:
+      dict of scalars, keys :data:`FIELDS`; ``branch`` is the index into :data:`phjax.ph.BRANCHES`.
+    """
+    if relative:
+        d = jnp.hypot(goal[0] - start[0], goal[1] - start[1])
+        eps0, eps1 = eps0 * d, eps1 * d
+    c = ph._from_poses(start, goal, eps0, eps1)
+    m = ph.metrics(c)
+    score = m[_SELECT[by]]
+    k = jnp.argmin(score)
+    pick = lambda a: a[k]  # noqa: E731
+    valid = pick(m.valid)
+    kmax = pick(m.max_curvature)
+    length, energy = pick(m.length), pick(m.energy)
+    feasible = valid & (kmax <= kappa_max)
+    objective = jnp.where(feasible, lambda1 * length + lambda2 * energy, jnp.inf)
+    return {
+        "length": length,
+        "max_curvature": kmax,
+        "energy": energy,
+        "rotation_index": pick(m.rotation_index),
+        "objective": objective,
+        "branch": k.astype(jnp.int32),
+        "valid": valid,
+        "feasible": feasible,
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# result
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Results of :func:`sweep`, arrays with named axes.
+
+    Attributes:
+      axes: axis names, in order (``"case"`` alone for a zipped list sweep).
+      coords: per axis its coordinate values; ``"problem"`` holds the problem index, with the
+        poses in ``starts``/``goals``; a list sweep has one coordinate array per parameter.
+      data: field -> array of shape :attr:`shape` (empty when run with ``store=False``).
+      summary: field -> ``{"min", "max", "argmin"}`` over all points (``argmin`` a dict of
+        coordinates); plus ``"n_points"`` and, if present, ``"n_feasible"``.
+      starts, goals: ``(P, 3)`` problem poses.
+      fixed: the parameters held fixed (not axes).
+      shape: grid shape.
+    """
+
+    axes: tuple[str, ...]
+    coords: dict[str, np.ndarray]
+    data: dict[str, np.ndarray]
+    summary: dict[str, Any]
+    starts: np.ndarray
+    goals: np.ndarray
+    fixed: dict[str, Any] = field(default_factory=dict)
+    shape: tuple[int, ...] = ()
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self.data:
+            raise KeyError(
+                f"no field {name!r} stored (fields: {sorted(self.data)}; run with store=True)"
+            )
+        return self.data[name]
+
+    def to_npz(self, path: str | Path) -> Path:
+        """Write ``data`` (one array per field), ``coord_<axis>`` arrays, poses and axis names."""
+        path = Path(path)
+        arrays = {f"coord_{k}": np.asarray(v) for k, v in self.coords.items()}
+        arrays.update({k: np.asarray(v) for k, v in self.data.items()})
+        arrays["axes"] = np.asarray(self.axes)
+        arrays["starts"], arrays["goals"] = self.starts, self.goals
+        np.savez_compressed(path, **arrays)
+        return path
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write one row per grid point: coordinates (and the problem's poses) then the fields."""
+        if not self.data:
+            raise ValueError("to_csv needs stored data; run with store=True or pass csv= to sweep")
+        path = Path(path)
+        n = int(np.prod(self.shape))
+        with path.open("w", newline="") as fh:
+            writer = _CsvWriter(fh, self, list(self.data))
+            writer.write(np.arange(n), {k: np.asarray(v).reshape(-1) for k, v in self.data.items()})
+        return path
+
+
+class _CsvWriter:
+    """Streams rows ``coords..., fields...`` chunk by chunk."""
+
+    def __init__(self, fh, result_like: SweepResult, fields: list[str]):
+        self.fh, self.r, self.fields = fh, result_like, fields
+        self.w = csv.writer(fh)
+        head = []
+        for ax in result_like.axes:
+            if ax == "problem":
+                head += ["problem", "start_x", "start_y", "start_theta"]
+                head += ["goal_x", "goal_y", "goal_theta"]
+            elif ax == "case":
+                head += ["case"] + [k for k in result_like.coords if k != "case"]
+            else:
+                head.append(ax)
+        self.w.writerow(head + fields)
+
+    def write(self, flat: np.ndarray, values: Mapping[str, np.ndarray]) -> None:
+        r = self.r
+        idx = np.unravel_index(flat, r.shape)
+        cols = []
+        for ax, ii in zip(r.axes, idx, strict=True):
+            if ax == "problem":
+                cols.append(ii)
+                cols += [r.starts[ii, j] for j in range(3)] + [r.goals[ii, j] for j in range(3)]
+            elif ax == "case":
+                cols.append(ii)
+                cols += [np.asarray(v)[ii] for k, v in r.coords.items() if k != "case"]
+            else:
+                cols.append(np.asarray(r.coords[ax])[ii])
+        cols += [np.asarray(values[f]) for f in self.fields]
+        rows = np.stack([np.asarray(c, dtype=object) for c in cols], axis=1)
+        self.w.writerows(rows.tolist())
+
+
+# ---------------------------------------------------------------------------------------------
+# running
+
+
+def _mesh():
+    devices = jax.devices()
+    if len(devices) <= 1:
+        return None
+    return jax.sharding.Mesh(np.asarray(devices), ("batch",))
+
+
+def _point(params: dict, point_fn, relative, by):
+    if point_fn is None:
+        return pose_metrics(
+            params["start"], params["goal"], params["eps0"], params["eps1"],
+            params["kappa_max"], params["lambda1"], params["lambda2"], relative=relative, by=by,
+        )
+    return point_fn(**params)
+
+
+@partial(jax.jit, static_argnames=("shape", "names", "point_fn", "relative", "by", "zipped"))
+def _chunk(flat, axis_values, fixed, *, shape, names, point_fn, relative, by, zipped):
+    """Evaluate the point function at flat grid indices ``flat`` (``(C,)``, maybe sharded)."""
+    total = math.prod(shape)
+    flat = jnp.minimum(flat, total - 1)  # padding beyond the grid repeats the last point
+
+    def one(i):
+        if zipped:
+            idx = {n: i for n in names}
+        else:
+            parts = jnp.unravel_index(i, shape)
+            idx = dict(zip(names, parts, strict=True))
+        p = dict(fixed)
+        for n in names:
+            if n == "problem":
+                p["start"] = axis_values["starts"][idx[n]]
+                p["goal"] = axis_values["goals"][idx[n]]
+            else:
+                p[n] = axis_values[n][idx[n]]
+        if "eps" in p:
+            e = p.pop("eps")
+            p["eps0"] = p["eps1"] = e
+        if "theta_s" in p:
+            p["start"] = p["start"].at[2].set(p.pop("theta_s"))
+        if "theta_f" in p:
+            p["goal"] = p["goal"].at[2].set(p.pop("theta_f"))
+        return _point(p, point_fn, relative, by)
+
+    return jax.vmap(one)(flat)
+
+
+class _Progress:
+    def __init__(self, total: int, enabled: bool, stream=None):
+        self.total, self.enabled = total, enabled
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+
+    def update(self, done: int) -> None:
+        if not self.enabled:
+            return
+        frac = done / max(self.total, 1)
+        bar = "#" * int(30 * frac)
+        rate = done / max(time.perf_counter() - self.t0, 1e-9)
+        self.stream.write(
+            f"\rsweep [{bar:<30}] {100 * frac:5.1f}% {done}/{self.total} ({rate:.3g} pts/s)"
+        )
+        if done >= self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _as_axis(name: str, x, dtype):
+    """Scalar -> (False, scalar array); 1-D -> (True, array). Names the key on bad input."""
+    arr = V.as_float_array(name, x, dtype)
+    if name != "kappa_max":  # kappa_max = inf means "unconstrained"
+        V.check_finite(name, arr)
+    if arr.ndim > 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D sequence, got shape {tuple(arr.shape)}")
+    if arr.ndim == 1 and arr.shape[0] == 0:
+        raise ValueError(f"{name} must not be an empty range")
+    return arr.ndim == 1, arr
+
+
+def sweep(
+    start,
+    goal,
+    *,
+    eps0=None,
+    eps1=None,
+    eps=None,
+    theta_s=None,
+    theta_f=None,
+    kappa_max=math.inf,
+    lambda1=1.0,
+    lambda2=1.0,
+    relative: bool = False,
+    by: str = "energy",
+    point_fn: Callable[..., Mapping[str, jax.Array]] | None = None,
+    extra: Mapping[str, Any] | None = None,
+    grid: bool = True,
+    chunk_size: int = 16384,
+    store: bool = True,
+    csv: str | Path | None = None,
+    progress: bool = False,
+    dtype=None,
+) -> SweepResult:
+    r"""Evaluate PH measures over a grid (or list) of problems and parameters, in chunks.
+
+    The default point function is :func:`pose_metrics` (the paper's min-energy branch, its
+    length, max curvature, energy, eq. (19) objective and feasibility).  Shapes of the result:
+    one axis per non-scalar parameter, in the order of :data:`AXES` then ``extra``.
+
+    Args:
+      start, goal: ``(3,)`` or ``(P, 3)`` poses ``(x, y, heading rad)`` (broadcast to ``(P, 3)``);
+        axis ``problem``.
+      eps0, eps1, eps: tangent lengths (m, or fractions of ``d`` with ``relative``), scalar or 1-D.
+        Give ``eps`` (ties ``eps0 = eps1``) or ``eps0`` and ``eps1``.
+      theta_s, theta_f: headings (rad) overriding the poses' headings, scalar or 1-D.
+      kappa_max, lambda1, lambda2: curvature bound and eq. (19) weights, scalar or 1-D.
+      relative: eps are fractions of ``d = |P0 P5|``.
+      by: branch selection, ``"energy"`` | ``"rotation"`` | ``"length"``.
+      point_fn: replaces :func:`pose_metrics`; called (vmapped, jitted) with keyword scalars
+        ``start, goal`` ((3,) each), ``eps0, eps1, kappa_max, lambda1, lambda2`` and the ``extra``
+        names; returns a dict of scalars.  Must be hashable (a module-level function).
+      extra: more named parameters (scalar or 1-D) for ``point_fn``.
+      grid: outer product of the axes (True) or a zipped list (False: all 1-D parameters have
+        one common length, the single axis ``case``).
+      chunk_size: points per compiled call (bounds peak memory); rounded up to a multiple of the
+        device count.
+      store: keep full result arrays (else only ``summary`` and the CSV stream).
+      csv: stream rows to this CSV file as chunks finish.
+      progress: print a progress bar on stderr.
+      dtype: floating dtype (default: float64 if x64 is enabled, else float32).
+
+    Returns:
+      :class:`SweepResult`.
+    """
+    if by not in _SELECT:
+        raise ValueError(f"by must be one of {sorted(_SELECT)}, got {by!r}")
+    if not isinstance(chunk_size, int) or isinstance(chunk_size, bool) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    if eps is not None and (eps0 is not None or eps1 is not None):
+        raise ValueError("give either eps (eps0 = eps1) or eps0 and eps1, not both")
+    if point_fn is None and eps is None and (eps0 is None or eps1 is None):
+        raise ValueError("eps0 and eps1 (or eps) are required")
+    dtype = jnp.dtype(dtype) if dtype is not None else jnp.result_type(float)
+    if not jnp.issubdtype(dtype, jnp.floating):
+        raise ValueError(f"dtype must be floating, got {dtype}")
+
+    starts = V.as_float_array("start", start, dtype)
+    goals = V.as_float_array("goal", goal, dtype)
+    V.check_trailing("start", starts, 3)
+    V.check_trailing("goal", goals, 3)
+    V.check_finite("start", starts)
+    V.check_finite("goal", goals)
+    if starts.ndim > 2 or goals.ndim > 2:
+        raise ValueError(
+            f"start and goal must be (3,) or (P, 3), got {starts.shape}, {goals.shape}"
+        )
+    try:
+        starts, goals = jnp.broadcast_arrays(jnp.atleast_2d(starts), jnp.atleast_2d(goals))
+    except ValueError as exc:
+        raise ValueError(
+            f"start and goal must broadcast, got {starts.shape}, {goals.shape}"
+        ) from exc
+    if np.any(np.all(np.asarray(starts)[:, :2] == np.asarray(goals)[:, :2], axis=-1)):
+        raise ValueError("start and goal positions must differ for every problem")
+
+    named: dict[str, Any] = {
+        "theta_s": theta_s, "theta_f": theta_f, "eps0": eps0, "eps1": eps1, "eps": eps,
+        "kappa_max": kappa_max, "lambda1": lambda1, "lambda2": lambda2,
+    }
+    if extra:
+        for k in extra:
+            if k in named or k in ("problem", "start", "goal", "case"):
+                raise ValueError(f"extra parameter {k!r} clashes with a built-in name")
+        named.update(extra)
+    axis_values: dict[str, jax.Array] = {"starts": starts, "goals": goals}
+    fixed: dict[str, jax.Array] = {}
+    names = ["problem"] if (grid or starts.shape[0] > 1) else []
+    lengths = [starts.shape[0]] if names else []
+    if not names:
+        fixed["start"], fixed["goal"] = starts[0], goals[0]
+    for k, v in named.items():
+        if v is None:
+            continue
+        is_axis, arr = _as_axis(k, v, dtype)
+        if k in ("eps0", "eps1", "eps") and point_fn is None:
+            V.check_positive(k, arr)
+        if is_axis:
+            names.append(k)
+            lengths.append(int(arr.shape[0]))
+            axis_values[k] = arr
+        else:
+            fixed[k] = arr
+    if not grid:
+        if len(set(lengths)) > 1:
+            raise ValueError(
+                "a list sweep (grid=False) needs every 1-D parameter to have the same length, got "
+                + ", ".join(f"{n}: {m}" for n, m in zip(names, lengths, strict=True))
+            )
+        n_case = lengths[0] if lengths else 1
+        shape = (n_case,)
+        axes = ("case",)
+        coords = {"case": np.arange(n_case)}
+        for n in names:
+            coords[n] = np.arange(n_case) if n == "problem" else np.asarray(axis_values[n])
+    else:
+        shape = tuple(lengths)
+        axes = tuple(names)
+        coords = {
+            n: (np.arange(starts.shape[0]) if n == "problem" else np.asarray(axis_values[n]))
+            for n in names
+        }
+    if not names:  # everything fixed: one point
+        names, shape = ["case"], (1,)
+    total = math.prod(shape)
+
+    mesh = _mesh()
+    n_dev = 1 if mesh is None else mesh.size
+    chunk = -(-min(chunk_size, total) // n_dev) * n_dev
+    kwargs = dict(
+        shape=shape, names=tuple(names), point_fn=point_fn, relative=bool(relative), by=by,
+        zipped=not grid,
+    )
+    if "case" in names:  # single fixed point
+        kwargs["names"] = ()
+        kwargs["zipped"] = True
+
+    template = SweepResult(axes, coords, {}, {}, np.asarray(starts), np.asarray(goals),
+                           {k: np.asarray(v) for k, v in fixed.items()}, shape)
+    data: dict[str, np.ndarray] = {}
+    summary: dict[str, Any] = {"n_points": total}
+    best: dict[str, list] = {}
+    bar = _Progress(total, progress)
+    fh = open(csv, "w", newline="") if csv is not None else None  # noqa: SIM115
+    writer = None
+    try:
+        for i0 in range(0, total, chunk):
+            host_idx = np.arange(i0, i0 + chunk, dtype=np.int64)
+            flat = _put(host_idx, mesh)
+            out = _chunk(flat, axis_values, fixed, **kwargs)
+            out = _to_host(out)
+            n = min(chunk, total - i0)
+            out = {k: v[:n] for k, v in out.items()}
+            if store:
+                if not data:
+                    data = {k: np.empty(total, dtype=v.dtype) for k, v in out.items()}
+                for k, v in out.items():
+                    data[k][i0 : i0 + n] = v
+            for k, v in out.items():
+                _reduce(best, k, v, i0)
+            if fh is not None:
+                if writer is None:
+                    writer = _CsvWriter(fh, template, list(out))
+                writer.write(host_idx[:n], out)
+            bar.update(i0 + n)
+    finally:
+        if fh is not None:
+            fh.close()
+    for k, (lo, lo_at, hi, _count) in best.items():
+        summary[k] = {"min": lo, "max": hi, "argmin": _coords_of(template, lo_at)}
+        if k == "feasible":
+            summary["n_feasible"] = int(best[k][3])
+    data = {k: v.reshape(shape) for k, v in data.items()}
+    return SweepResult(axes, coords, data, summary, template.starts, template.goals,
+                       template.fixed, shape)
+
+
+def _put(host_idx: np.ndarray, mesh):
+    idx = host_idx.astype(np.int64 if jax.config.jax_enable_x64 else np.int32)
+    if mesh is None:
+        return jnp.asarray(idx)
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+    # make_array_from_callback also works when the mesh spans several hosts (jax.distributed):
+    # each process supplies only the shards of its own devices.
+    return jax.make_array_from_callback(idx.shape, sharding, lambda sl: idx[sl])
+
+
+def _to_host(out) -> dict[str, np.ndarray]:
+    if jax.process_count() > 1:  # pragma: no cover - needs several hosts
+        from jax.experimental import multihost_utils
+
+        out = multihost_utils.process_allgather(out, tiled=True)
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def _reduce(best: dict, k: str, v: np.ndarray, i0: int) -> None:
+    if v.size == 0:
+        return
+    vv = v.astype(np.float64) if v.dtype != np.bool_ else v.astype(np.int64)
+    j = int(np.argmin(vv))
+    lo, hi = vv[j], vv.max()
+    cnt = int(np.sum(v)) if v.dtype == np.bool_ else 0
+    if k not in best:
+        best[k] = [lo, i0 + j, hi, cnt]
+        return
+    b = best[k]
+    if lo < b[0]:
+        b[0], b[1] = lo, i0 + j
+    b[2] = max(b[2], hi)
+    b[3] += cnt
+
+
+def _coords_of(r: SweepResult, flat: int) -> dict[str, Any]:
+    idx = np.unravel_index(int(flat), r.shape)
+    out: dict[str, Any] = {}
+    for ax, i in zip(r.axes, idx, strict=True):
+        if ax == "case":
+            out["case"] = int(i)
+            for k, v in r.coords.items():
+                if k != "case":
+                    out[k] = np.asarray(v)[i].item()
+        elif ax == "problem":
+            out["problem"] = int(i)
+        else:
+            out[ax] = np.asarray(r.coords[ax])[i].item()
+    return out
