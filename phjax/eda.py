@@ -1,0 +1,613 @@
+r"""The improved estimation-of-distribution algorithm (EDA) of Zhang, Yang & Zhou (2014), Sec. 2.3.
+
+A functional, jit/vmap-safe minimiser of a box-constrained fitness ``f: (n_pop, D) -> (n_pop,)``
+(``+inf`` marks an infeasible individual).  Every operator of the paper is a pure function here
+and is tested on its own:
+
+* **real coding** in the box ``[lower, upper]`` (for the planner ``eps in [d/15, 2d/3]``);
+* **logistic chaotic initialisation** (eqs 20-21): ``r_{d+1} = mu r_d (1 - r_d)``, ``mu = 3.6``,
+  ``X_ij = lower_j + (upper_j - lower_j) r``;
+* **interval histogram model** of the elite individuals (eq. 22) and **sampling by interval**;
+* **interval information entropy** per locus (eq. 23) against the threshold
+  ``phi(t) = A log(n) exp(-B t / G)`` (eq. 24), with **chaos substitution** (``P_a``, ``p_c``);
+* **vaccination** from system information (an optional ``vaccine`` callable), with probability
+  ``p_u`` at initialisation and ``P_i`` per generation;
+* **Gaussian perturbation** of the best individual (eq. 25) and **elitism**;
+* stop after ``G`` generations or when the best is unchanged for ``g`` (``stall``) generations.
+
+Choices where the paper is ambiguous (each documented at its function and tested):
+
+* *Elites.* "Select the elite individuals at the probability p_e" is read as truncation
+  selection: the ``max(1, p_e N)`` best individuals by fitness (ties to the lower index) are the
+  elites; infeasible (``inf``) individuals are elites only when no individual is feasible.
+* *Eq. (22)* divides by ``N``; the histogram is normalised by the number of elites instead, so
+  the interval probabilities of a locus sum to 1 (as the sampling rule that follows needs).
+* *Number of intervals* ``n``: a static argument, default 10 (equal spans of the box).
+* *Entropy* (eq. 23) is computed from the interval histogram of the **newly sampled population**
+  (all individuals equally weighted), with ``0 log 0 = 0``; it lies in ``[0, log n]``.
+* *Low-diversity locus*: a locus ``j`` whose entropy ``H_j`` is below ``phi(t)``.  Chaos
+  substitution then picks each individual with probability ``P_a``, and replaces each of its
+  low-diversity genes with probability ``p_c`` by one logistic-map step of the normalised gene
+  (eq. 20 "after normalisation"), mapped back to the box.
+* *Generation index* ``t`` in eq. (24) runs ``1..G`` over the generations of the loop.
+* *sigma* (eq. 25) is in units of the box width: ``x' = x_b + N(0, (sigma (upper - lower))^2)``,
+  clipped to the box (``sigma = 0.1`` is a tenth of the range; "variance" in the paper is read as
+  the standard deviation).  The perturbed individual replaces the best only when it is better,
+  and then also replaces the worst individual of the population ("retain the original optimal
+  individual" otherwise).
+* *Elitism*: when the best individual found so far is better than every new individual, it
+  replaces the worst new one, so the best never worsens (tested).
+* *Chaotic initialisation* uses one logistic sequence per locus seeded by ``r_0 ~ U(0, 1)``
+  from the key; individual ``i`` takes iterate ``r_{i+1}``.  For ``mu = 3.6`` every iterate is in
+  ``(0, mu/4] = (0, 0.9]``, so the initial population never covers the top 10% of the box (a
+  property of the paper's choice of ``mu``, tested; ``mu = 4`` covers ``(0, 1)``).
+
+Evaluation budget: ``n_pop`` at initialisation, then ``n_pop + 1`` per generation (the new
+population and the perturbed best); ``EDAResult.n_evals`` counts what was run.  The vaccine's
+boundary-curvature look-up is system information, not a fitness evaluation, and is not counted.
+
+``variant="improved"`` (an option beside the faithful ``"paper"``) keeps every operator but
+(i) samples inside an interval model of the elites' own bounding box rather than of the whole
+box, so the model's resolution follows the population as it contracts, (ii) anneals the Gaussian
+perturbation ``sigma_t = sigma * (shrink)^t`` and spends ``n_local`` perturbations per
+generation, and (iii) accepts the best perturbation.  ``docs/eda.md`` has the measurements that
+motivated it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from phjax import _validate as V
+
+__all__ = [
+    "EDAParams",
+    "EDAState",
+    "EDAResult",
+    "VARIANTS",
+    "minimize",
+    "init",
+    "step",
+    "logistic_map",
+    "chaotic_sequence",
+    "chaotic_init",
+    "elite_mask",
+    "interval_index",
+    "interval_probabilities",
+    "sample_intervals",
+    "interval_entropy",
+    "diversity_threshold",
+    "chaos_substitution",
+    "vaccinate",
+    "gaussian_perturbation",
+    "evals_per_run",
+]
+
+VARIANTS = ("paper", "improved")
+
+
+class EDAParams(NamedTuple):
+    """Numeric hyper-parameters, paper defaults (floats or arrays, so a sweep can ``vmap`` them).
+
+    Attributes:
+      p_e: elite fraction (paper 1/3).
+      A: entropy-threshold regulating coefficient in (0, 1) (eq. 24, paper 0.8).
+      B: entropy-threshold accelerating factor > 0 (eq. 24, paper 0.8).
+      P_a: probability that an individual takes part in chaos substitution (paper 0.6).
+      p_c: chaos-substitution probability per low-diversity gene (paper 0.5).
+      P_i: vaccination probability per generation (paper 0.5).
+      p_u: vaccination probability at initialisation (paper 0.6).
+      sigma: Gaussian perturbation scale in units of the box width (eq. 25, paper 0.1).
+      mu: logistic-map control parameter (eq. 20, paper 3.6).
+      shrink: ``"improved"`` only: per-generation annealing factor of ``sigma``.
+    """
+
+    p_e: float | jax.Array = 1.0 / 3.0
+    A: float | jax.Array = 0.8
+    B: float | jax.Array = 0.8
+    P_a: float | jax.Array = 0.6
+    p_c: float | jax.Array = 0.5
+    P_i: float | jax.Array = 0.5
+    p_u: float | jax.Array = 0.6
+    sigma: float | jax.Array = 0.1
+    mu: float | jax.Array = 3.6
+    shrink: float | jax.Array = 0.7
+
+
+class EDAState(NamedTuple):
+    """State of one EDA run.
+
+    Attributes:
+      x: ``(n_pop, D)`` population.  f: ``(n_pop,)`` its fitness.
+      best_x: ``(D,)`` best individual so far.  best_f: ``()`` its fitness (``inf``: none feasible).
+      gen: ``()`` generations run.  stall: ``()`` generations since the best last improved.
+      n_evals: ``()`` fitness evaluations spent.  done: ``()`` stop criterion met.
+    """
+
+    x: jax.Array
+    f: jax.Array
+    best_x: jax.Array
+    best_f: jax.Array
+    gen: jax.Array
+    stall: jax.Array
+    n_evals: jax.Array
+    done: jax.Array
+
+
+class EDAResult(NamedTuple):
+    """Result of :func:`minimize`.
+
+    Attributes:
+      x: ``(D,)`` best individual.  f: ``()`` its fitness.
+      history_f: ``(n_gen + 1,)`` best fitness after initialisation and after each generation.
+      history_x: ``(n_gen + 1, n_pop, D)`` population after initialisation and each generation.
+      n_evals: ``()`` fitness evaluations spent.  feasible: ``()`` ``f`` is finite.
+      n_gen: ``()`` generations actually run (fewer than ``n_gen`` after a stall stop; the
+        history then repeats the final state).
+    """
+
+    x: jax.Array
+    f: jax.Array
+    history_f: jax.Array
+    history_x: jax.Array
+    n_evals: jax.Array
+    feasible: jax.Array
+    n_gen: jax.Array
+
+
+_DEFAULT_PARAMS = EDAParams()
+
+
+# ---------------------------------------------------------------------------------------------
+# operators
+
+
+def logistic_map(r, mu):
+    r"""One step of the logistic map :math:`r_{d+1} = \mu r_d (1 - r_d)` (eq. 20)."""
+    return mu * r * (1.0 - r)
+
+
+def chaotic_sequence(key, shape, length: int, mu, dtype=None):
+    r"""``length`` successive logistic-map iterates ``r_1..r_length`` per entry of ``shape``.
+
+    Seeds ``r_0 ~ U(0, 1)`` from ``key``.  For ``3.56 < mu <= 4`` the sequence is chaotic; all
+    iterates lie in ``(0, mu/4]``.
+
+    Returns:
+      ``(length,) + shape`` array.
+    """
+    dtype = dtype or jnp.result_type(float)
+    r0 = jax.random.uniform(key, shape, dtype, minval=1e-3, maxval=1.0 - 1e-3)
+    mu = jnp.asarray(mu, dtype)
+
+    def body(r, _):
+        r = logistic_map(r, mu)
+        return r, r
+
+    _, seq = jax.lax.scan(body, r0, None, length=length)
+    return seq
+
+
+def chaotic_init(key, lower, upper, n_pop: int, mu):
+    r"""Chaotic initial population (eqs 20-21).
+
+    :math:`X_{ij} = x_{j,min} + (x_{j,max} - x_{j,min}) r_{i+1}`.
+
+    One logistic sequence per locus ``j``; individual ``i`` takes its iterate ``i + 1``.
+
+    Returns:
+      ``(n_pop, D)`` population.
+    """
+    r = chaotic_sequence(key, lower.shape, n_pop, mu, lower.dtype)
+    return lower + (upper - lower) * r
+
+
+def elite_mask(f, p_e):
+    """Elite individuals: the ``max(1, p_e N)`` best by fitness, ties to the lower index.
+
+    Infeasible individuals (``f = inf``) are elites only when no individual is feasible.
+
+    Args:
+      f: ``(N,)`` fitness.  p_e: elite fraction.
+
+    Returns:
+      ``(N,)`` bool.
+    """
+    n = f.shape[0]
+    order = jnp.argsort(f, stable=True)
+    rank = jnp.zeros((n,), jnp.int32).at[order].set(jnp.arange(n, dtype=jnp.int32))
+    n_elite = jnp.maximum(1.0, jnp.asarray(p_e, f.dtype) * n)
+    elite = rank.astype(f.dtype) < n_elite
+    finite = jnp.isfinite(f)
+    return jnp.where(jnp.any(finite), elite & finite, elite)
+
+
+def interval_index(x, lower, upper, n_intervals: int):
+    """Index ``k`` in ``0..n-1`` of the equal-span interval of the box that holds ``x``."""
+    u = (x - lower) / (upper - lower)
+    return jnp.clip(jnp.floor(u * n_intervals), 0, n_intervals - 1).astype(jnp.int32)
+
+
+def interval_probabilities(x, weights, lower, upper, n_intervals: int):
+    r"""Interval histogram model (eq. 22).
+
+    ``p_jk`` is the weighted share of individuals in interval ``k`` of locus ``j``.
+
+    Normalised by the total weight (the number of elites for a 0/1 ``weights``), so each locus
+    sums to 1.
+
+    Args:
+      x: ``(N, D)`` individuals.  weights: ``(N,)`` (e.g. :func:`elite_mask`).
+      lower, upper: ``(D,)`` box.
+
+    Returns:
+      ``(D, n_intervals)`` probabilities.
+    """
+    k = interval_index(x, lower, upper, n_intervals)  # (N, D)
+    onehot = jax.nn.one_hot(k, n_intervals, dtype=x.dtype)  # (N, D, n)
+    w = jnp.asarray(weights, x.dtype)
+    counts = jnp.einsum("n,ndk->dk", w, onehot)
+    return counts / jnp.maximum(jnp.sum(w), jnp.finfo(x.dtype).tiny)
+
+
+def sample_intervals(key, p, lower, upper, n_pop: int):
+    """Sample ``n_pop`` individuals by interval: pick interval ``k`` of locus ``j`` with probability
+    ``p_jk`` (the cumulative rule after eq. 22), then a uniform value inside it.
+
+    Args:
+      p: ``(D, n)`` interval probabilities.  lower, upper: ``(D,)`` box of the intervals.
+
+    Returns:
+      ``(n_pop, D)``.
+    """
+    d, n = p.shape
+    key_k, key_u = jax.random.split(key)
+    logits = jnp.log(jnp.maximum(p, 0.0))
+    k = jax.random.categorical(key_k, logits, axis=-1, shape=(n_pop, d))
+    u = jax.random.uniform(key_u, (n_pop, d), p.dtype)
+    width = (upper - lower) / n
+    return lower + (k.astype(p.dtype) + u) * width
+
+
+def interval_entropy(p):
+    r"""Interval information entropy per locus (eq. 23).
+
+    :math:`H_j = -\sum_k p_{jk}\log p_{jk}`, with ``0 log 0 = 0``.
+
+    Args:
+      p: ``(D, n)``.  Returns: ``(D,)`` in ``[0, log n]``.
+    """
+    safe = jnp.where(p > 0, p, 1.0)
+    return -jnp.sum(jnp.where(p > 0, p * jnp.log(safe), 0.0), axis=-1)
+
+
+def diversity_threshold(t, n_gen: int, n_intervals: int, A, B):
+    r"""Diversity threshold :math:`\varphi(t) = A \log(n)\, e^{-B t / G}` (eq. 24)."""
+    return A * math.log(n_intervals) * jnp.exp(-B * t / n_gen)
+
+
+def chaos_substitution(key, x, low_diversity, lower, upper, P_a, p_c, mu):
+    """Chaos substitution of low-diversity genes (Sec. 2.3, 5b).
+
+    Each individual is selected with probability ``P_a``; in a selected individual each gene of a
+    low-diversity locus is replaced, with probability ``p_c``, by one logistic step (eq. 20) of the
+    gene normalised to ``(0, 1)``, mapped back to the box.
+
+    Args:
+      x: ``(N, D)``.  low_diversity: ``(D,)`` bool.
+
+    Returns:
+      ``(x_new (N, D), replaced (N, D) bool)``.
+    """
+    key_a, key_c = jax.random.split(key)
+    n, d = x.shape
+    chosen = jax.random.uniform(key_a, (n, 1), x.dtype) < P_a
+    gene = jax.random.uniform(key_c, (n, d), x.dtype) < p_c
+    replace = chosen & gene & low_diversity[None, :]
+    r = jnp.clip((x - lower) / (upper - lower), 1e-6, 1.0 - 1e-6)
+    x_chaos = lower + (upper - lower) * logistic_map(r, mu)
+    return jnp.where(replace, x_chaos, x), replace
+
+
+def vaccinate(key, x, vaccine: Callable | None, prob):
+    """Replace each individual by ``vaccine(x)`` with probability ``prob`` (Sec. 2.3, 6)).
+
+    Returns ``x`` unchanged when ``vaccine`` is None.
+    """
+    if vaccine is None:
+        return x
+    proposal = vaccine(x)
+    take = jax.random.uniform(key, (x.shape[0], 1), x.dtype) < prob
+    return jnp.where(take, proposal, x)
+
+
+def gaussian_perturbation(key, x_best, scale, lower, upper, n: int = 1):
+    r"""``n`` Gaussian perturbations of the best individual (eq. 25):
+    :math:`x'_{b,j} = x_{b,j} + N(0, (\sigma (upper_j - lower_j))^2)`, clipped to the box.
+
+    Args:
+      x_best: ``(D,)``.  scale: ``sigma`` in units of the box width.
+
+    Returns:
+      ``(n, D)``.
+    """
+    z = jax.random.normal(key, (n,) + x_best.shape, x_best.dtype)
+    return jnp.clip(x_best + z * scale * (upper - lower), lower, upper)
+
+
+def evals_per_run(
+    n_pop: int, n_gen: int, variant: str = "paper", n_local: int | None = None
+) -> int:
+    """Fitness evaluations of a run that is not stopped early."""
+    return n_pop + n_gen * (n_pop + _n_local(variant, n_pop, n_local))
+
+
+def _n_local(variant, n_pop, n_local):
+    if n_local is not None:
+        return int(n_local)
+    return 1 if variant == "paper" else max(1, n_pop // 2)
+
+
+# ---------------------------------------------------------------------------------------------
+# the loop
+
+
+def _cast(params: EDAParams, dtype) -> EDAParams:
+    return EDAParams(*(jnp.asarray(p, dtype) for p in params))
+
+
+def init(
+    key,
+    fitness,
+    lower,
+    upper,
+    params: EDAParams = _DEFAULT_PARAMS,
+    *,
+    n_pop: int = 10,
+    vaccine=None,
+):
+    """Initial state: chaotic population (eqs 20-21), vaccinated with ``p_u``, evaluated.
+
+    Pure and traceable; ``key`` is consumed here.
+    """
+    lower = jnp.asarray(lower)
+    upper = jnp.asarray(upper, lower.dtype)
+    params = _cast(params, lower.dtype)
+    key_chaos, key_vacc = jax.random.split(key)
+    x = chaotic_init(key_chaos, lower, upper, n_pop, params.mu)
+    x = vaccinate(key_vacc, x, vaccine, params.p_u)
+    f = _fitness(fitness, x)
+    i = jnp.argmin(f)
+    zero = jnp.zeros((), jnp.int32)
+    return EDAState(
+        x, f, x[i], f[i], zero, zero, jnp.asarray(n_pop, jnp.int32), jnp.zeros((), bool)
+    )
+
+
+def _fitness(fitness, x):
+    f = jnp.asarray(fitness(x))
+    if f.shape != x.shape[:1]:
+        raise ValueError(f"fitness must map (n_pop, D) -> (n_pop,), got output shape {f.shape}")
+    f = f.astype(x.dtype)
+    return jnp.where(jnp.isnan(f), jnp.inf, f)  # a NaN is never a best
+
+
+def step(
+    state: EDAState,
+    key,
+    fitness,
+    lower,
+    upper,
+    params: EDAParams = _DEFAULT_PARAMS,
+    *,
+    n_gen: int = 10,
+    n_intervals: int = 10,
+    stall: int | None = None,
+    vaccine=None,
+    variant: str = "paper",
+    n_local: int | None = None,
+) -> EDAState:
+    """One generation (Sec. 2.3, 9b-d); a state with ``done`` set is returned unchanged.
+
+    b) elites -> interval model (eq. 22) -> sample; entropy (eq. 23) below ``phi(t)`` (eq. 24)
+    -> chaos substitution;  c) vaccination with ``P_i``;  d) evaluate, elitism, Gaussian
+    perturbation of the best (eq. 25), stall count.
+    """
+    lower = jnp.asarray(lower)
+    upper = jnp.asarray(upper, lower.dtype)
+    params = _cast(params, lower.dtype)
+    dtype = lower.dtype
+    n_pop = state.x.shape[0]
+    key_sample, key_chaos, key_vacc, key_gauss = jax.random.split(key, 4)
+    t = (state.gen + 1).astype(dtype)
+
+    elite = elite_mask(state.f, params.p_e)
+    if variant == "paper":
+        m_lo, m_hi = lower, upper
+    else:
+        # model box: the elites' bounding box widened by one interval of the current model
+        ex = jnp.where(elite[:, None], state.x, jnp.nan)
+        e_lo, e_hi = jnp.nanmin(ex, axis=0), jnp.nanmax(ex, axis=0)
+        pad = jnp.maximum((e_hi - e_lo) / n_intervals, 1e-3 * (upper - lower))
+        m_lo = jnp.maximum(lower, e_lo - pad)
+        m_hi = jnp.minimum(upper, e_hi + pad)
+    p = interval_probabilities(state.x, elite, m_lo, m_hi, n_intervals)
+    x = sample_intervals(key_sample, p, m_lo, m_hi, n_pop)
+
+    p_new = interval_probabilities(x, jnp.ones((n_pop,), dtype), lower, upper, n_intervals)
+    low = interval_entropy(p_new) < diversity_threshold(t, n_gen, n_intervals, params.A, params.B)
+    x, _ = chaos_substitution(key_chaos, x, low, lower, upper, params.P_a, params.p_c, params.mu)
+    x = vaccinate(key_vacc, x, vaccine, params.P_i)
+    f = _fitness(fitness, x)
+
+    # elitism: the best so far replaces the worst new individual when nothing new beats it
+    worst = jnp.argmax(f)
+    keep = state.best_f < jnp.min(f)
+    x = jnp.where(keep, x.at[worst].set(state.best_x), x)
+    f = jnp.where(keep, f.at[worst].set(state.best_f), f)
+    i = jnp.argmin(f)
+    best_x, best_f = x[i], f[i]
+
+    # Gaussian perturbation of the best (eq. 25); accepted only when better
+    n_loc = _n_local(variant, n_pop, n_local)
+    scale = params.sigma if variant == "paper" else params.sigma * params.shrink ** (t - 1.0)
+    xp = gaussian_perturbation(key_gauss, best_x, scale, lower, upper, n_loc)
+    fp = _fitness(fitness, xp)
+    j = jnp.argmin(fp)
+    better = fp[j] < best_f
+    worst = jnp.argmax(f)
+    x = jnp.where(better, x.at[worst].set(xp[j]), x)
+    f = jnp.where(better, f.at[worst].set(fp[j]), f)
+    best_x = jnp.where(better, xp[j], best_x)
+    best_f = jnp.where(better, fp[j], best_f)
+
+    improved = best_f < state.best_f
+    stall_count = jnp.where(improved, 0, state.stall + 1).astype(jnp.int32)
+    gen = state.gen + 1
+    done = gen >= n_gen
+    if stall is not None:
+        done = done | (stall_count >= stall)
+    new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done)
+    return jax.tree.map(lambda a, b: jnp.where(state.done, a, b), state, new)
+
+
+def _check(lower, upper, params, n_pop, n_gen, n_intervals, stall, variant, n_local):
+    for name, v, lo in (("n_pop", n_pop, 2), ("n_gen", n_gen, 1), ("n_intervals", n_intervals, 2)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    if stall is not None and (not isinstance(stall, (int, np.integer)) or stall < 1):
+        raise ValueError(f"stall must be None or an integer >= 1, got {stall!r}")
+    if n_local is not None and (not isinstance(n_local, (int, np.integer)) or n_local < 1):
+        raise ValueError(f"n_local must be None or an integer >= 1, got {n_local!r}")
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    if not isinstance(params, EDAParams):
+        raise ValueError(f"params must be an EDAParams, got {type(params).__name__}")
+    if lower.ndim != 1 or lower.shape[0] < 1:
+        raise ValueError(f"lower must have shape (D,) with D >= 1, got shape {tuple(lower.shape)}")
+    if upper.shape != lower.shape:
+        raise ValueError(
+            f"upper must have the shape of lower {tuple(lower.shape)}, got {tuple(upper.shape)}"
+        )
+    V.check_finite("lower", lower)
+    V.check_finite("upper", upper)
+    if (
+        V.is_concrete(lower)
+        and V.is_concrete(upper)
+        and np.any(np.asarray(upper) <= np.asarray(lower))
+    ):
+        raise ValueError(
+            "bounds must be non-empty (lower < upper), got "
+            f"lower={np.asarray(lower)}, upper={np.asarray(upper)}"
+        )
+    unit = ("p_e", "P_a", "p_c", "P_i", "p_u")
+    for name in unit:
+        v = getattr(params, name)
+        if V.is_concrete(v) and np.any(~((np.asarray(v) >= 0) & (np.asarray(v) <= 1))):
+            raise ValueError(f"{name} must be a probability in [0, 1], got {np.asarray(v)}")
+    checks = {
+        "A": lambda a: (a > 0) & (a < 1),
+        "B": lambda a: a > 0,
+        "sigma": lambda a: (a >= 0) & np.isfinite(a),
+        "mu": lambda a: (a > 0) & (a <= 4),
+        "shrink": lambda a: (a > 0) & (a <= 1),
+    }
+    why = {
+        "A": "in (0, 1)",
+        "B": "> 0",
+        "sigma": ">= 0 and finite",
+        "mu": "in (0, 4]",
+        "shrink": "in (0, 1]",
+    }
+    for name, ok in checks.items():
+        v = getattr(params, name)
+        if V.is_concrete(v) and not np.all(ok(np.asarray(v, float))):
+            raise ValueError(f"{name} must be {why[name]}, got {np.asarray(v)}")
+
+
+def minimize(
+    fitness: Callable,
+    lower,
+    upper,
+    key,
+    params: EDAParams = _DEFAULT_PARAMS,
+    *,
+    n_pop: int = 10,
+    n_gen: int = 10,
+    n_intervals: int = 10,
+    stall: int | None = None,
+    vaccine: Callable | None = None,
+    variant: str = "paper",
+    n_local: int | None = None,
+) -> EDAResult:
+    """Minimise ``fitness`` over the box ``[lower, upper]`` with the improved EDA (Sec. 2.3).
+
+    The whole run is :func:`init` followed by one ``lax.scan`` of :func:`step` over ``n_gen``
+    keys split from ``key``; it is traceable, so ``jit(minimize)`` is one compiled call and
+    ``vmap`` over problems, keys or ``params`` works.  The same key gives the same result bit
+    for bit.  See the module docstring for the operators and the choices made.
+
+    Args:
+      fitness: pure JAX callable ``(n_pop, D) -> (n_pop,)``; ``+inf`` = infeasible (NaN is
+        treated as ``+inf``).
+      lower, upper: ``(D,)`` box, ``lower < upper``.
+      key: PRNG key.
+      params: :class:`EDAParams` (vmappable numbers).
+      n_pop, n_gen, n_intervals: static sizes ``N``, ``G``, ``n``.
+      stall: stop when the best is unchanged for this many generations (``g``); None: never.
+      vaccine: optional ``x (n_pop, D) -> (n_pop, D)`` proposal from system information.
+      variant: ``"paper"`` (faithful) or ``"improved"`` (see module docstring).
+      n_local: Gaussian perturbations of the best per generation (default 1 for ``"paper"``,
+        ``n_pop // 2`` for ``"improved"``).
+
+    Returns:
+      :class:`EDAResult`.
+
+    Example:
+      >>> import jax, jax.numpy as jnp
+      >>> f = lambda x: jnp.sum((x - 0.3) ** 2, axis=-1)
+      >>> r = minimize(f, jnp.zeros(2), jnp.ones(2), jax.random.key(0), n_gen=20)
+      >>> bool(r.f < 1e-2)
+      True
+    """
+    lower = V.as_float_array("lower", lower)
+    upper = V.as_float_array("upper", upper, lower.dtype)
+    _check(lower, upper, params, n_pop, n_gen, n_intervals, stall, variant, n_local)
+    key_init, key_loop = jax.random.split(key)
+    state = init(key_init, fitness, lower, upper, params, n_pop=n_pop, vaccine=vaccine)
+
+    def body(s, k):
+        s = step(
+            s,
+            k,
+            fitness,
+            lower,
+            upper,
+            params,
+            n_gen=n_gen,
+            n_intervals=n_intervals,
+            stall=stall,
+            vaccine=vaccine,
+            variant=variant,
+            n_local=n_local,
+        )
+        return s, (s.best_f, s.x)
+
+    final, (hist_f, hist_x) = jax.lax.scan(body, state, jax.random.split(key_loop, n_gen))
+    history_f = jnp.concatenate([state.best_f[None], hist_f])
+    history_x = jnp.concatenate([state.x[None], hist_x])
+    return EDAResult(
+        final.best_x,
+        final.best_f,
+        history_f,
+        history_x,
+        final.n_evals,
+        jnp.isfinite(final.best_f),
+        final.gen,
+    )
