@@ -1,0 +1,189 @@
+"""``phjax sweep CONFIG.toml --out DIR``: run a parameter sweep from a config file.
+
+Config layout (see ``configs/sweep_table1.toml``)::
+
+    [problem]            # one problem, or lists `starts`/`goals` (optionally *_deg)
+    start_deg = [0, 0, 0]
+    goal_deg = [600, 800, 120]
+
+    [grid]               # each parameter a number (fixed) or a list (an axis)
+    theta_s_deg = [0, 30, 60, 90, 120, 150]
+    eps = [0.0666667, 0.1, 0.2]        # or eps_range = [start, stop, num]
+    relative = true
+    kappa_max = 0.02
+
+    [run]
+    mode = "grid"        # or "list" (zip the lists)
+    chunk_size = 16384
+    store = true
+    progress = true
+    by = "energy"
+
+Writes ``DIR/sweep.npz``, ``DIR/sweep.csv`` and ``DIR/summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from phjax.config import Field, parse_config, read_toml
+
+_GRID_KEYS = ("theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
+_ANGLES = ("theta_s", "theta_f")
+
+SCHEMA = {
+    "problem": {
+        "start": Field("pose", None),
+        "goal": Field("pose", None),
+        "starts": Field("poses", None),
+        "goals": Field("poses", None),
+    },
+    "grid": {
+        **{k: Field("floats", None) for k in _GRID_KEYS},
+        "relative": Field(bool, False),
+    },
+    "run": {
+        "mode": Field(str, "grid", lambda v: v in ("grid", "list"), 'must be "grid" or "list"'),
+        "chunk_size": Field(int, 16384, lambda v: v > 0, "must be positive"),
+        "store": Field(bool, True),
+        "progress": Field(bool, True),
+        "by": Field(
+            str, "energy", lambda v: v in ("energy", "rotation", "length"),
+            'must be "energy", "rotation" or "length"',
+        ),
+        "csv": Field(bool, True),
+    },
+}
+
+
+def _prepare_grid(grid: dict) -> tuple[dict, set]:
+    """Numbers -> 1-element lists (remembering them as scalars); `*_deg`; `*_range` -> lists."""
+    if not isinstance(grid, dict):
+        raise ValueError(f"grid must be a table, got {grid!r}")
+    out, scalars = {}, set()
+    for key, val in grid.items():
+        base, factor = key, 1.0
+        if key.endswith("_range"):
+            base = key[: -len("_range")]
+            deg = base.endswith("_deg")
+            if deg:
+                base = base[: -len("_deg")]
+            if base not in _GRID_KEYS:
+                allowed = ", ".join(_GRID_KEYS)
+                raise ValueError(f"unknown key 'grid.{key}' (allowed here: {allowed})")
+            if (not isinstance(val, list) or len(val) != 3
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)
+                    or not isinstance(val[2], int)):
+                raise ValueError(
+                    f"grid.{key} must be [start, stop, num] with an integer num, got {val!r}"
+                )
+            if val[2] < 1:
+                raise ValueError(f"grid.{key} is an empty range (num = {val[2]})")
+            n = val[2]
+            step = (val[1] - val[0]) / (n - 1) if n > 1 else 0.0
+            vals = [val[0] + i * step for i in range(n)]
+            if base in out:
+                raise ValueError(f"give grid.{base} once (also given as grid.{key})")
+            out[base] = [math.radians(v) for v in vals] if deg else vals
+            continue
+        if key.endswith("_deg") and key[: -len("_deg")] in _ANGLES:
+            base, factor = key[: -len("_deg")], math.pi / 180.0
+            if base in grid:
+                raise ValueError(f"give either grid.{base} or grid.{key}, not both")
+        if base in _ANGLES or base in _GRID_KEYS:
+            if isinstance(val, (int, float)) and not isinstance(val, bool):
+                scalars.add(base)
+                val = [val]
+            if isinstance(val, list) and len(val) == 0:
+                raise ValueError(f"grid.{key} is an empty range")
+            if factor != 1.0:
+                if not isinstance(val, list) or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in val
+                ):
+                    raise ValueError(
+                        f"grid.{key} must be a number or a list of numbers, got {val!r}"
+                    )
+                val = [v * factor for v in val]
+            if base in out:
+                raise ValueError(f"give grid.{base} once")
+            out[base] = val
+        else:
+            out[key] = val  # parse_config reports unknown keys
+    return out, scalars
+
+
+def config_to_kwargs(data: dict) -> tuple[dict, bool]:
+    """Check a parsed TOML dict; return :func:`phjax.sweep.sweep` kwargs and ``run.csv``."""
+    if not isinstance(data, dict):
+        raise ValueError("config must be a table")
+    data = dict(data)
+    scalars: set = set()
+    if "grid" in data:
+        data["grid"], scalars = _prepare_grid(data["grid"])
+    cfg = parse_config(data, SCHEMA)
+    prob, grid, run = cfg["problem"], cfg["grid"], cfg["run"]
+    if (prob["start"] is None) == (prob["starts"] is None):
+        raise ValueError("give exactly one of problem.start and problem.starts")
+    if (prob["goal"] is None) == (prob["goals"] is None):
+        raise ValueError("give exactly one of problem.goal and problem.goals")
+    start = prob["start"] if prob["start"] is not None else prob["starts"]
+    goal = prob["goal"] if prob["goal"] is not None else prob["goals"]
+    kwargs = {"start": start, "goal": goal}
+    for k in _GRID_KEYS:
+        v = grid[k]
+        if v is not None:
+            kwargs[k] = v[0] if k in scalars else v
+    if "eps" in kwargs and ("eps0" in kwargs or "eps1" in kwargs):
+        raise ValueError("give either grid.eps or grid.eps0 and grid.eps1, not both")
+    if "eps" not in kwargs and ("eps0" not in kwargs or "eps1" not in kwargs):
+        raise ValueError("grid.eps (or both grid.eps0 and grid.eps1) is required")
+    for k in ("eps", "eps0", "eps1"):
+        if k in kwargs and any(v <= 0 for v in ([kwargs[k]] if k in scalars else kwargs[k])):
+            raise ValueError(f"grid.{k} must be positive, got {kwargs[k]!r}")
+    kwargs.update(
+        relative=grid["relative"], grid=run["mode"] == "grid", chunk_size=run["chunk_size"],
+        store=run["store"], progress=run["progress"], by=run["by"],
+    )
+    return kwargs, run["csv"]
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep", help="evaluate PH paths over a parameter grid from a TOML config",
+        description="Run a parameter sweep (problems x eps x kappa_max ...) from CONFIG.toml.",
+    )
+    p.add_argument("config", help="TOML config file (see configs/sweep_table1.toml)")
+    p.add_argument("--out", required=True, help="output directory (created)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from phjax.sweep import sweep
+
+    kwargs, want_csv = config_to_kwargs(read_toml(args.config))
+    if args.no_progress:
+        kwargs["progress"] = False
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / "sweep.csv" if want_csv else None
+    result = sweep(**kwargs, csv=csv_path)
+    if result.data:
+        result.to_npz(out / "sweep.npz")
+    summary = {"axes": list(result.axes), "shape": list(result.shape), **result.summary}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
+    sizes = dict(zip(result.axes, result.shape, strict=True))
+    print(f"sweep: {result.summary['n_points']} points, axes {sizes}")
+    if "n_feasible" in result.summary:
+        print(f"sweep: {result.summary['n_feasible']} feasible")
+    print(f"sweep: wrote {', '.join(sorted(p.name for p in out.iterdir()))} to {out}")
+    return 0
+
+
+def _jsonable(x):
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return str(x)
