@@ -1,0 +1,626 @@
+r"""Several UAVs at once: safe separation and (optionally) simultaneous arrival.
+
+Problem
+-------
+``M`` UAVs fly PH quintics from start poses to goal poses (``(x, y, heading rad)``), with a common
+curvature bound :math:`\kappa_{max}`, a safety radius :math:`R_s`, speed bounds
+:math:`[V_{min}, V_{max}]` and shared static circular obstacles.  UAV ``i`` flies its path at a
+constant speed :math:`V_i`, so its position at time :math:`\tau` is
+:math:`r_i(s_i^{-1}(V_i \tau))` (exact arc-length parametrisation, :mod:`phjax.timing`); after its
+arrival time :math:`T_i = S_i / V_i` it holds its goal position (conservative: it stays an
+obstacle).
+
+Two modes:
+
+* ``"free"``: every UAV flies at :math:`V_{max}` and arrives at :math:`T_i = S_i / V_{max}`.
+* ``"simultaneous"`` (Shanmugavel, Tsourdos, Zbikowski & White 2006): all arrive at one time ``T``.
+  With :math:`V_i = S_i / T` the speed bounds hold iff
+  :math:`T \in \bigcap_i [S_i/V_{max},\ S_i/V_{min}] = [\max_i S_i/V_{max},\ \min_i S_i/V_{min}]`.
+  phjax takes the earliest common time :math:`T = \max_i S_i / V_{max}` (the longest path is
+  flown at :math:`V_{max}`); when the interval is empty
+  (:math:`\max S_i/V_{max} > \min S_i/V_{min}`, path lengths
+  too unequal) the fleet is infeasible.  The optimiser controls the tangent lengths and so the path
+  lengths, which is how it equalises them.
+
+Constraints (all must hold for ``feasible``):
+
+* curvature: :math:`\max_t|\kappa_i(t)| \le \kappa_{max}` for every UAV (paper's constraint);
+* separation: the safety circles of UAVs ``i`` and ``j`` never intersect at equal times,
+  :math:`|x_i(\tau) - x_j(\tau)| \ge 2 R_s` for all :math:`\tau`;
+* obstacles: every UAV's safety circle stays outside every (static) obstacle,
+  :math:`\min_t |r_i(t) - c_k| - \rho_k \ge R_s`, computed by :func:`phjax.obstacles.min_clearance`
+  (root-polished, exact to rounding);
+* timing (simultaneous mode): the interval above is non-empty.
+
+Certified separation between samples
+------------------------------------
+All UAVs are sampled at common times (a uniform grid on :math:`[0, \max_i T_i]` merged with every
+arrival time, so no step straddles an arrival).  On each step of length ``h`` the relative position
+is replaced by its chord and the chord's closest point of approach (CPA) is exact:
+:math:`s^* = \mathrm{clip}(-d_0\cdot\Delta/|\Delta|^2, 0, 1)`, :math:`d_{min} = |d_0 + s^*\Delta|`
+(``PH_NOTES.md``).  Flying at constant speed,
+:math:`|\ddot x_i| = V_i^2|\kappa_i| \le V_i^2 \kappa_i^{max}`,
+so by the Peano-kernel bound of linear interpolation the true relative position is within
+:math:`h^2 (V_i^2\kappa_i^{max} + V_j^2\kappa_j^{max}) / 8` of the chord.  Subtracting it gives a
+**certified lower bound** on the true minimum distance (``min_separation_bound``); a fleet is
+called separated only when that bound is :math:`\ge 2R_s`, so a returned ``feasible`` fleet cannot
+intrude between samples (tested against dense sampling).
+
+Formulation of the optimisation
+-------------------------------
+One EDA (:func:`phjax.eda.minimize`) over all ``2M`` tangent lengths
+:math:`(\varepsilon_{0,i}, \varepsilon_{1,i})`, each in the paper's box :math:`[d_i/15, 2d_i/3]`.
+The population ``(n_pop, 2M)`` is evaluated in one batched call: ``n_pop x M x 4`` PH quintics,
+metrics, time sampling and all ``M(M-1)/2`` pairwise CPAs.  Each UAV uses its best feasible branch
+(:func:`phjax.objective.candidate_fitness`).  The fleet cost is :math:`\sum_i J_i`,
+:math:`J_i = \lambda_1 S_i + \lambda_2 E_i` (paper eq. 19).  The EDA ranks candidates, so the
+fitness is a monotone map that puts every feasible fleet in ``[0, 1)`` and every infeasible one in
+``[1, inf)``:
+
+.. math::
+   f = \frac{J - J_0}{J - J_0 + J_{ref}}\ \text{(feasible)},\qquad f = 1 + v\ \text{(infeasible)},
+
+with :math:`J_0 = \lambda_1\sum_i d_i \le J` (straight-line lower bound),
+:math:`J_{ref} = \sum_i (\lambda_1 + \lambda_2\kappa_{max}^2) d_i` and ``v`` the summed, scaled
+constraint violation (curvature excess, separation and clearance deficits, timing gap).  So an
+unsafe fleet ranks below every safe one, yet infeasible candidates are still graded, which lets
+the EDA find the feasible region from an infeasible start.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from phjax import _validate as V
+from phjax import obstacles as _obstacles
+from phjax import ph, timing
+from phjax.objective import EPS_HIGH, EPS_LOW, ObjectiveParams, candidate_fitness
+
+__all__ = [
+    "MODES",
+    "FleetParams",
+    "FleetEval",
+    "FleetResult",
+    "segment_closest_approach",
+    "certified_min_distance",
+    "evaluate_fleet",
+    "fleet_fitness",
+    "fleet_times",
+    "fleet_states",
+    "plan_fleet",
+]
+
+MODES = ("free", "simultaneous")
+
+
+class FleetParams(NamedTuple):
+    """Numeric parameters of a fleet problem (floats or arrays, so they can be vmapped).
+
+    Attributes:
+      lam1, lam2: weights of length and bending energy in each ``J_i`` (paper eq. 19).
+      kappa_max: common curvature bound (1/m).
+      safety_radius: ``R_s`` (m); UAV centres must stay ``2 R_s`` apart.
+      v_min, v_max: speed bounds (m/s).
+    """
+
+    lam1: float | jax.Array = 0.008
+    lam2: float | jax.Array = 40.0
+    kappa_max: float | jax.Array = 0.02
+    safety_radius: float | jax.Array = 5.0
+    v_min: float | jax.Array = 10.0
+    v_max: float | jax.Array = 20.0
+
+
+class FleetEval(NamedTuple):
+    """Evaluation of one fleet candidate (fields ``(M,)`` per UAV, ``(P,)`` per pair, or scalar)."""
+
+    fitness: jax.Array  # () ranking value, [0, 1) feasible, [1, inf) infeasible
+    cost: jax.Array  # () sum of J_i (raw, ignoring feasibility)
+    feasible: jax.Array  # () bool
+    violation: jax.Array  # () >= 0, 0 when feasible
+    J: jax.Array  # (M,) raw J of the chosen branch
+    branch: jax.Array  # (M,) int
+    length: jax.Array  # (M,)
+    max_curvature: jax.Array  # (M,)
+    energy: jax.Array  # (M,)
+    speed: jax.Array  # (M,)
+    arrival_time: jax.Array  # (M,)
+    common_time: jax.Array  # () T of simultaneous mode (max arrival in free mode)
+    pair_separation: jax.Array  # (P,) min over sampled chords (CPA), no bound subtracted
+    pair_separation_bound: jax.Array  # (P,) certified lower bound of the true minimum distance
+    obstacle_clearance: jax.Array  # (M,) min over the path of |r - c| - rho (inf if no obstacles)
+    curvature_ok: jax.Array  # (M,) bool
+    separation_ok: jax.Array  # () bool
+    obstacle_ok: jax.Array  # () bool
+    timing_ok: jax.Array  # () bool
+
+
+def _pairs(m: int):
+    i, j = np.triu_indices(m, k=1)
+    return jnp.asarray(i, jnp.int32), jnp.asarray(j, jnp.int32)
+
+
+def segment_closest_approach(p, q):
+    r"""Closest approach to the origin of the segments ``p -> q`` (exact, linear motion).
+
+    ``s* = clip(-p.(q-p)/|q-p|^2, 0, 1)``, distance ``|p + s*(q - p)|`` (CPA, ``PH_NOTES.md``).
+
+    Args:
+      p, q: ``(..., 2)`` end points (e.g. relative positions at two consecutive times).
+
+    Returns:
+      ``(...)`` minimum distance over the segment.
+    """
+    delta = q - p
+    dd = jnp.sum(delta * delta, axis=-1)
+    s = jnp.where(dd > 0, -jnp.sum(p * delta, axis=-1) / jnp.where(dd > 0, dd, 1.0), 0.0)
+    s = jnp.clip(s, 0.0, 1.0)
+    return jnp.linalg.norm(p + s[..., None] * delta, axis=-1)
+
+
+def certified_min_distance(rel, times, accel):
+    r"""Sampled and certified minimum of ``|d(tau)|`` for a relative trajectory ``d``.
+
+    Between samples ``d`` is within :math:`h^2 a / 8` of its chord when :math:`|\ddot d| \le a`
+    (linear interpolation error), so ``min_k CPA_k - h_k^2 a / 8`` is a lower bound on the true
+    minimum.
+
+    Args:
+      rel: ``(..., K, 2)`` relative positions at ``times``.
+      times: ``(K,)`` non-decreasing sample times.
+      accel: ``(...)`` bound on ``|d''|``.
+
+    Returns:
+      ``(sampled, bound)``, each ``(...)``: the chord CPA minimum and the certified lower bound.
+    """
+    cpa = segment_closest_approach(rel[..., :-1, :], rel[..., 1:, :])
+    h = jnp.diff(times)
+    err = (h * h / 8.0) * jnp.asarray(accel)[..., None]
+    return jnp.min(cpa, axis=-1), jnp.min(cpa - err, axis=-1)
+
+
+def fleet_times(arrival_time, n_samples: int):
+    """Common sample times: ``n_samples`` uniform steps on ``[0, max T_i]`` merged with all ``T_i``.
+
+    Returns ``(n_samples + 1 + M,)`` sorted times (duplicates give zero-length steps).
+    """
+    t_end = jnp.max(arrival_time)
+    grid = t_end * jnp.linspace(0.0, 1.0, n_samples + 1, dtype=arrival_time.dtype)
+    return jnp.sort(jnp.concatenate([grid, arrival_time]))
+
+
+def _speeds(length, params: FleetParams, mode: str):
+    """Speeds, arrival times, common time and timing feasibility (see module docstring)."""
+    vmin = jnp.asarray(params.v_min, length.dtype)
+    vmax = jnp.asarray(params.v_max, length.dtype)
+    if mode == "free":
+        speed = jnp.broadcast_to(vmax, length.shape)
+        arrival = length / speed
+        return speed, arrival, jnp.max(arrival), jnp.asarray(True), jnp.zeros((), length.dtype)
+    t_lo = jnp.max(length) / vmax
+    t_hi = jnp.min(length) / vmin
+    ok = t_lo <= t_hi
+    common = t_lo
+    speed = jnp.clip(length / common, vmin, vmax)
+    arrival = length / speed
+    gap = jnp.maximum(t_lo - t_hi, 0.0) / t_lo
+    return speed, arrival, common, ok, gap
+
+
+def evaluate_fleet(
+    start,
+    goal,
+    eps,
+    params: FleetParams,
+    centers,
+    radii,
+    *,
+    mode: str = "free",
+    n_samples: int = 64,
+) -> FleetEval:
+    r"""Evaluate one fleet candidate: paths, speeds, certified separation, feasibility, fitness.
+
+    Traceable (no Python checks); ``vmap`` over a population.
+
+    Args:
+      start, goal: ``(M, 3)`` poses.
+      eps: ``(M, 2)`` tangent lengths ``(eps0, eps1)`` per UAV.
+      params: :class:`FleetParams`.
+      centers, radii: ``(K, 2)``, ``(K,)`` static circular obstacles (``K`` may be 0).
+      mode: ``"free"`` or ``"simultaneous"`` (static).
+      n_samples: uniform time steps of the separation check (static).
+
+    Returns:
+      :class:`FleetEval`.
+    """
+    dtype = eps.dtype
+    m = start.shape[0]
+    obj = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
+    J, curv_ok, branch, met = candidate_fitness(start, goal, eps, obj)
+    raw_J = (
+        jnp.asarray(params.lam1, dtype) * met.length + jnp.asarray(params.lam2, dtype) * met.energy
+    )
+    curves = ph.take_branch(ph._from_poses(start, goal, eps[:, 0], eps[:, 1]), branch)
+    speed, arrival, common, timing_ok, gap = _speeds(met.length, params, mode)
+    times = fleet_times(arrival, n_samples)
+    xy = timing.state_at_time(curves, speed, times).xy  # (M, K, 2)
+    kmax_i = jnp.where(jnp.isfinite(met.max_curvature), met.max_curvature, 0.0)
+    accel = speed * speed * kmax_i  # (M,) bound on |x_i''|
+    rs = jnp.asarray(params.safety_radius, dtype)
+    d = jnp.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1])
+    scale = jnp.mean(d)
+
+    if m > 1:
+        i, j = _pairs(m)
+        sep, sep_lb = certified_min_distance(xy[i] - xy[j], times, accel[i] + accel[j])
+        sep_def = jnp.sum(jnp.maximum(2.0 * rs - sep_lb, 0.0)) / scale
+        sep_ok = jnp.all(sep_lb >= 2.0 * rs)
+    else:
+        sep = sep_lb = jnp.zeros((0,), dtype)
+        sep_def = jnp.zeros((), dtype)
+        sep_ok = jnp.asarray(True)
+
+    # exact clearance of each path from the static circles (phjax.obstacles, root-polished)
+    clr = _obstacles.min_clearance(curves, centers, radii)  # (M,), inf when K = 0
+    obs_def = jnp.sum(jnp.where(jnp.isfinite(clr), jnp.maximum(rs - clr, 0.0), 0.0)) / scale
+    obs_ok = jnp.all(clr >= rs)
+
+    kappa_max = jnp.asarray(params.kappa_max, dtype)
+    curv_excess = jnp.maximum(met.max_curvature / kappa_max - 1.0, 0.0)
+    curv_excess = jnp.where(jnp.isfinite(curv_excess), curv_excess, 1e6)
+    all_valid = jnp.all(met.valid)
+    violation = jnp.sum(curv_excess) + sep_def + obs_def + gap
+    violation = jnp.where(all_valid & jnp.isfinite(violation), violation, jnp.inf)
+    feasible = all_valid & jnp.all(curv_ok) & sep_ok & obs_ok & timing_ok
+    violation = jnp.where(feasible, 0.0, jnp.maximum(violation, jnp.finfo(dtype).tiny))
+
+    cost = jnp.sum(raw_J)
+    lam1 = jnp.asarray(params.lam1, dtype)
+    lam2 = jnp.asarray(params.lam2, dtype)
+    j0 = lam1 * jnp.sum(d)
+    jref = jnp.maximum(jnp.sum((lam1 + lam2 * kappa_max * kappa_max) * d), jnp.finfo(dtype).tiny)
+    excess = jnp.maximum(cost - j0, 0.0)
+    fit = jnp.where(feasible, excess / (excess + jref), 1.0 + violation)
+    fit = jnp.where(jnp.isnan(fit), jnp.inf, fit)
+    return FleetEval(
+        fit,
+        cost,
+        feasible,
+        violation,
+        raw_J,
+        branch,
+        met.length,
+        met.max_curvature,
+        met.energy,
+        speed,
+        arrival,
+        common,
+        sep,
+        sep_lb,
+        clr,
+        curv_ok,
+        sep_ok,
+        obs_ok,
+        timing_ok,
+    )
+
+
+def fleet_fitness(start, goal, params, centers, radii, *, mode="free", n_samples=64):
+    """``x (n_pop, 2M) -> f (n_pop,)`` for :func:`phjax.eda.minimize`; x = flat eps."""
+    m = start.shape[0]
+
+    def fitness(x):
+        eps = x.reshape(x.shape[:-1] + (m, 2))
+        ev = jax.vmap(
+            lambda e: evaluate_fleet(
+                start, goal, e, params, centers, radii, mode=mode, n_samples=n_samples
+            )
+        )(eps.reshape((-1, m, 2)))
+        return ev.fitness.reshape(x.shape[:-1])
+
+    return fitness
+
+
+class FleetResult(NamedTuple):
+    """Result of :func:`plan_fleet`.
+
+    Attributes:
+      curves: :class:`phjax.PHQuintic`, batch ``(M,)``, the chosen branch per UAV.
+      eps: ``(M, 2)`` tangent lengths.
+      evaluation: :class:`FleetEval` of the returned fleet at the check resolution (per-UAV
+        speeds, arrival times, lengths, curvature, energy, pairwise and obstacle bounds, flags).
+      feasible: ``()`` bool: curvature, certified separation, obstacle clearance and timing all met.
+      cost: ``()`` sum of ``J_i``.
+      min_separation: ``()`` smallest pairwise distance over the sampled chords (``inf`` for M = 1).
+      min_separation_bound: ``()`` certified lower bound of the true smallest pairwise distance.
+      closest_pair: ``(2,)`` indices of the pair attaining ``min_separation_bound``.
+      history_f: EDA best fitness per generation (ranking value, see module docstring).
+      n_evals: number of fleet evaluations.
+      mode: ``"free"`` or ``"simultaneous"``.
+      params: the :class:`FleetParams` used.
+      start, goal: ``(M, 3)`` poses; centers, radii: obstacles.
+    """
+
+    curves: ph.PHQuintic
+    eps: jax.Array
+    evaluation: FleetEval
+    feasible: jax.Array
+    cost: jax.Array
+    min_separation: jax.Array
+    min_separation_bound: jax.Array
+    closest_pair: jax.Array
+    history_f: jax.Array
+    n_evals: jax.Array
+    mode: str
+    params: FleetParams
+    start: jax.Array
+    goal: jax.Array
+    centers: jax.Array
+    radii: jax.Array
+
+    @property
+    def speed(self):
+        return self.evaluation.speed
+
+    @property
+    def arrival_time(self):
+        return self.evaluation.arrival_time
+
+
+def fleet_states(result: FleetResult, times) -> timing.FlightState:
+    """Flight states of all UAVs at common ``times``: fields ``(M, len(times))`` (``xy`` adds 2)."""
+    times = jnp.asarray(times, result.curves.dtype)
+    return timing.state_at_time(result.curves, result.evaluation.speed, times)
+
+
+def _eda_minimize():
+    from phjax import eda
+
+    return eda
+
+
+@partial(
+    jax.jit,
+    static_argnames=("mode", "n_pop", "n_gen", "n_samples", "n_check", "n_intervals", "variant"),
+)
+def _plan(
+    start,
+    goal,
+    params,
+    centers,
+    radii,
+    key,
+    eda_params,
+    *,
+    mode,
+    n_pop,
+    n_gen,
+    n_samples,
+    n_check,
+    n_intervals,
+    variant,
+):
+    eda = _eda_minimize()
+    m = start.shape[0]
+    d = jnp.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1])
+    lower = jnp.repeat(d * EPS_LOW, 2)
+    upper = jnp.repeat(d * EPS_HIGH, 2)
+    fitness = fleet_fitness(start, goal, params, centers, radii, mode=mode, n_samples=n_samples)
+    kwargs = {"n_pop": n_pop, "n_gen": n_gen, "variant": variant}
+    if n_intervals is not None:
+        kwargs["n_intervals"] = n_intervals
+    res = eda.minimize(fitness, lower, upper, key, eda_params, **kwargs)
+    eps = res.x.reshape(m, 2)
+    ev = evaluate_fleet(start, goal, eps, params, centers, radii, mode=mode, n_samples=n_check)
+    obj = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
+    _, _, branch, _ = candidate_fitness(start, goal, eps, obj)
+    curves = ph.take_branch(ph._from_poses(start, goal, eps[:, 0], eps[:, 1]), branch)
+    return curves, eps, ev, res.history_f, res.n_evals
+
+
+def _check_obstacles(obstacles, dtype):
+    """Accept ``None``, a list of ``Obstacle``s (``center``, ``radius``) or ``(centers, radii)``."""
+    if obstacles is None or (isinstance(obstacles, (list, tuple)) and len(obstacles) == 0):
+        return jnp.zeros((0, 2), dtype), jnp.zeros((0,), dtype)
+    if isinstance(obstacles, (list, tuple)) and all(hasattr(o, "radius") for o in obstacles):
+        for k, o in enumerate(obstacles):
+            vel = getattr(o, "velocity", None)
+            if vel is not None and np.any(np.asarray(vel) != 0):
+                raise ValueError(
+                    f"obstacles[{k}].velocity must be zero (fleet obstacles are static), "
+                    f"got {np.asarray(vel)}"
+                )
+        centers = [np.asarray(o.center, float) for o in obstacles]
+        radii = [float(np.asarray(o.radius)) for o in obstacles]
+    elif isinstance(obstacles, (list, tuple)) and len(obstacles) == 2:
+        centers, radii = obstacles
+    else:
+        raise ValueError(
+            "obstacles must be None, a list of Obstacle objects or a (centers, radii) pair, "
+            f"got {obstacles!r}"
+        )
+    centers = V.as_float_array("obstacles.centers", centers, dtype)
+    radii = V.as_float_array("obstacles.radii", radii, dtype)
+    if centers.ndim != 2 or centers.shape[-1] != 2:
+        raise ValueError(f"obstacles.centers must have shape (K, 2), got {tuple(centers.shape)}")
+    if radii.shape != (centers.shape[0],):
+        raise ValueError(
+            f"obstacles.radii must have shape ({centers.shape[0]},) to match the centers, "
+            f"got {tuple(radii.shape)}"
+        )
+    V.check_finite("obstacles.centers", centers)
+    V.check_nonnegative("obstacles.radii", radii)
+    return centers, radii
+
+
+def plan_fleet(
+    starts,
+    goals,
+    *,
+    kappa_max=0.02,
+    safety_radius=5.0,
+    v_min=10.0,
+    v_max=20.0,
+    mode: str = "free",
+    obstacles=None,
+    key=None,
+    lam1=0.008,
+    lam2=40.0,
+    eda_params=None,
+    n_pop: int = 40,
+    n_gen: int = 40,
+    n_intervals: int | None = None,
+    variant: str = "improved",
+    n_samples: int = 64,
+    n_check: int = 512,
+) -> FleetResult:
+    r"""Plan ``M`` curvature-bounded PH paths with certified pairwise separation.
+
+    One EDA over the ``2M`` tangent lengths minimises :math:`\sum_i J_i` (paper eq. 19) subject to
+    :math:`\kappa_i \le \kappa_{max}`, pairwise separation :math:`\ge 2R_s` at equal times,
+    obstacle clearance :math:`\ge R_s` and, in ``"simultaneous"`` mode, a common arrival time with
+    speeds in :math:`[V_{min}, V_{max}]` (module docstring for the formulation and the certificate).
+    The returned fleet is re-evaluated with ``n_check`` time steps; ``feasible`` is ``False``
+    whenever any constraint is not certified, so an unsafe fleet is never reported as safe.
+
+    Args:
+      starts, goals: ``(M, 3)`` poses ``(x, y, heading rad)``.
+      kappa_max: curvature bound (1/m), > 0.
+      safety_radius: ``R_s`` (m), >= 0.
+      v_min, v_max: speed bounds (m/s), ``0 < v_min <= v_max``.
+      mode: ``"free"`` (all at ``v_max``) or ``"simultaneous"``.
+      obstacles: ``None``, a list of objects with ``center`` and ``radius`` (e.g.
+        :class:`phjax.Obstacle`) or a pair ``(centers (K, 2), radii (K,))``.
+      key: ``jax.random`` key (default ``PRNGKey(0)``).
+      lam1, lam2: weights of length and bending energy.
+      eda_params: :class:`phjax.EDAParams` (default ``EDAParams()``).
+      n_pop, n_gen, n_intervals: EDA sizes (static).
+      variant: EDA variant, ``"improved"`` (default: annealed local search, better in ``2M``
+        dimensions) or ``"paper"`` (see :func:`phjax.eda.minimize`).
+      n_samples: time steps of the separation check inside the optimiser (static).
+      n_check: time steps of the final check of the returned fleet (static).
+
+    Returns:
+      :class:`FleetResult`.
+
+    Example:
+      >>> import math
+      >>> r = plan_fleet([[0, 0, 0], [0, 50, 0]], [[300, 0, 0], [300, 50, 0]], n_pop=10, n_gen=5)
+      >>> bool(r.feasible)
+      True
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if variant not in ("paper", "improved"):
+        raise ValueError(f"variant must be 'paper' or 'improved', got {variant!r}")
+    for name, val in (
+        ("n_pop", n_pop),
+        ("n_gen", n_gen),
+        ("n_samples", n_samples),
+        ("n_check", n_check),
+    ):
+        if not isinstance(val, int) or isinstance(val, bool) or val < 1:
+            raise ValueError(f"{name} must be a positive integer, got {val!r}")
+    dtype = jnp.result_type(float)
+    starts = V.as_float_array("starts", starts, dtype)
+    goals = V.as_float_array("goals", goals, dtype)
+    for name, arr in (("starts", starts), ("goals", goals)):
+        V.check_trailing(name, arr, 3)
+        if arr.ndim != 2 or arr.shape[0] < 1:
+            raise ValueError(f"{name} must have shape (M, 3) with M >= 1, got {tuple(arr.shape)}")
+        V.check_finite(name, arr)
+    if starts.shape != goals.shape:
+        raise ValueError(
+            f"starts and goals must have the same shape (M, 3), got {tuple(starts.shape)} and "
+            f"{tuple(goals.shape)}"
+        )
+    same = np.all(np.asarray(starts)[:, :2] == np.asarray(goals)[:, :2], axis=-1)
+    if np.any(same):
+        k = int(np.argmax(same))
+        raise ValueError(
+            f"starts[{k}] and goals[{k}] positions must differ, "
+            f"both are {np.asarray(starts)[k, :2]}"
+        )
+    scalars = {}
+    for name, val in (
+        ("kappa_max", kappa_max),
+        ("safety_radius", safety_radius),
+        ("v_min", v_min),
+        ("v_max", v_max),
+        ("lam1", lam1),
+        ("lam2", lam2),
+    ):
+        arr = V.as_float_array(name, val, dtype)
+        if arr.ndim != 0:
+            raise ValueError(f"{name} must be a scalar, got shape {tuple(arr.shape)}")
+        scalars[name] = arr
+    V.check_positive("kappa_max", scalars["kappa_max"])
+    V.check_nonnegative("safety_radius", scalars["safety_radius"])
+    V.check_positive("v_min", scalars["v_min"])
+    V.check_positive("v_max", scalars["v_max"])
+    V.check_nonnegative("lam1", scalars["lam1"])
+    V.check_nonnegative("lam2", scalars["lam2"])
+    if float(scalars["v_min"]) > float(scalars["v_max"]):
+        raise ValueError(f"v_min must be <= v_max, got v_min={float(v_min)}, v_max={float(v_max)}")
+    centers, radii = _check_obstacles(obstacles, dtype)
+    params = FleetParams(
+        scalars["lam1"],
+        scalars["lam2"],
+        scalars["kappa_max"],
+        scalars["safety_radius"],
+        scalars["v_min"],
+        scalars["v_max"],
+    )
+    if key is None:
+        key = jax.random.PRNGKey(0)
+    eda = _eda_minimize()
+    if eda_params is None:
+        eda_params = eda.EDAParams()
+    curves, eps, ev, hist, n_evals = _plan(
+        starts,
+        goals,
+        params,
+        centers,
+        radii,
+        key,
+        eda_params,
+        mode=mode,
+        n_pop=n_pop,
+        n_gen=n_gen,
+        n_samples=n_samples,
+        n_check=n_check,
+        n_intervals=n_intervals,
+        variant=variant,
+    )
+    m = starts.shape[0]
+    if m > 1:
+        k = int(jnp.argmin(ev.pair_separation_bound))
+        i, j = (np.asarray(a) for a in _pairs(m))
+        pair = jnp.asarray([i[k], j[k]])
+        sep, sep_lb = jnp.min(ev.pair_separation), jnp.min(ev.pair_separation_bound)
+    else:
+        pair = jnp.asarray([0, 0])
+        sep = sep_lb = jnp.asarray(jnp.inf, dtype)
+    return FleetResult(
+        curves,
+        eps,
+        ev,
+        ev.feasible,
+        ev.cost,
+        sep,
+        sep_lb,
+        pair,
+        hist,
+        n_evals,
+        mode,
+        params,
+        starts,
+        goals,
+        centers,
+        radii,
+    )
