@@ -1,0 +1,230 @@
+"""``phjax fleet CONFIG.toml --out DIR``: plan several UAVs with certified separation.
+
+Config layout (see ``configs/fleet_converge3.toml``, ``configs/fleet_swap8.toml``)::
+
+    [fleet]
+    mode = "simultaneous"          # or "free"
+    kappa_max = 0.02               # 1/m
+    safety_radius = 5.0            # m
+    v_min = 12.0                   # m/s
+    v_max = 20.0
+    lam1 = 0.008
+    lam2 = 40.0
+    starts_deg = [[x, y, heading_deg], ...]    # or starts = [...] in radians
+    goals_deg = [[x, y, heading_deg], ...]
+
+    [obstacles]                    # optional static circles
+    centers = [[x, y], ...]
+    radii = [r, ...]
+
+    [optimizer]
+    n_pop = 40
+    n_gen = 40
+    variant = "improved"           # or "paper"
+    seed = 0
+    n_samples = 64                 # time steps of the separation check while optimising
+    n_check = 512                  # time steps of the final certified check
+
+    [output]
+    n_times = 101                  # time-stamped samples per UAV in the JSON
+    gif = true
+    frames = 40
+
+Writes ``DIR/fleet.json`` (per UAV: time-stamped samples, speed, arrival time; the minimum
+pairwise separation and its certified bound), ``DIR/fleet.png`` and ``DIR/fleet.gif``.  Exit code 0
+when the fleet is feasible, 1 when it is not (the files are written either way and say so).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from phjax.config import Field, parse_config, read_toml
+
+_pos = (lambda v: v > 0, "must be positive")
+_nonneg = (lambda v: v >= 0, "must be non-negative")
+
+SCHEMA = {
+    "fleet": {
+        "mode": Field(
+            str, "free", lambda v: v in ("free", "simultaneous"), 'must be "free" or "simultaneous"'
+        ),
+        "kappa_max": Field(float, 0.02, *_pos),
+        "safety_radius": Field(float, 5.0, *_nonneg),
+        "v_min": Field(float, 10.0, *_pos),
+        "v_max": Field(float, 20.0, *_pos),
+        "lam1": Field(float, 0.008, *_nonneg),
+        "lam2": Field(float, 40.0, *_nonneg),
+        "starts": Field("poses"),
+        "goals": Field("poses"),
+    },
+    "obstacles": {
+        "centers": Field("list", None),
+        "radii": Field("floats", None),
+    },
+    "optimizer": {
+        "n_pop": Field(int, 40, *_pos),
+        "n_gen": Field(int, 40, *_pos),
+        "variant": Field(
+            str, "improved", lambda v: v in ("paper", "improved"), 'must be "paper" or "improved"'
+        ),
+        "seed": Field(int, 0, *_nonneg),
+        "n_samples": Field(int, 64, *_pos),
+        "n_check": Field(int, 512, *_pos),
+    },
+    "output": {
+        "n_times": Field(int, 101, lambda v: v >= 2, "must be at least 2"),
+        "gif": Field(bool, True),
+        "frames": Field(int, 40, lambda v: v >= 2, "must be at least 2"),
+    },
+}
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "fleet",
+        help="plan several UAVs with safe separation (free or simultaneous arrival)",
+        description=__doc__.split("\n\n")[0],
+    )
+    p.add_argument("config", help="TOML config file")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--no-gif", action="store_true", help="skip the animation")
+    p.set_defaults(func=run)
+
+
+def load(path) -> dict:
+    """Read and check a fleet config; ``ValueError`` names the bad key."""
+    cfg = parse_config(read_toml(path), SCHEMA)
+    f = cfg["fleet"]
+    if len(f["starts"]) != len(f["goals"]):
+        raise ValueError(
+            f"fleet.starts and fleet.goals must list the same number of UAVs, "
+            f"got {len(f['starts'])} and {len(f['goals'])}"
+        )
+    if f["v_min"] > f["v_max"]:
+        raise ValueError(f"fleet.v_min must be <= fleet.v_max, got {f['v_min']} > {f['v_max']}")
+    o = cfg["obstacles"]
+    if (o["centers"] is None) != (o["radii"] is None):
+        raise ValueError("obstacles.centers and obstacles.radii must be given together")
+    if o["centers"] is not None:
+        for k, c in enumerate(o["centers"]):
+            ok = isinstance(c, list) and len(c) == 2
+            ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in c)
+            if not ok or not all(math.isfinite(v) for v in c):
+                raise ValueError(f"obstacles.centers[{k}] must be [x, y] (2 numbers), got {c!r}")
+        if len(o["centers"]) != len(o["radii"]):
+            raise ValueError(
+                f"obstacles.centers and obstacles.radii must have the same length, "
+                f"got {len(o['centers'])} and {len(o['radii'])}"
+            )
+        if any(r < 0 for r in o["radii"]):
+            raise ValueError(f"obstacles.radii must be non-negative, got {o['radii']!r}")
+    return cfg
+
+
+def plan_from_config(cfg: dict):
+    """Run :func:`phjax.plan_fleet` on a checked config."""
+    import jax
+
+    from phjax.fleet import plan_fleet
+
+    f, o, opt = cfg["fleet"], cfg["obstacles"], cfg["optimizer"]
+    obstacles = None if o["centers"] is None else (o["centers"], o["radii"])
+    return plan_fleet(
+        f["starts"], f["goals"], kappa_max=f["kappa_max"], safety_radius=f["safety_radius"],
+        v_min=f["v_min"], v_max=f["v_max"], mode=f["mode"], obstacles=obstacles,
+        key=jax.random.PRNGKey(opt["seed"]), lam1=f["lam1"], lam2=f["lam2"], n_pop=opt["n_pop"],
+        n_gen=opt["n_gen"], variant=opt["variant"], n_samples=opt["n_samples"],
+        n_check=opt["n_check"],
+    )
+
+
+def _f(x) -> float | None:
+    v = float(x)
+    return v if math.isfinite(v) else None
+
+
+def summary(result, n_times: int = 101) -> dict:
+    """JSON-ready dict: fleet figures and per-UAV time-stamped samples (non-finite -> null)."""
+    import numpy as np
+
+    from phjax.fleet import fleet_states
+
+    ev = result.evaluation
+    m = int(result.start.shape[0])
+    uavs = []
+    for i in range(m):
+        t_i = np.linspace(0.0, float(ev.arrival_time[i]), n_times)
+        st = fleet_states(result, t_i)
+        uavs.append({
+            "index": i,
+            "start": [float(v) for v in np.asarray(result.start[i])],
+            "goal": [float(v) for v in np.asarray(result.goal[i])],
+            "eps": [float(v) for v in np.asarray(result.eps[i])],
+            "branch": int(ev.branch[i]),
+            "length_m": _f(ev.length[i]),
+            "max_curvature": _f(ev.max_curvature[i]),
+            "energy": _f(ev.energy[i]),
+            "J": _f(ev.J[i]),
+            "speed_mps": _f(ev.speed[i]),
+            "arrival_time_s": _f(ev.arrival_time[i]),
+            "curvature_ok": bool(ev.curvature_ok[i]),
+            "obstacle_clearance_m": _f(ev.obstacle_clearance[i]),
+            "samples": {
+                "t_s": [float(v) for v in t_i],
+                "x_m": [float(v) for v in np.asarray(st.xy[i, :, 0])],
+                "y_m": [float(v) for v in np.asarray(st.xy[i, :, 1])],
+                "heading_rad": [float(v) for v in np.asarray(st.heading[i])],
+                "curvature": [float(v) for v in np.asarray(st.curvature[i])],
+            },
+        })
+    return {
+        "mode": result.mode,
+        "n_uavs": m,
+        "feasible": bool(result.feasible),
+        "constraints": {
+            "curvature_ok": bool(np.all(np.asarray(ev.curvature_ok))),
+            "separation_ok": bool(ev.separation_ok),
+            "obstacle_ok": bool(ev.obstacle_ok),
+            "timing_ok": bool(ev.timing_ok),
+        },
+        "cost": _f(result.cost),
+        "common_arrival_time_s": _f(ev.common_time) if result.mode == "simultaneous" else None,
+        "safety_radius_m": float(result.params.safety_radius),
+        "kappa_max": float(result.params.kappa_max),
+        "v_min_mps": float(result.params.v_min),
+        "v_max_mps": float(result.params.v_max),
+        "min_separation_m": _f(result.min_separation),
+        "min_separation_bound_m": _f(result.min_separation_bound),
+        "closest_pair": [int(v) for v in np.asarray(result.closest_pair)],
+        "n_evals": int(result.n_evals),
+        "uavs": uavs,
+    }
+
+
+def run(args) -> int:
+    cfg = load(args.config)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = plan_from_config(cfg)
+    data = summary(result, cfg["output"]["n_times"])
+    (out / "fleet.json").write_text(json.dumps(data, indent=1))
+
+    import matplotlib.pyplot as plt
+
+    from phjax.plot import fleet as fplot
+
+    fig = fplot.paths(result)
+    fig.savefig(out / "fleet.png", dpi=100)
+    plt.close(fig)
+    if cfg["output"]["gif"] and not args.no_gif:
+        fplot.animate(result, out / "fleet.gif", frames=cfg["output"]["frames"])
+    status = "feasible" if data["feasible"] else "INFEASIBLE"
+    print(
+        f"fleet of {data['n_uavs']} ({data['mode']}): {status}, cost {data['cost']:.4g}, "
+        f"min separation {data['min_separation_m']} m (certified >= "
+        f"{data['min_separation_bound_m']} m, need {2 * data['safety_radius_m']} m); wrote {out}"
+    )
+    return 0 if data["feasible"] else 1

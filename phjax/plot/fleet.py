@@ -1,0 +1,112 @@
+"""Figures for :func:`phjax.plan_fleet`: the fleet's paths and separation, and a small GIF animation."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
+
+__all__ = ["fleet_samples", "paths", "animate"]
+
+
+def fleet_samples(result, n_times: int = 201):
+    """Common times ``(n_times,)``, positions ``(M, n_times, 2)`` and all pairwise distances.
+
+    Returns:
+      ``(times, xy, dist)`` with ``dist`` of shape ``(M, M, n_times)`` (``inf`` on the diagonal).
+    """
+    from phjax.fleet import fleet_states
+
+    t_end = float(np.max(np.asarray(result.evaluation.arrival_time)))
+    times = np.linspace(0.0, t_end, n_times)
+    xy = np.asarray(fleet_states(result, times).xy)
+    diff = xy[:, None] - xy[None, :]
+    dist = np.linalg.norm(diff, axis=-1)
+    m = xy.shape[0]
+    dist[np.arange(m), np.arange(m)] = np.inf
+    return times, xy, dist
+
+
+def _draw_scene(ax, result, xy):
+    m = xy.shape[0]
+    colors = plt.cm.tab10(np.arange(m) % 10)
+    for c, r in zip(np.asarray(result.centers), np.asarray(result.radii)):
+        ax.add_patch(Circle(c, r, color="0.6", alpha=0.5, lw=0))
+    for i in range(m):
+        ax.plot(xy[i, :, 0], xy[i, :, 1], color=colors[i], lw=1.2, label=f"UAV {i}")
+        s, g = np.asarray(result.start)[i], np.asarray(result.goal)[i]
+        ax.plot(*s[:2], "o", color=colors[i], ms=4)
+        ax.plot(*g[:2], "s", color=colors[i], ms=4)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return colors
+
+
+def paths(result, n_times: int = 201):
+    """Paths with safety circles at the closest-approach instant, and separation against time.
+
+    Left: every UAV's path (start o, goal square), static obstacles (grey) and the safety circles
+    (radius ``R_s``) of all UAVs at the time the closest pair is closest.  Right: the smallest
+    pairwise distance over time, with the limit ``2 R_s``.
+
+    Returns:
+      matplotlib ``Figure``.
+    """
+    times, xy, dist = fleet_samples(result, n_times)
+    rs = float(np.asarray(result.params.safety_radius))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4.5))
+    colors = _draw_scene(ax, result, xy)
+    dmin_t = dist.min(axis=(0, 1)) if xy.shape[0] > 1 else np.full_like(times, np.inf)
+    k = int(np.argmin(dmin_t))
+    for i in range(xy.shape[0]):
+        ax.add_patch(Circle(xy[i, k], rs, fill=False, color=colors[i], lw=0.8))
+    status = "feasible" if bool(result.feasible) else "INFEASIBLE"
+    ax.set_title(f"{xy.shape[0]} UAVs, {result.mode} arrival ({status})")
+    if xy.shape[0] <= 10:
+        ax.legend(fontsize=7, loc="best")
+    ax2.plot(times, dmin_t, label="min pairwise distance")
+    ax2.axhline(2 * rs, color="r", ls="--", label="2 R_s")
+    ax2.axvline(times[k], color="0.5", lw=0.6)
+    ax2.set_xlabel("time (s)")
+    ax2.set_ylabel("distance (m)")
+    bound = float(np.asarray(result.min_separation_bound))
+    ax2.set_title(f"certified min separation {bound:.2f} m")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def animate(result, path, frames: int = 40, fps: int = 10, dpi: int = 60):
+    """Write a small GIF of the fleet flying (matplotlib ``PillowWriter``); returns ``path``.
+
+    Each frame shows the paths, the UAVs' current positions and their safety circles.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    times, xy, _ = fleet_samples(result, frames)
+    rs = float(np.asarray(result.params.safety_radius))
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    colors = _draw_scene(ax, result, xy)
+    dots = [ax.plot([], [], "o", color=colors[i], ms=3)[0] for i in range(xy.shape[0])]
+    rings = [
+        ax.add_patch(Circle(xy[i, 0], rs, fill=False, color=colors[i], lw=0.8))
+        for i in range(xy.shape[0])
+    ]
+    title = ax.set_title("")
+
+    def update(k):
+        for i, (d, r) in enumerate(zip(dots, rings)):
+            d.set_data([xy[i, k, 0]], [xy[i, k, 1]])
+            r.center = tuple(xy[i, k])
+        title.set_text(f"t = {times[k]:.1f} s")
+        return [*dots, *rings, title]
+
+    anim = FuncAnimation(fig, update, frames=len(times), blit=False)
+    anim.save(str(path), writer=PillowWriter(fps=fps), dpi=dpi)
+    plt.close(fig)
+    return path
