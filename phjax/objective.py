@@ -169,29 +169,29 @@ def fitness_function(start, goal, params: ObjectiveParams, constraint=None) -> C
 def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_factor: float = 2.0):
     r"""The vaccine from system information (Sec. 2.3, 6)): raise ``eps`` at a violating end.
 
-    For an infeasible candidate, take its branch of smallest unconstrained ``J`` and the curvature
-    at its two ends.  The end curvature of a PH quintic falls as the tangent leg grows (roughly
-    :math:`|\kappa(0)| \propto 1/\varepsilon_0^2` for a fixed turn), so where
-    :math:`|\kappa_{end}| > \kappa_{max}` the vaccine scales that end's ``eps`` by
-    :math:`\min(\sqrt{|\kappa_{end}|/\kappa_{max}},\ \text{max\_factor})` and clips to the box.
-    Feasible candidates and non-violating ends are left unchanged, so a vaccinated ``eps`` is
-    never smaller than the original (tested).
+    The curvature at each end of each of the four branches is a closed form of the curve's
+    coefficients (no search), so it is cheap system information.  When **every** branch has
+    :math:`|\kappa| > \kappa_{max}` at the start (end), the candidate is certainly infeasible and
+    the end curvature of a PH quintic falls as its tangent leg grows (roughly
+    :math:`|\kappa(0)| \propto 1/\varepsilon_0^2` for a fixed turn), so the vaccine scales
+    ``eps0`` (``eps1``) by :math:`\min(\sqrt{\min_b|\kappa_b|/\kappa_{max}},\ \text{max\_factor})`
+    and clips to the box.  Other genes are left unchanged, so a vaccinated ``eps`` is never
+    smaller than the original (tested).
 
     Returns:
       ``vaccine(eps (n, 2)) -> eps' (n, 2)``.
     """
 
     def vaccine(eps):
-        ev = branch_objective(start, goal, eps, params)
-        feasible = jnp.any(ev.feasible, axis=-1)
-        b = jnp.argmin(ev.raw, axis=-1)
-        c = ph.take_branch(ev.curves, b)
+        st = jnp.asarray(start, eps.dtype)
+        gl = jnp.asarray(goal, eps.dtype)
+        curves = ph._from_poses(st, gl, eps[..., 0], eps[..., 1])
         t = jnp.asarray([0.0, 1.0], eps.dtype)
-        k_end = jnp.abs(ph.curvature(c, t))  # (n, 2): kappa(0), kappa(1)
+        k_end = jnp.abs(ph.curvature(curves, t))  # (n, 4, 2): branches x (kappa(0), kappa(1))
         k_end = jnp.where(jnp.isfinite(k_end), k_end, 0.0)
-        kmax = jnp.asarray(params.kappa_max, eps.dtype)
-        factor = jnp.clip(jnp.sqrt(k_end / kmax), 1.0, max_factor)
-        factor = jnp.where(feasible[..., None], 1.0, factor)
+        k_min = jnp.min(k_end, axis=-2)  # (n, 2): the most lenient branch at each end
+        kmax = jnp.asarray(params.kappa_max, eps.dtype)[..., None]
+        factor = jnp.clip(jnp.sqrt(k_min / kmax), 1.0, max_factor)
         return jnp.clip(eps * factor, lower, upper)
 
     return vaccine

@@ -1,0 +1,202 @@
+r"""Single-UAV planning: the improved EDA (:mod:`phjax.eda`) on the objective.
+
+For a start and goal pose, search the tangent lengths :math:`(\varepsilon_0, \varepsilon_1)` in
+the paper's box :math:`[d/15, 2d/3]^2` (Sec. 2.3, 2)) that minimise
+:math:`J = \lambda_1 s + \lambda_2 E` (eq. 19) subject to :math:`\max|\kappa| \le \kappa_{max}`,
+with the boundary-curvature vaccine (Sec. 2.3, 6)).  One compiled call plans a whole batch of
+problems (``vmap`` over problems and keys), and the same key gives the same plan bit for bit.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from phjax import _validate as V
+from phjax import eda, ph
+from phjax import objective as obj
+
+__all__ = ["PlanResult", "plan", "plan_one"]
+
+
+class PlanResult(NamedTuple):
+    """Result of :func:`plan`; every field has the problems' batch shape ``B`` in front.
+
+    Attributes:
+      eps: ``B + (2,)`` optimised tangent lengths ``(eps0, eps1)`` (control-polygon legs).
+      curve: :class:`phjax.PHQuintic` with batch ``B``: the chosen branch for ``eps``.
+      branch: ``B`` index of that branch in :data:`phjax.ph.BRANCHES`.
+      J: ``B`` objective ``lam1 s + lam2 E`` recomputed from ``eps`` (``inf`` when infeasible).
+      length, max_curvature, energy: ``B`` measures of ``curve`` (reported also when infeasible).
+      feasible: ``B`` bool: a branch with ``max |kappa| <= kappa_max`` (and ``constraint``) exists.
+      history_f: ``B + (n_gen + 1,)`` best ``J`` after initialisation and after each generation.
+      history_x: ``B + (n_gen + 1, n_pop, 2)`` the population of each generation.
+      n_evals: ``B`` fitness evaluations spent.
+      start, goal: ``B + (3,)`` the poses.  objective: the :class:`ObjectiveParams` used.
+    """
+
+    eps: jax.Array
+    curve: ph.PHQuintic
+    branch: jax.Array
+    J: jax.Array
+    length: jax.Array
+    max_curvature: jax.Array
+    energy: jax.Array
+    feasible: jax.Array
+    history_f: jax.Array
+    history_x: jax.Array
+    n_evals: jax.Array
+    start: jax.Array
+    goal: jax.Array
+    objective: obj.ObjectiveParams
+
+
+def plan_one(
+    start,
+    goal,
+    key,
+    objective: obj.ObjectiveParams,
+    params: eda.EDAParams,
+    *,
+    n_pop: int = 10,
+    n_gen: int = 10,
+    n_intervals: int = 10,
+    stall: int | None = None,
+    variant: str = "paper",
+    n_local: int | None = None,
+    vaccine: bool = True,
+    constraint=None,
+    bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH),
+) -> PlanResult:
+    """Plan one problem (``start``, ``goal`` of shape ``(3,)``); unchecked and traceable.
+
+    :func:`plan` validates its input and vmaps this over the batch.
+    """
+    lower, upper = obj.eps_bounds(start, goal, *bounds)
+    fitness = obj.fitness_function(start, goal, objective, constraint)
+    vac = obj.boundary_vaccine(start, goal, objective, lower, upper) if vaccine else None
+    res = eda.minimize(
+        fitness, lower, upper, key, params, n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals,
+        stall=stall, vaccine=vac, variant=variant, n_local=n_local,
+    )  # fmt: skip
+    ev = obj.branch_objective(start, goal, res.x, objective, constraint)
+    J, feasible, branch, m = obj.candidate_fitness(start, goal, res.x, objective, constraint)
+    curve = ph.take_branch(ev.curves, branch)
+    feasible = feasible & res.feasible & (m.max_curvature <= objective.kappa_max)
+    return PlanResult(
+        res.x, curve, branch, jnp.where(feasible, J, jnp.inf), m.length, m.max_curvature,
+        m.energy, feasible, res.history_f, res.history_x, res.n_evals, start, goal, objective,
+    )  # fmt: skip
+
+
+_STATIC = ("n_pop", "n_gen", "n_intervals", "stall", "variant", "n_local", "vaccine", "bounds")
+
+
+@partial(jax.jit, static_argnames=_STATIC + ("constraint",))
+def _plan_flat(start, goal, keys, objective, params, **kw):
+    def one(s, g, k, o):
+        return plan_one(s, g, k, o, params, **kw)
+
+    return jax.vmap(one)(start, goal, keys, objective)
+
+
+def plan(
+    start,
+    goal,
+    kappa_max=0.02,
+    key=None,
+    params: eda.EDAParams | None = None,
+    *,
+    lam1=0.008,
+    lam2=40.0,
+    n_pop: int = 10,
+    n_gen: int = 10,
+    n_intervals: int = 10,
+    stall: int | None = None,
+    variant: str = "paper",
+    n_local: int | None = None,
+    vaccine: bool = True,
+    constraint=None,
+    bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH),
+) -> PlanResult:
+    r"""Plan curvature-constrained PH quintic paths from ``start`` to ``goal`` (improved EDA).
+
+    Minimises :math:`J = \lambda_1 s + \lambda_2 E` (eq. 19) over
+    :math:`\varepsilon \in [b_0 d, b_1 d]^2` (default ``[d/15, 2d/3]``, Sec. 2.3, 2)) subject to
+    :math:`\max|\kappa| \le \kappa_{max}`, each candidate scored by its best feasible branch
+    (:func:`phjax.objective.candidate_fitness`).  The whole batch is one compiled call.
+
+    Args:
+      start, goal: ``(..., 3)`` poses ``(x, y, heading rad)``; leading axes broadcast to ``B``.
+      kappa_max: curvature bound, scalar or broadcastable to ``B`` (> 0).
+      key: PRNG key (default ``jax.random.key(0)``); a single key is split over ``B``, or pass a
+        key array of shape ``B``.  The same key gives the same result bit for bit.
+      params: :class:`phjax.EDAParams` (paper defaults).
+      lam1, lam2: objective weights (>= 0; paper 0.008 and 40), scalars or broadcastable to ``B``.
+      n_pop, n_gen, n_intervals, stall, variant, n_local: see :func:`phjax.eda.minimize`.
+      vaccine: use the boundary-curvature vaccine (:func:`phjax.objective.boundary_vaccine`).
+      constraint: optional ``curves (..., 4) -> bool`` extra feasibility (e.g. obstacles).
+      bounds: the box as fractions of ``d = |p_s p_f|``.
+
+    Returns:
+      :class:`PlanResult` with batch shape ``B``.  ``feasible=False`` when no candidate met the
+      constraints; a curve that violates ``kappa_max`` is never reported feasible.
+
+    Example:
+      >>> r = plan([0.0, 0.0, 0.5236], [200.0, 500.0, 3.927], kappa_max=0.02)
+      >>> bool(r.feasible), r.eps.shape
+      (True, (2,))
+    """
+    params = eda.EDAParams() if params is None else params
+    start = V.as_float_array("start", start)
+    goal = V.as_float_array("goal", goal, start.dtype)
+    dtype = start.dtype
+    for name, x in (("start", start), ("goal", goal)):
+        V.check_trailing(name, x, 3)
+        V.check_finite(name, x)
+    kappa_max = V.as_float_array("kappa_max", kappa_max, dtype)
+    lam1 = V.as_float_array("lam1", lam1, dtype)
+    lam2 = V.as_float_array("lam2", lam2, dtype)
+    V.check_positive("kappa_max", kappa_max)
+    V.check_nonnegative("lam1", lam1)
+    V.check_nonnegative("lam2", lam2)
+    b0, b1 = (float(b) for b in bounds)
+    if not (0 < b0 < b1 and np.isfinite(b1)):
+        raise ValueError(f"bounds must satisfy 0 < bounds[0] < bounds[1], got {bounds!r}")
+    eda._check(jnp.zeros(2), jnp.ones(2), params, n_pop, n_gen, n_intervals, stall, variant,
+               n_local)  # fmt: skip
+    if V.is_concrete(start) and V.is_concrete(goal):
+        same = np.all(np.asarray(start)[..., :2] == np.asarray(goal)[..., :2], axis=-1)
+        if np.any(same):
+            both = np.asarray(start)[..., :2][same]
+            raise ValueError(f"start and goal positions must differ, both are {both}")
+
+    batch = np.broadcast_shapes(
+        start.shape[:-1], goal.shape[:-1], kappa_max.shape, lam1.shape, lam2.shape
+    )
+    size = int(np.prod(batch)) if batch else 1
+    if key is None:
+        key = jax.random.key(0)
+    key = jnp.asarray(key) if not isinstance(key, jax.Array) else key
+    typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+    key_shape = key.shape if typed else key.shape[:-1]
+    if key_shape == ():
+        keys = key[None] if batch == () else jax.random.split(key, size)
+    elif tuple(key_shape) == tuple(batch):
+        keys = key.reshape((size,) + (() if typed else key.shape[-1:]))
+    else:
+        raise ValueError(f"key must be one key or a key array of shape {batch}, got {key_shape}")
+
+    flat = lambda x, tail: jnp.broadcast_to(x, batch + tail).reshape((size,) + tail)  # noqa: E731
+    objective = obj.ObjectiveParams(flat(lam1, ()), flat(lam2, ()), flat(kappa_max, ()))
+    params = eda.EDAParams(*(jnp.asarray(p, dtype) for p in params))
+    out = _plan_flat(
+        flat(start, (3,)), flat(goal, (3,)), keys, objective, params,
+        n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals, stall=stall, variant=variant,
+        n_local=n_local, vaccine=bool(vaccine), constraint=constraint, bounds=(b0, b1),
+    )  # fmt: skip
+    return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)
