@@ -24,7 +24,7 @@ that minimises any of them never picks it.  Outside ``jit`` the same inputs rais
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cache, partial
 from typing import NamedTuple
 
 import jax
@@ -131,10 +131,13 @@ def _csqrt(z):
 
 
 def _float_dtype(*xs):
-    dt = jnp.result_type(*[jnp.asarray(x).dtype for x in xs])
-    if not jnp.issubdtype(dt, jnp.floating):
-        dt = jnp.result_type(float)
-    return dt
+    """Common floating dtype of the inputs; integer/bool/list inputs count as the default float."""
+    dts = []
+    for x in xs:
+        dt = getattr(x, "dtype", None)
+        if dt is not None and jnp.issubdtype(dt, jnp.floating):
+            dts.append(dt)
+    return jnp.result_type(*dts) if dts else jnp.result_type(float)
 
 
 def hermite(p0, p5, d0, d1) -> PHQuintic:
@@ -179,6 +182,7 @@ def hermite(p0, p5, d0, d1) -> PHQuintic:
     return _hermite(p0, p5, d0, d1)
 
 
+@jax.jit
 def _hermite(p0, p5, d0, d1) -> PHQuintic:
     p0, p5, d0, d1 = jnp.broadcast_arrays(p0, p5, d0, d1)
     finite = jnp.all(jnp.isfinite(jnp.stack([p0, p5, d0, d1])), axis=(0, -1))
@@ -250,6 +254,7 @@ def from_poses(start, goal, eps0, eps1) -> PHQuintic:
     return _from_poses(start, goal, eps0, eps1)
 
 
+@jax.jit
 def _from_poses(start, goal, eps0, eps1) -> PHQuintic:
     """Unchecked :func:`from_poses`; ``eps`` <= 0 or non-finite gives ``valid=False``."""
     ts, tf = start[..., 2], goal[..., 2]
@@ -340,6 +345,7 @@ def _inf_if_invalid(c: PHQuintic, x):
 # points and derivatives
 
 
+@jax.jit
 def control_points(c: PHQuintic) -> jax.Array:
     r"""Bezier control points ``(..., 6, 2)`` of the quintic (Farouki 2008 eq. 17.6).
 
@@ -360,6 +366,7 @@ def _as_t(c: PHQuintic, t):
     return t, _expand(c, t.ndim)
 
 
+@jax.jit
 def evaluate(c: PHQuintic, t) -> jax.Array:
     """Points ``r(t)``, shape ``batch + t.shape + (2,)`` (outer product over ``t``).
 
@@ -377,6 +384,7 @@ def _w_at(c: PHQuintic, t):
     return c.w0 * b0[..., None] + c.w1 * b1[..., None] + c.w2 * b2[..., None]
 
 
+@jax.jit
 def hodograph(c: PHQuintic, t) -> jax.Array:
     """Derivatives ``r'(t) = w(t)^2``, shape ``batch + t.shape + (2,)``."""
     t, ce = _as_t(c, t)
@@ -384,6 +392,7 @@ def hodograph(c: PHQuintic, t) -> jax.Array:
     return jnp.where(ce.valid[..., None], h, jnp.nan)
 
 
+@jax.jit
 def speed(c: PHQuintic, t) -> jax.Array:
     """Parametric speed ``sigma(t) = |r'(t)| = u(t)^2 + v(t)^2``, shape ``batch + t.shape``."""
     t, ce = _as_t(c, t)
@@ -391,12 +400,14 @@ def speed(c: PHQuintic, t) -> jax.Array:
     return jnp.where(ce.valid, w[..., 0] ** 2 + w[..., 1] ** 2, jnp.nan)
 
 
+@jax.jit
 def tangent_angle(c: PHQuintic, t) -> jax.Array:
     """Heading ``atan2(y', x')`` of the tangent at ``t`` (radians, in (-pi, pi])."""
     h = hodograph(c, t)
     return jnp.arctan2(h[..., 1], h[..., 0])
 
 
+@jax.jit
 def curvature(c: PHQuintic, t) -> jax.Array:
     r"""Signed curvature ``kappa(t) = 2 (u v' - u' v) / (u^2 + v^2)^2`` (paper eq. 18).
 
@@ -415,6 +426,7 @@ def curvature(c: PHQuintic, t) -> jax.Array:
 # arc length
 
 
+@jax.jit
 def arc_length(c: PHQuintic) -> jax.Array:
     r"""Total arc length, exactly: :math:`S = (\sigma_0 + \dots + \sigma_4)/5` (Farouki 2008 eq. 17.15)."""
     s0, s1, s2, s3, s4 = _sigma_bernstein(c)
@@ -432,6 +444,7 @@ def _cumulative_bernstein(c: PHQuintic):
     return jnp.stack(out, axis=-1)
 
 
+@jax.jit
 def arc_length_at(c: PHQuintic, t) -> jax.Array:
     """Cumulative arc length ``s(t)``, a quintic polynomial; shape ``batch + t.shape``."""
     t, ce = _as_t(c, t)
@@ -440,6 +453,7 @@ def arc_length_at(c: PHQuintic, t) -> jax.Array:
     return jnp.where(ce.valid, s, jnp.nan)
 
 
+@partial(jax.jit, static_argnames=("iterations",))
 def param_at_length(c: PHQuintic, s, iterations: int = 24) -> jax.Array:
     """Parameter ``t`` with ``s(t) = s``: the inverse of :func:`arc_length_at`.
 
@@ -469,7 +483,7 @@ def param_at_length(c: PHQuintic, s, iterations: int = 24) -> jax.Array:
         lo = jnp.where(f < 0, t, lo)
         hi = jnp.where(f >= 0, t, hi)
         tn = t - f / jnp.where(df > 0, df, 1.0)
-        ok = (df > 0) & (tn > lo) & (tn < hi)
+        ok = (df > 0) & (tn >= lo) & (tn <= hi)
         return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
 
     t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi))
@@ -530,7 +544,7 @@ def _refine_max(n, s, t0, lo, hi, iterations):
         lo = jnp.where(g > 0, t, lo)
         hi = jnp.where(g <= 0, t, hi)
         tn = t - g / jnp.where(dg < 0, dg, -1.0)
-        ok = (dg < 0) & (tn > lo) & (tn < hi)
+        ok = (dg < 0) & (tn >= lo) & (tn <= hi)
         return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
 
     t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi), unroll=True)
@@ -579,7 +593,7 @@ def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, i
         fj = _abs_kappa(ex(n), ex(s), tj)
         best = jnp.maximum(best, jnp.max(fj, axis=-1))
         j = jnp.argmax(fj, axis=-1)[..., None]
-        take = lambda k: jnp.take_along_axis(tj, jnp.clip(k, 0, local - 1), -1)  # noqa: E731
+        take = lambda k, tj=tj: jnp.take_along_axis(tj, jnp.clip(k, 0, local - 1), -1)  # noqa: E731
         starts.append(take(j))
         los.append(jnp.where(j == 0, 0.0, take(j - 1)))
         his.append(jnp.where(j == local - 1, 1.0, take(j + 1)))
@@ -588,6 +602,7 @@ def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, i
     return jnp.maximum(best, jnp.max(_abs_kappa(ex(n), ex(s), t), axis=-1))
 
 
+@partial(jax.jit, static_argnames=("samples",))
 def max_curvature(c: PHQuintic, samples: int = DEFAULT_CURVATURE_SAMPLES) -> jax.Array:
     r"""Maximum of ``|kappa(t)|`` over ``t in [0, 1]``.
 
@@ -603,7 +618,7 @@ def max_curvature(c: PHQuintic, samples: int = DEFAULT_CURVATURE_SAMPLES) -> jax
     return _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _gauss_legendre(panels: int, nodes: int):
     x, w = np.polynomial.legendre.leggauss(nodes)
     edges = np.linspace(0.0, 1.0, panels + 1)
@@ -644,6 +659,7 @@ def _energy(c, n, s, dtype, panels: int, nodes: int):
     return total
 
 
+@partial(jax.jit, static_argnames=("panels", "nodes"))
 def bending_energy(
     c: PHQuintic, panels: int = DEFAULT_ENERGY_PANELS, nodes: int = DEFAULT_ENERGY_NODES
 ) -> jax.Array:
@@ -698,6 +714,7 @@ def _rotation(c: PHQuintic, n):
     return total / jnp.pi
 
 
+@jax.jit
 def rotation_index(c: PHQuintic) -> jax.Array:
     r"""Absolute rotation index :math:`R_{abs} = \frac{1}{2\pi}\int |\kappa| ds`, in closed form.
 
@@ -710,6 +727,7 @@ def rotation_index(c: PHQuintic) -> jax.Array:
     return _inf_if_invalid(c, _rotation(c, n))
 
 
+@partial(jax.jit, static_argnames=("samples", "panels", "nodes"))
 def metrics(
     c: PHQuintic,
     samples: int = DEFAULT_CURVATURE_SAMPLES,
