@@ -372,10 +372,22 @@ class FleetResult(NamedTuple):
         return self.evaluation.arrival_time
 
 
+_state_at_time = jax.jit(timing.state_at_time)
+
+
+@jax.jit
+def _per_uav_states(curves, speed, times):
+    """States at per-UAV times ``(M, K)`` (row ``i`` for UAV ``i``)."""
+    return jax.vmap(timing.state_at_time)(curves, speed, times)
+
+
 def fleet_states(result: FleetResult, times) -> timing.FlightState:
-    """Flight states of all UAVs at common ``times``: fields ``(M, len(times))`` (``xy`` adds 2)."""
+    """Flight states of all UAVs at common ``times``: fields ``(M, len(times))`` (``xy`` adds 2).
+
+    Times past a UAV's arrival hold its goal state.  Compiled once per ``times`` shape.
+    """
     times = jnp.asarray(times, result.curves.dtype)
-    return timing.state_at_time(result.curves, result.evaluation.speed, times)
+    return _state_at_time(result.curves, result.evaluation.speed, times)
 
 
 def _eda_minimize():

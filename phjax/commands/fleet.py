@@ -133,10 +133,21 @@ def plan_from_config(cfg: dict):
     f, o, opt = cfg["fleet"], cfg["obstacles"], cfg["optimizer"]
     obstacles = None if o["centers"] is None else (o["centers"], o["radii"])
     return plan_fleet(
-        f["starts"], f["goals"], kappa_max=f["kappa_max"], safety_radius=f["safety_radius"],
-        v_min=f["v_min"], v_max=f["v_max"], mode=f["mode"], obstacles=obstacles,
-        key=jax.random.PRNGKey(opt["seed"]), lam1=f["lam1"], lam2=f["lam2"], n_pop=opt["n_pop"],
-        n_gen=opt["n_gen"], variant=opt["variant"], n_samples=opt["n_samples"],
+        f["starts"],
+        f["goals"],
+        kappa_max=f["kappa_max"],
+        safety_radius=f["safety_radius"],
+        v_min=f["v_min"],
+        v_max=f["v_max"],
+        mode=f["mode"],
+        obstacles=obstacles,
+        key=jax.random.PRNGKey(opt["seed"]),
+        lam1=f["lam1"],
+        lam2=f["lam2"],
+        n_pop=opt["n_pop"],
+        n_gen=opt["n_gen"],
+        variant=opt["variant"],
+        n_samples=opt["n_samples"],
         n_check=opt["n_check"],
     )
 
@@ -148,38 +159,46 @@ def _f(x) -> float | None:
 
 def summary(result, n_times: int = 101) -> dict:
     """JSON-ready dict: fleet figures and per-UAV time-stamped samples (non-finite -> null)."""
+    import jax
+    import jax.numpy as jnp
     import numpy as np
 
-    from phjax.fleet import fleet_states
+    from phjax.fleet import _per_uav_states
 
     ev = result.evaluation
     m = int(result.start.shape[0])
     uavs = []
+    # per-UAV time stamps t_i = T_i * u on a common u grid: one batched, compiled call
+    u = np.linspace(0.0, 1.0, n_times)
+    t_all = np.asarray(ev.arrival_time)[:, None] * u[None, :]
+    st_all = _per_uav_states(result.curves, ev.speed, jnp.asarray(t_all, result.curves.dtype))
     for i in range(m):
-        t_i = np.linspace(0.0, float(ev.arrival_time[i]), n_times)
-        st = fleet_states(result, t_i)
-        uavs.append({
-            "index": i,
-            "start": [float(v) for v in np.asarray(result.start[i])],
-            "goal": [float(v) for v in np.asarray(result.goal[i])],
-            "eps": [float(v) for v in np.asarray(result.eps[i])],
-            "branch": int(ev.branch[i]),
-            "length_m": _f(ev.length[i]),
-            "max_curvature": _f(ev.max_curvature[i]),
-            "energy": _f(ev.energy[i]),
-            "J": _f(ev.J[i]),
-            "speed_mps": _f(ev.speed[i]),
-            "arrival_time_s": _f(ev.arrival_time[i]),
-            "curvature_ok": bool(ev.curvature_ok[i]),
-            "obstacle_clearance_m": _f(ev.obstacle_clearance[i]),
-            "samples": {
-                "t_s": [float(v) for v in t_i],
-                "x_m": [float(v) for v in np.asarray(st.xy[i, :, 0])],
-                "y_m": [float(v) for v in np.asarray(st.xy[i, :, 1])],
-                "heading_rad": [float(v) for v in np.asarray(st.heading[i])],
-                "curvature": [float(v) for v in np.asarray(st.curvature[i])],
-            },
-        })
+        t_i = t_all[i]
+        st = jax.tree.map(lambda a, i=i: a[i][None], st_all)
+        uavs.append(
+            {
+                "index": i,
+                "start": [float(v) for v in np.asarray(result.start[i])],
+                "goal": [float(v) for v in np.asarray(result.goal[i])],
+                "eps": [float(v) for v in np.asarray(result.eps[i])],
+                "branch": int(ev.branch[i]),
+                "length_m": _f(ev.length[i]),
+                "max_curvature": _f(ev.max_curvature[i]),
+                "energy": _f(ev.energy[i]),
+                "J": _f(ev.J[i]),
+                "speed_mps": _f(ev.speed[i]),
+                "arrival_time_s": _f(ev.arrival_time[i]),
+                "curvature_ok": bool(ev.curvature_ok[i]),
+                "obstacle_clearance_m": _f(ev.obstacle_clearance[i]),
+                "samples": {
+                    "t_s": [float(v) for v in t_i],
+                    "x_m": [float(v) for v in np.asarray(st.xy[0, :, 0])],
+                    "y_m": [float(v) for v in np.asarray(st.xy[0, :, 1])],
+                    "heading_rad": [float(v) for v in np.asarray(st.heading[0])],
+                    "curvature": [float(v) for v in np.asarray(st.curvature[0])],
+                },
+            }
+        )
     return {
         "mode": result.mode,
         "n_uavs": m,

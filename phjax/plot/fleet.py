@@ -1,4 +1,4 @@
-"""Figures for :func:`phjax.plan_fleet`: the fleet's paths and separation, and a small GIF animation."""
+"""Figures for :func:`phjax.plan_fleet`: paths, separation over time, and a small GIF."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def fleet_samples(result, n_times: int = 201):
 def _draw_scene(ax, result, xy):
     m = xy.shape[0]
     colors = plt.cm.tab10(np.arange(m) % 10)
-    for c, r in zip(np.asarray(result.centers), np.asarray(result.radii)):
+    for c, r in zip(np.asarray(result.centers), np.asarray(result.radii), strict=True):
         ax.add_patch(Circle(c, r, color="0.6", alpha=0.5, lw=0))
     for i in range(m):
         ax.plot(xy[i, :, 0], xy[i, :, 1], color=colors[i], lw=1.2, label=f"UAV {i}")
@@ -100,7 +100,7 @@ def animate(result, path, frames: int = 40, fps: int = 10, dpi: int = 60):
     title = ax.set_title("")
 
     def update(k):
-        for i, (d, r) in enumerate(zip(dots, rings)):
+        for i, (d, r) in enumerate(zip(dots, rings, strict=True)):
             d.set_data([xy[i, k, 0]], [xy[i, k, 1]])
             r.center = tuple(xy[i, k])
         title.set_text(f"t = {times[k]:.1f} s")
