@@ -1,0 +1,220 @@
+"""The improved EDA (Sec. 2.3): each operator on its own, then the loop (determinism, vmap,
+elitism, stall stop, bad parameters)."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from phjax import eda
+
+KEY = jax.random.key(0)
+
+
+def sphere(x):
+    return jnp.sum((x - 0.3) ** 2, axis=-1)
+
+
+# ----------------------------------------------------------------------------- operators
+
+
+def test_logistic_map_range_and_coverage():
+    seq = np.asarray(eda.chaotic_sequence(KEY, (64,), 200, 3.6, jnp.float64))
+    assert seq.shape == (200, 64)
+    assert np.all(seq > 0) and np.all(seq <= 3.6 / 4 + 1e-12)
+    # after the transient the mu = 3.6 attractor is two bands, [c2, c4] and [c3, c1], with
+    # c1 = mu/4 and c_{k+1} = f(c_k): the paper's mu leaves the gap (c4, c3) = (0.600, 0.789)
+    f = lambda r: 3.6 * r * (1 - r)  # noqa: E731
+    c1 = 0.9
+    c2 = f(c1)
+    c3 = f(c2)
+    c4 = f(c3)
+    tail = seq[50:].ravel()
+    assert tail.min() >= c2 - 1e-9 and tail.max() <= c1 + 1e-9
+    assert not np.any((tail > c4 + 1e-6) & (tail < c3 - 1e-6))
+    for a, b in ((c2, c4), (c3, c1)):
+        hist, _ = np.histogram(tail, bins=10, range=(a, b))
+        assert np.count_nonzero(hist) == 10  # the iterates spread over each band
+    # not periodic: many distinct values per sequence
+    assert all(len(np.unique(np.round(seq[:, j], 9))) > 150 for j in range(8))
+    # mu = 4 covers (0, 1)
+    seq4 = np.asarray(eda.chaotic_sequence(KEY, (64,), 200, 4.0, jnp.float64))
+    assert seq4.max() > 0.99 and seq4.min() < 0.01
+    np.testing.assert_allclose(np.asarray(eda.logistic_map(0.5, 3.6)), 0.9)
+
+
+def test_chaotic_init_in_box_and_follows_map():
+    lo, hi = jnp.array([1.0, -2.0]), jnp.array([3.0, 6.0])
+    x = np.asarray(eda.chaotic_init(KEY, lo, hi, 50, 3.6))
+    assert x.shape == (50, 2)
+    assert np.all(x >= np.asarray(lo)) and np.all(x <= np.asarray(hi))
+    r = (x - np.asarray(lo)) / np.asarray(hi - lo)
+    np.testing.assert_allclose(r[1:], 3.6 * r[:-1] * (1 - r[:-1]), rtol=1e-10)  # eq. 20 per locus
+
+
+def test_elite_mask():
+    f = jnp.array([5.0, 1.0, jnp.inf, 3.0, 2.0, 4.0, 0.5, 7.0, 6.0, 8.0])
+    m = np.asarray(eda.elite_mask(f, 1 / 3))
+    np.testing.assert_array_equal(np.flatnonzero(m), [1, 3, 4, 6])  # ranks < 3.33
+    f2 = jnp.array([jnp.inf, jnp.inf, 1.0, jnp.inf])
+    np.testing.assert_array_equal(np.asarray(eda.elite_mask(f2, 0.75)), [False, False, True, False])
+    f3 = jnp.full((6,), jnp.inf)
+    assert int(np.sum(eda.elite_mask(f3, 1 / 3))) == 2  # none feasible: the first ranks
+
+
+def test_interval_probabilities_sum_to_one_and_count():
+    rng = np.random.default_rng(1)
+    x = jnp.asarray(rng.uniform(0, 1, (30, 3)))
+    w = jnp.asarray(rng.uniform(0, 1, 30) < 0.4)
+    lo, hi = jnp.zeros(3), jnp.ones(3)
+    p = np.asarray(eda.interval_probabilities(x, w, lo, hi, 7))
+    assert p.shape == (3, 7)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-12)
+    xs = np.asarray(x)[np.asarray(w)]
+    for j in range(3):
+        counts = np.histogram(xs[:, j], bins=7, range=(0, 1))[0]
+        np.testing.assert_allclose(p[j], counts / counts.sum())
+
+
+def test_sampling_follows_interval_model():
+    p = jnp.array([[0.0, 0.75, 0.0, 0.25], [1.0, 0.0, 0.0, 0.0]])
+    lo, hi = jnp.array([0.0, 10.0]), jnp.array([4.0, 14.0])
+    x = np.asarray(eda.sample_intervals(KEY, p, lo, hi, 20000))
+    k = np.floor(x[:, 0]).astype(int)
+    frac = np.bincount(k, minlength=4) / len(k)
+    np.testing.assert_allclose(frac, [0, 0.75, 0, 0.25], atol=0.015)
+    assert np.all((x[:, 1] >= 10) & (x[:, 1] < 11))
+
+
+def test_entropy_bounds():
+    n = 8
+    rng = np.random.default_rng(2)
+    p = rng.dirichlet(np.ones(n) * 0.3, size=50)
+    H = np.asarray(eda.interval_entropy(jnp.asarray(p)))
+    assert np.all(H >= 0) and np.all(H <= math.log(n) + 1e-12)
+    np.testing.assert_allclose(float(eda.interval_entropy(jnp.full((1, n), 1 / n))[0]), math.log(n))
+    assert float(eda.interval_entropy(jnp.eye(n)[:1])[0]) == 0.0
+
+
+def test_threshold_schedule():
+    t = jnp.arange(0, 11.0)
+    phi = np.asarray(eda.diversity_threshold(t, 10, 10, 0.8, 0.8))
+    np.testing.assert_allclose(phi, 0.8 * math.log(10) * np.exp(-0.8 * np.arange(11) / 10))
+    assert np.all(np.diff(phi) < 0)
+
+
+def test_chaos_substitution_touches_only_low_diversity_loci():
+    rng = np.random.default_rng(3)
+    x = jnp.asarray(rng.uniform(0, 1, (4000, 2)))
+    lo, hi = jnp.zeros(2), jnp.ones(2)
+    low = jnp.array([True, False])
+    new, rep = eda.chaos_substitution(KEY, x, low, lo, hi, 0.6, 0.5, 3.6)
+    new, rep, x = np.asarray(new), np.asarray(rep), np.asarray(x)
+    assert not rep[:, 1].any() and np.array_equal(new[:, 1], x[:, 1])
+    np.testing.assert_allclose(rep[:, 0].mean(), 0.3, atol=0.03)  # P_a * p_c
+    r = np.clip(x[rep[:, 0], 0], 1e-6, 1 - 1e-6)
+    np.testing.assert_allclose(new[rep[:, 0], 0], 3.6 * r * (1 - r), rtol=1e-12)
+
+
+def test_vaccinate_probability():
+    x = jnp.zeros((5000, 2))
+    v = np.asarray(eda.vaccinate(KEY, x, lambda z: z + 1.0, 0.6))
+    assert set(np.unique(v)) <= {0.0, 1.0}
+    np.testing.assert_allclose(v[:, 0].mean(), 0.6, atol=0.03)
+    assert np.array_equal(v[:, 0], v[:, 1])  # the whole individual is vaccinated
+    assert eda.vaccinate(KEY, x, None, 0.6) is x
+
+
+def test_gaussian_perturbation_scale_and_clip():
+    lo, hi = jnp.array([0.0, 0.0]), jnp.array([100.0, 1.0])
+    z = np.asarray(eda.gaussian_perturbation(KEY, jnp.array([50.0, 0.5]), 0.1, lo, hi, 20000))
+    np.testing.assert_allclose(z.std(axis=0), [10.0, 0.1], rtol=0.05)  # sigma x box width
+    z2 = np.asarray(eda.gaussian_perturbation(KEY, jnp.array([99.0, 0.99]), 0.1, lo, hi, 2000))
+    assert np.all(z2 <= np.asarray(hi)) and np.all(z2 >= np.asarray(lo))
+
+
+# ----------------------------------------------------------------------------- the loop
+
+
+@pytest.mark.parametrize("variant", eda.VARIANTS)
+def test_minimize_converges_and_elitism_never_worsens(variant):
+    lo, hi = jnp.zeros(2), jnp.ones(2)
+    r = eda.minimize(sphere, lo, hi, KEY, n_pop=10, n_gen=15, variant=variant)
+    h = np.asarray(r.history_f)
+    assert h.shape == (16,) and r.history_x.shape == (16, 10, 2)
+    assert np.all(np.diff(h) <= 0)
+    assert float(r.f) == h[-1] and bool(r.feasible)
+    np.testing.assert_allclose(float(sphere(r.x)), float(r.f))
+    assert float(r.f) < 1e-2
+    assert int(r.n_evals) == eda.evals_per_run(10, 15, variant)
+
+
+def test_works_for_higher_dimension():
+    lo, hi = jnp.zeros(6), jnp.ones(6)
+    r = eda.minimize(sphere, lo, hi, KEY, n_pop=20, n_gen=10)
+    assert r.x.shape == (6,) and float(r.f) < float(r.history_f[0])
+
+
+def test_determinism_bit_for_bit_and_jit():
+    lo, hi = jnp.zeros(2), jnp.ones(2)
+    run = jax.jit(lambda k: eda.minimize(sphere, lo, hi, k, n_gen=8))
+    a, b = run(jax.random.key(7)), run(jax.random.key(7))
+    for u, v in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        assert np.array_equal(np.asarray(u), np.asarray(v))
+    d = run(jax.random.key(8))
+    assert not np.array_equal(np.asarray(a.history_x), np.asarray(d.history_x))
+
+
+def test_vmap_over_keys_and_params_equals_loop():
+    lo, hi = jnp.zeros(2), jnp.ones(2)
+    keys = jax.random.split(KEY, 3)
+    sig = jnp.array([0.05, 0.1, 0.2])
+    vm = jax.jit(jax.vmap(lambda k, s: eda.minimize(sphere, lo, hi, k, eda.EDAParams(sigma=s))))
+    out = vm(keys, sig)
+    one = jax.jit(lambda k, s: eda.minimize(sphere, lo, hi, k, eda.EDAParams(sigma=s)))
+    for i in range(3):
+        ri = one(keys[i], sig[i])
+        np.testing.assert_allclose(np.asarray(out.history_f[i]), np.asarray(ri.history_f), rtol=1e-12)
+        np.testing.assert_allclose(np.asarray(out.x[i]), np.asarray(ri.x), rtol=1e-12)
+
+
+def test_stall_stop_freezes_state():
+    flat = lambda x: jnp.zeros(x.shape[:1])  # noqa: E731 - nothing ever improves
+    r = eda.minimize(flat, jnp.zeros(2), jnp.ones(2), KEY, n_pop=4, n_gen=10, stall=2)
+    assert int(r.n_gen) == 2
+    assert int(r.n_evals) == 4 + 2 * 5
+    assert np.array_equal(np.asarray(r.history_x[2]), np.asarray(r.history_x[-1]))
+
+
+def test_all_infeasible_reports_infeasible_without_nan():
+    inf = lambda x: jnp.full(x.shape[:1], jnp.inf)  # noqa: E731
+    r = eda.minimize(inf, jnp.zeros(2), jnp.ones(2), KEY, n_pop=5, n_gen=3)
+    assert not bool(r.feasible) and np.isposinf(float(r.f))
+    assert np.all(np.isfinite(np.asarray(r.history_x)))
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"n_pop": 1}, "n_pop"),
+        ({"n_gen": 0}, "n_gen"),
+        ({"n_intervals": 1}, "n_intervals"),
+        ({"stall": 0}, "stall"),
+        ({"variant": "fast"}, "variant"),
+        ({"params": eda.EDAParams(p_e=1.5)}, "p_e"),
+        ({"params": eda.EDAParams(sigma=-0.1)}, "sigma"),
+        ({"params": eda.EDAParams(A=1.2)}, "A"),
+        ({"params": eda.EDAParams(mu=5.0)}, "mu"),
+        ({"upper": jnp.array([1.0, 0.0])}, "bounds"),
+        ({"lower": jnp.zeros((0,)), "upper": jnp.zeros((0,))}, "lower"),
+        ({"lower": jnp.array([0.0, jnp.nan])}, "lower"),
+    ],
+)
+def test_bad_parameters_name_the_field(kwargs, field):
+    args = {"lower": jnp.zeros(2), "upper": jnp.ones(2)}
+    args.update(kwargs)
+    lower, upper = args.pop("lower"), args.pop("upper")
+    with pytest.raises(ValueError, match=field):
+        eda.minimize(sphere, lower, upper, KEY, **args)

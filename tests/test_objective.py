@@ -1,0 +1,115 @@
+"""Objective (eq. 19): J against an independent recomputation, feasibility, vaccine direction."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from phjax import objective as O
+from phjax import ph
+
+START = jnp.array([0.0, 0.0, np.pi / 6])
+GOAL = jnp.array([200.0, 500.0, 5 * np.pi / 4])
+_cf = jax.jit(O.candidate_fitness, static_argnames="constraint")
+
+
+def _reference(start, goal, eps, lam1, lam2, kmax):
+    """J per branch from the public geometry functions, one branch at a time (numpy loop)."""
+    c = ph.from_poses(start, goal, eps[0], eps[1])
+    out = []
+    for b in range(4):
+        cb = ph.take_branch(c, jnp.asarray(b))
+        s = float(ph.arc_length(cb))
+        e = float(ph.bending_energy(cb))
+        k = float(ph.max_curvature(cb))
+        out.append((lam1 * s + lam2 * e, k <= kmax))
+    return out
+
+
+@pytest.mark.parametrize("eps", [(97.3, 98.2), (200.0, 300.0)])
+def test_fitness_is_best_feasible_branch(eps):
+    eps = jnp.asarray(eps)
+    J, feas, branch, m = _cf(START, GOAL, eps, O.ObjectiveParams())
+    ref = _reference(START, GOAL, eps, 0.008, 40.0, 0.02)
+    feasible = [j for j, ok in ref if ok]
+    assert bool(feas) == bool(feasible)
+    if feasible:
+        np.testing.assert_allclose(float(J), min(feasible), rtol=1e-12)
+        np.testing.assert_allclose(float(J), 0.008 * m.length + 40.0 * m.energy, rtol=1e-12)
+        assert float(m.max_curvature) <= 0.02
+    else:
+        assert np.isposinf(float(J))
+
+
+def test_infeasible_is_inf_and_ranks_last():
+    eps = jnp.array([[97.3, 98.2], [60.0, 120.0], [36.0, 36.0]])
+    J, feas, _, m = _cf(START, GOAL, eps, O.ObjectiveParams())
+    assert not np.any(np.isnan(np.asarray(J)))
+    assert np.all(np.isposinf(np.asarray(J)[~np.asarray(feas)]))
+    assert np.all(np.isfinite(np.asarray(J)[np.asarray(feas)]))
+    # the reported metrics of an infeasible candidate show the violation
+    assert np.all(np.asarray(m.max_curvature)[~np.asarray(feas)] > 0.02)
+
+
+def test_population_times_branches_in_one_jitted_call_matches_loop():
+    rng = np.random.default_rng(0)
+    eps = jnp.asarray(rng.uniform(36, 359, (16, 2)))
+    f = jax.jit(O.fitness_function(START, GOAL, O.ObjectiveParams()))
+    batched = np.asarray(f(eps))
+    loop = [float(_cf(START, GOAL, e, O.ObjectiveParams())[0]) for e in eps]
+    np.testing.assert_allclose(batched, loop, rtol=1e-13)
+
+
+def test_constraint_is_anded():
+    eps = jnp.array([200.0, 300.0])
+    J0, f0, b0, _ = _cf(START, GOAL, eps, O.ObjectiveParams())
+    assert bool(f0)
+    # forbid the chosen branch: the fitness becomes the next best feasible branch (or inf)
+    ban = lambda c: jnp.arange(4) != b0  # noqa: E731
+    J1, f1, b1, _ = _cf(START, GOAL, eps, O.ObjectiveParams(), ban)
+    assert int(b1) != int(b0) or not bool(f1)
+    assert float(J1) >= float(J0)
+    none = lambda c: jnp.zeros(c.batch_shape, bool)  # noqa: E731
+    J2, f2, _, _ = _cf(START, GOAL, eps, O.ObjectiveParams(), none)
+    assert not bool(f2) and np.isposinf(float(J2))
+
+
+def test_float32():
+    eps = jnp.array([200.0, 300.0], jnp.float32)
+    J, feas, _, _ = _cf(START.astype(jnp.float32), GOAL.astype(jnp.float32), eps, O.ObjectiveParams())
+    J64, _, _, _ = _cf(START, GOAL, eps.astype(jnp.float64), O.ObjectiveParams())
+    assert J.dtype == jnp.float32 and bool(feas)
+    np.testing.assert_allclose(float(J), float(J64), rtol=1e-4)
+
+
+def test_bounds():
+    lo, hi = O.eps_bounds(START, GOAL)
+    d = np.hypot(200.0, 500.0)
+    np.testing.assert_allclose(np.asarray(lo), [d / 15] * 2)
+    np.testing.assert_allclose(np.asarray(hi), [2 * d / 3] * 2)
+
+
+def test_vaccine_raises_violating_end_only():
+    lo, hi = O.eps_bounds(START, GOAL)
+    vac = O.boundary_vaccine(START, GOAL, O.ObjectiveParams(), lo, hi)
+    eps = jnp.array([[36.0, 36.0], [97.3, 98.2], [200.0, 300.0], [40.0, 250.0]])
+    new = np.asarray(vac(eps))
+    assert np.all(new >= np.asarray(eps))
+    c = ph.from_poses(START, GOAL, eps[:, 0], eps[:, 1])
+    k_end = np.min(np.abs(np.asarray(ph.curvature(c, jnp.array([0.0, 1.0])))), axis=-2)
+    violating = k_end > 0.02
+    assert np.any(violating)
+    np.testing.assert_array_equal(new > np.asarray(eps), violating & (np.asarray(eps) < np.asarray(hi)))
+    # the vaccinated end has a lower boundary curvature on the most lenient branch
+    c2 = ph.from_poses(START, GOAL, jnp.asarray(new[:, 0]), jnp.asarray(new[:, 1]))
+    k2 = np.min(np.abs(np.asarray(ph.curvature(c2, jnp.array([0.0, 1.0])))), axis=-2)
+    assert np.all(k2[violating] < k_end[violating])
+
+
+def test_bad_objective_params():
+    with pytest.raises(ValueError, match="lam1"):
+        O.check_objective_params(O.ObjectiveParams(lam1=-1.0))
+    with pytest.raises(ValueError, match="lam2"):
+        O.check_objective_params(O.ObjectiveParams(lam2=-0.5))
+    with pytest.raises(ValueError, match="kappa_max"):
+        O.check_objective_params(O.ObjectiveParams(kappa_max=0.0))
