@@ -1,0 +1,113 @@
+"""Figures of a single-UAV plan (:func:`phjax.plan`): the paper's Figs 9-11.
+
+* :func:`trajectories` -- Fig. 9: the trajectories of the last generation's ``N`` individuals.
+* :func:`curvature_profiles` -- Fig. 10: their curvature against arc length, with ``+-kappa_max``.
+* :func:`fitness_history` -- Fig. 11: the best fitness per generation.
+
+Each takes one (unbatched) :class:`phjax.PlanResult` and returns a matplotlib ``Figure``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phjax import objective as obj
+from phjax import ph
+
+__all__ = ["generation_curves", "trajectories", "curvature_profiles", "fitness_history"]
+
+
+def _figure(width: float = 6.4, height: float = 4.8):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), layout="constrained")
+    return fig, fig.add_subplot(1, 1, 1)
+
+
+def _one(result):
+    if np.ndim(result.J) != 0:
+        raise ValueError(f"result must be one plan (batch shape ()), got {np.shape(result.J)}")
+
+
+def generation_curves(result, generation: int = -1):
+    """The chosen branch of each individual of one generation, and its feasibility.
+
+    Returns:
+      ``(curves, feasible, J)`` with batch ``(n_pop,)``.
+    """
+    _one(result)
+    eps = result.history_x[generation]
+    J, feas, branch, _ = obj.candidate_fitness(result.start, result.goal, eps, result.objective)
+    ev = obj.branch_objective(result.start, result.goal, eps, result.objective)
+    return ph.take_branch(ev.curves, branch), np.asarray(feas), np.asarray(J)
+
+
+def trajectories(result, generation: int = -1, samples: int = 201, title: str | None = None):
+    """Fig. 9: the ``N`` trajectories of a generation (default the last); best in bold.
+
+    Infeasible individuals (no branch meets ``kappa_max``) are dashed grey.
+    """
+    curves, feas, _ = generation_curves(result, generation)
+    t = np.linspace(0.0, 1.0, samples)
+    xy = np.asarray(ph.evaluate(curves, t))
+    fig, ax = _figure()
+    for i in range(xy.shape[0]):
+        style = dict(color="tab:blue", lw=0.9, alpha=0.7) if feas[i] else dict(
+            color="0.6", lw=0.8, ls="--")
+        ax.plot(xy[i, :, 0], xy[i, :, 1], **style)
+    best = np.asarray(ph.evaluate(result.curve, t))
+    ax.plot(best[:, 0], best[:, 1], color="tab:red", lw=2.0,
+            label=f"best: eps = ({float(result.eps[0]):.1f}, {float(result.eps[1]):.1f})")
+    for pose, mark in ((result.start, "o"), (result.goal, "s")):
+        p = np.asarray(pose)
+        ax.plot(p[0], p[1], "k" + mark, ms=5)
+        ax.arrow(p[0], p[1], 30 * np.cos(p[2]), 30 * np.sin(p[2]), head_width=8, color="k")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"Trajectories of generation {_gen(result, generation)} (N = {xy.shape[0]})")
+    ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def _gen(result, generation):
+    n = result.history_x.shape[0]
+    return generation % n
+
+
+def curvature_profiles(result, generation: int = -1, samples: int = 201, title: str | None = None):
+    """Fig. 10: signed curvature against arc length for the trajectories of :func:`trajectories`."""
+    curves, feas, _ = generation_curves(result, generation)
+    t = np.linspace(0.0, 1.0, samples)
+    s = np.asarray(ph.arc_length_at(curves, t))
+    k = np.asarray(ph.curvature(curves, t))
+    fig, ax = _figure()
+    for i in range(s.shape[0]):
+        style = dict(color="tab:blue", lw=0.9, alpha=0.7) if feas[i] else dict(
+            color="0.6", lw=0.8, ls="--")
+        ax.plot(s[i], k[i], **style)
+    ax.plot(np.asarray(ph.arc_length_at(result.curve, t)), np.asarray(ph.curvature(result.curve, t)),
+            color="tab:red", lw=2.0, label="best")
+    km = float(result.objective.kappa_max)
+    for sgn in (1, -1):
+        ax.axhline(sgn * km, color="k", ls=":", lw=1.0, label="+-kappa_max" if sgn > 0 else None)
+    ax.set_xlabel("arc length s (m)")
+    ax.set_ylabel("curvature kappa (1/m)")
+    ax.set_title(title or "Curvature along the trajectories")
+    ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def fitness_history(result, title: str | None = None):
+    """Fig. 11: the best fitness ``J`` after initialisation (generation 0) and each generation."""
+    _one(result)
+    h = np.asarray(result.history_f)
+    fig, ax = _figure(5.6, 4.0)
+    gens = np.arange(h.shape[0])
+    ok = np.isfinite(h)
+    ax.plot(gens[ok], h[ok], "o-", color="tab:blue")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("best fitness J = lam1 s + lam2 E (-)")
+    ax.set_title(title or "Best individual fitness per generation")
+    ax.grid(True, alpha=0.3)
+    return fig
