@@ -48,6 +48,10 @@ def control_points(start, goal, eps0, eps1, fixes=frozenset()):
         raise ValueError(f"unknown fixes {sorted(bad)}")
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     eps0, eps1 = np.asarray(eps0, float), np.asarray(eps1, float)
+    shape = np.broadcast_shapes(start.shape[:-1], goal.shape[:-1], eps0.shape, eps1.shape)
+    start = np.broadcast_to(start, shape + (3,))
+    goal = np.broadcast_to(goal, shape + (3,))
+    eps0, eps1 = np.broadcast_to(eps0, shape), np.broadcast_to(eps1, shape)
     p0, p5 = start[..., :2], goal[..., :2]
     dxs, dys = eps0 * np.cos(start[..., 2]), eps0 * np.sin(start[..., 2])
     dxf, dyf = eps1 * np.cos(goal[..., 2]), eps1 * np.sin(goal[..., 2])

@@ -1,0 +1,329 @@
+"""Generate (and with --execute, run) the reproduction notebooks 01-03.
+
+    python notebooks/_build.py --execute      # full settings, writes docs/img/*.png
+
+The test suite (tests/test_notebooks.py) executes every notebooks/*.ipynb with PHJAX_FAST=1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import nbformat
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+HERE = Path(__file__).resolve().parent
+
+SETUP = """\
+import os, sys, math
+from pathlib import Path
+import numpy as np
+import jax
+jax.config.update("jax_enable_x64", True)
+import matplotlib
+matplotlib.use("Agg")
+from IPython.display import display
+from phjax import ph
+from phjax.sweep import sweep
+from phjax.plot import curves as pc
+FAST = os.environ.get("PHJAX_FAST", "") not in ("", "0")
+ROOT = Path.cwd().parent if Path.cwd().name == "notebooks" else Path.cwd()
+IMG = ROOT / "docs" / "img"
+SAVE = (not FAST) and IMG.is_dir()
+def save(fig, name, dpi=72):
+    if SAVE:
+        fig.savefig(IMG / name, dpi=dpi)
+np.set_printoptions(precision=4, suppress=True, linewidth=120)
+START, GOAL = (0.0, 0.0), (600.0, 800.0)
+D = 1000.0
+FRACS = np.array([1/15, 1/10, 1/5, 1/3, 1/2, 2/3])
+FRAC_NAMES = ["d/15", "d/10", "d/5", "d/3", "d/2", "2d/3"]
+"""
+
+PAPER = """\
+# The paper's Table 1 (rows theta_s = 0, 30, ..., 150 deg; theta_f = 120 deg; columns eps = FRACS * d)
+PAPER = np.array([
+    [0.0235, 0.0118, 0.0034, 0.0038, 0.0076, 0.0157],
+    [0.0249, 0.0128, 0.0042, 0.0056, 0.0129, 0.0273],
+    [0.0270, 0.0143, 0.0055, 0.0074, 0.0144, 0.0215],
+    [0.0297, 0.0161, 0.0067, 0.0079, 0.0118, 0.0141],
+    [0.0324, 0.0180, 0.0076, 0.0075, 0.0092, 0.0099],
+    [0.0408, 0.0221, 0.0111, 0.0113, 0.0138, 0.0154],
+])
+THETAS = np.radians(np.arange(0, 151, 30.0))
+"""
+
+
+def nb01():
+    cells = [
+        new_markdown_cell(
+            "# 01 - PH paths and their curvature (paper Figs 1-6)\n\n"
+            "theta_s = pi/6, theta_f = 2pi/3, start (0, 0), goal (600, 800) (d = 1000 m, as in "
+            "Table 1), eps0 = eps1 in {d/15, d/10, d/5, d/3, d/2, 2d/3} with eps the control-"
+            "polygon leg |p1 - p0|.  For each eps: the four Hermite interpolants and the one the "
+            "paper picks (minimum bending energy, bold)."
+        ),
+        new_code_cell(SETUP),
+        new_code_cell(
+            "ts, tf = math.pi / 6, 2 * math.pi / 3\n"
+            "fracs = FRACS[[0, 2]] if FAST else FRACS\n"
+            "names = [n for f, n in zip(FRACS, FRAC_NAMES) if f in fracs]\n"
+            "c = ph.from_poses([0.0, 0.0, ts], [600.0, 800.0, tf], fracs * D, fracs * D)  # (n, 4)\n"
+            "m = jax.jit(ph.metrics)(c)\n"
+            "chosen_energy = np.argmin(np.asarray(m.energy), -1)\n"
+            "chosen_rotation = np.argmin(np.asarray(m.rotation_index), -1)\n"
+            "kmax_sel = np.take_along_axis(np.asarray(m.max_curvature), chosen_energy[:, None], -1)[:, 0]\n"
+            "for i, n in enumerate(names):\n"
+            "    print(f'eps = {n:5s}: energies {np.asarray(m.energy)[i]}, '\n"
+            "          f'min-energy branch {chosen_energy[i]}, min-rotation branch {chosen_rotation[i]}, '\n"
+            "          f'max|kappa| {kmax_sel[i]:.4f} 1/m, length {np.asarray(m.length)[i, chosen_energy[i]]:.1f} m')"
+        ),
+        new_code_cell(
+            "for i, n in enumerate(names):\n"
+            "    ci = ph.PHQuintic(*(a[i] for a in c))\n"
+            "    fig = pc.branches(ci, highlight='energy', kappa_max=0.02, control_polygon=True,\n"
+            "                      title=f'theta_s = pi/6, theta_f = 2pi/3, eps0 = eps1 = {n}')\n"
+            "    save(fig, f'fig{i + 1}_eps_{n.replace(\"/\", \"_\")}.png')\n"
+            "    display(fig)"
+        ),
+        new_code_cell(
+            "sel = ph.take_branch(c, chosen_energy)\n"
+            "fig = pc.family(sel, [f'eps = {n}' for n in names], title='min-energy branch for each eps')\n"
+            "save(fig, 'figs1-6_family.png')\n"
+            "display(fig)"
+        ),
+        new_markdown_cell("## Checks"),
+        new_code_cell(
+            "# the selected curves interpolate the poses (Hermite data) to 1e-9 m / 1e-9 rad\n"
+            "ends = np.asarray(ph.evaluate(sel, np.array([0.0, 1.0])))\n"
+            "assert np.allclose(ends[:, 0], START, atol=1e-9) and np.allclose(ends[:, 1], GOAL, atol=1e-9)\n"
+            "ang = np.asarray(ph.tangent_angle(sel, np.array([0.0, 1.0])))\n"
+            "assert np.allclose(ang[:, 0], ts, atol=1e-9) and np.allclose(ang[:, 1], tf, atol=1e-9)\n"
+            "# minimum energy and minimum rotation index pick the same branch here\n"
+            "assert np.array_equal(chosen_energy, chosen_rotation)\n"
+            "# Fig. 1 (eps = d/15) and Table 1 row 30 deg, column d/15: 0.0249 1/m, to 1 %\n"
+            "assert abs(kmax_sel[0] / 0.0249 - 1) < 0.01, kmax_sel[0]\n"
+            "# the text: curvature is large for short eps and small at d/5\n"
+            "assert kmax_sel[0] > 0.02 and kmax_sel[names.index('d/5')] < 0.005\n"
+            "print('all checks passed')"
+        ),
+    ]
+    return cells
+
+
+def nb02():
+    cells = [
+        new_markdown_cell(
+            "# 02 - Table 1: max curvature of the minimum-energy PH path\n\n"
+            "Start (0, 0), goal (600, 800), theta_f = 120 deg, theta_s in {0, 30, ..., 150} deg, "
+            "eps0 = eps1 = fraction of d = 1000 m.  Computed with `phjax.sweep`, then set next to the "
+            "paper's values with the relative difference per cell, followed by the hypotheses tested "
+            "for the cells that differ."
+        ),
+        new_code_cell(SETUP + PAPER),
+        new_code_cell(
+            "r = sweep([0.0, 0.0, 0.0], [600.0, 800.0, 2 * math.pi / 3], theta_s=THETAS, eps=FRACS,\n"
+            "          relative=True, kappa_max=0.02)\n"
+            "OURS = r['max_curvature'][0]\n"
+            "REL = OURS / PAPER - 1\n"
+            "def show(a, fmt='{:8.4f}'):\n"
+            "    print('theta_s  ' + ''.join(f'{n:>9s}' for n in FRAC_NAMES))\n"
+            "    for th, row in zip(np.degrees(THETAS), a):\n"
+            "        print(f'{th:5.0f}    ' + ''.join(' ' + fmt.format(v) for v in row))\n"
+            "print('phjax (eps = control-polygon leg, min-energy branch):'); show(OURS)\n"
+            "print('paper:'); show(PAPER)\n"
+            "print('relative difference (ours / paper - 1):'); show(REL, '{:+8.1%}')"
+        ),
+        new_code_cell(
+            "import matplotlib.pyplot as plt\n"
+            "from matplotlib.figure import Figure\n"
+            "fig = Figure(figsize=(9, 3.6), layout='constrained')\n"
+            "ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)\n"
+            "for i, th in enumerate(np.degrees(THETAS)):\n"
+            "    l, = ax1.plot(FRACS, OURS[i], 'o-', ms=3, label=f'{th:.0f} deg')\n"
+            "    ax1.plot(FRACS, PAPER[i], 'x--', color=l.get_color(), ms=4)\n"
+            "ax1.set(xlabel='eps / d', ylabel='max curvature (1/m)', yscale='log',\n"
+            "        title='Table 1: phjax (o, solid) vs paper (x, dashed)')\n"
+            "ax1.legend(fontsize=6, title='theta_s', title_fontsize=6)\n"
+            "im = ax2.imshow(100 * REL, cmap='RdBu', vmin=-100, vmax=100)\n"
+            "for (i, j), v in np.ndenumerate(REL):\n"
+            "    ax2.text(j, i, f'{100 * v:+.0f}', ha='center', va='center', fontsize=7)\n"
+            "ax2.set(xticks=range(6), xticklabels=FRAC_NAMES, yticks=range(6),\n"
+            "        yticklabels=[f'{t:.0f}' for t in np.degrees(THETAS)], xlabel='eps',\n"
+            "        ylabel='theta_s (deg)', title='relative difference (%)')\n"
+            "fig.colorbar(im, ax=ax2, shrink=0.8)\n"
+            "save(fig, 'table1.png')\n"
+            "display(fig)"
+        ),
+        new_markdown_cell(
+            "## Hypotheses for the columns d/5 ... 2d/3\n\n"
+            "1. **Meaning of eps**: |r'(0)| instead of the leg |p1 - p0| (= |r'(0)|/5).\n"
+            "2. **Another branch**: does any of the four interpolants match each cell?\n"
+            "3. **Selection by rotation index** (Farouki & Neff) instead of energy.\n"
+            "4. **Coarse curvature sampling** (11 samples).\n"
+            "5. **The printed equations (3)-(16) taken literally**, and every subset of their "
+            "corrections (7 switches, 128 variants, `docs/scripts/paper_equations.py`, plain numpy, "
+            "dense sampling), selected by energy or by length.\n"
+            "6. **A different eps per column**: is there any tied eps that gives the paper's value?"
+        ),
+        new_code_cell(
+            "th, f = np.meshgrid(THETAS, FRACS, indexing='ij')\n"
+            "starts = np.stack([0 * th, 0 * th, th], -1); goal = np.array([600.0, 800.0, 2 * math.pi / 3])\n"
+            "metrics = jax.jit(ph.metrics)\n"
+            "m_all = metrics(ph.from_poses(starts, goal, f * D, f * D))   # (6, 6, 4)\n"
+            "K = np.asarray(m_all.max_curvature)\n"
+            "within = lambda a, tol=0.05: int(np.sum(np.abs(a / PAPER - 1) < tol))\n"
+            "# 1. eps = |r'(0)|  (leg = eps / 5)\n"
+            "m_rp = metrics(ph.select(ph.from_poses(starts, goal, f * D / 5, f * D / 5)))\n"
+            "K_rp = np.asarray(m_rp.max_curvature)\n"
+            "# 2. best branch per cell\n"
+            "best_branch = np.argmin(np.abs(K / PAPER[..., None] - 1), -1)\n"
+            "K_best = np.take_along_axis(K, best_branch[..., None], -1)[..., 0]\n"
+            "# 3. rotation index selection\n"
+            "rot = np.argmin(np.asarray(m_all.rotation_index), -1)\n"
+            "K_rot = np.take_along_axis(K, rot[..., None], -1)[..., 0]\n"
+            "# 4. coarse sampling: 11 samples of |kappa| on the selected branch\n"
+            "sel = ph.select(ph.from_poses(starts, goal, f * D, f * D))\n"
+            "K_coarse = np.abs(np.asarray(ph.curvature(sel, np.linspace(0, 1, 11)))).max(-1)\n"
+            "H = {\n"
+            "    'phjax (leg, min energy)': OURS,\n"
+            "    \"1. eps = |r'(0)|\": K_rp,\n"
+            "    '2. best of 4 branches per cell': K_best,\n"
+            "    '3. min rotation index': K_rot,\n"
+            "    '4. 11 curvature samples': K_coarse,\n"
+            "}\n"
+            "for k, v in H.items():\n"
+            "    print(f'{k:34s} cells within 5%: {within(v):2d}/36, within 1%: {within(v, 0.01):2d}/36,'\n"
+            "          f' median |rel diff| {np.median(np.abs(v / PAPER - 1)):.1%}')\n"
+            "print('rotation index and energy pick the same branch in', int(np.sum(rot == np.asarray(np.argmin(m_all.energy, -1)))), 'of 36 cells')\n"
+            "print('best-matching branch per cell:'); print(best_branch)"
+        ),
+        new_code_cell(
+            "sys.path.insert(0, str(ROOT / 'docs' / 'scripts'))\n"
+            "import paper_equations as PE\n"
+            "samples = 401 if FAST else 2001\n"
+            "def lit(fixes, select='energy', scale=1.0):\n"
+            "    pts = PE.control_points(starts, goal, scale * f * D, scale * f * D, fixes)\n"
+            "    L, Kl, E = PE.measures(pts, samples)\n"
+            "    score = np.where(np.isfinite({'energy': E, 'length': L}[select]), {'energy': E, 'length': L}[select], np.inf)\n"
+            "    return np.take_along_axis(Kl, np.argmin(score, -1)[..., None], -1)[..., 0]\n"
+            "K_printed = lit(PE.PRINTED)\n"
+            "print('printed eqs (3)-(16) literally, eps = |Delta|:'); show(K_printed)\n"
+            "print('LEG-corrected reference vs phjax, max rel diff:', np.max(np.abs(lit(PE.LEG) / OURS - 1)))\n"
+            "variants = []\n"
+            "for fixes in PE.all_fix_sets():\n"
+            "    for select in (('energy',) if FAST else ('energy', 'length')):\n"
+            "        k = lit(fixes, select)\n"
+            "        variants.append((within(k), -np.median(np.abs(k / PAPER - 1)), sorted(fixes), select))\n"
+            "variants.sort(key=lambda v: (v[0], v[1]), reverse=True)\n"
+            "print(f'{len(variants)} variants; the best five (cells within 5%, median |rel diff|):')\n"
+            "for v in variants[:5]:\n"
+            "    print(f'  {v[0]:2d}/36  {-v[1]:6.1%}  {v[3]:6s} fixes={v[2]}')"
+        ),
+        new_code_cell(
+            "# 6. for each cell, the tied eps (fraction of d) at which the min-energy branch reaches the paper's value\n"
+            "fr = np.linspace(0.03, 1.5, 150 if FAST else 600)\n"
+            "T2, F2 = np.meshgrid(THETAS, fr, indexing='ij')\n"
+            "st2 = np.stack([0 * T2, 0 * T2, T2], -1)\n"
+            "k2 = np.asarray(metrics(ph.select(ph.from_poses(st2, goal, F2 * D, F2 * D))).max_curvature)\n"
+            "reach = np.zeros((6, 6), bool)\n"
+            "for i in range(6):\n"
+            "    for j in range(6):\n"
+            "        reach[i, j] = np.any(np.diff(np.sign(k2[i] - PAPER[i, j]))[fr[1:] > 0.2] != 0)\n"
+            "print('paper value reachable by some tied eps > 0.2 d (min-energy branch):'); print(reach.astype(int))\n"
+            "print('minimum over eps of max curvature, per row:', k2.min(-1).round(4), 'at eps/d =', fr[k2.argmin(-1)].round(3))"
+        ),
+        new_markdown_cell(
+            "## Findings (asserted below)\n\n"
+            "* Columns d/15 and d/10 (12 cells) agree to about 1 % in every row with eps = leg: the paper "
+            "used the leg |p1 - p0|, i.e. eqs (14)-(15) with the factor 5 under the root.\n"
+            "* The reading eps = |r'(0)| (as eqs (9), (12) say) matches no column.\n"
+            "* The printed equations taken literally do not even interpolate the end pose; of the 128 "
+            "combinations of corrections the best is the fully corrected one (it *is* phjax), and no "
+            "variant matches more than the d/15 and d/10 columns.\n"
+            "* Rotation index and energy pick the same branch; no other branch explains the rest; "
+            "coarse sampling can only lower a maximum, while the paper's values are *higher*.\n"
+            "* For theta_s = 120 and 150 deg the min-energy curvature falls monotonically for eps > 0.2 d "
+            "and never comes back up to the paper's values: those cells are not produced by this curve "
+            "family with eps0 = eps1 at all.  The paper's d/5 ... 2d/3 columns therefore come from a "
+            "computation the text does not describe (the table is not reproducible from the paper)."
+        ),
+        new_code_cell(
+            "assert np.all(np.abs(REL[:, :2]) < 0.015), REL[:, :2]          # d/15, d/10 within 1.5 %\n"
+            "assert within(OURS) <= 14 and within(K_rp) <= 2                  # the rest does not match\n"
+            "assert np.array_equal(rot, np.argmin(np.asarray(m_all.energy), -1)) or within(K_rot) <= within(OURS)\n"
+            "assert np.max(np.abs(lit(PE.LEG) / OURS - 1)) < 1e-3              # literal-corrected == phjax\n"
+            "assert variants[0][0] == within(lit(PE.LEG)) and variants[0][0] <= 14\n"
+            "assert within(K_printed) < within(OURS)\n"
+            "assert np.all(K_coarse <= OURS * (1 + 1e-9))                     # sampling only lowers\n"
+            "assert not reach[4, 2:].any() and not reach[5, 2:].any()\n"
+            "print('all checks passed')"
+        ),
+    ]
+    return cells
+
+
+def nb03():
+    cells = [
+        new_markdown_cell(
+            "# 03 - Fig. 7: max curvature against the initial heading\n\n"
+            "theta_s = 0, pi/6, ..., 5pi/6, theta_f = 2pi/3, start (0, 0), goal (600, 800), eps0 x eps1 "
+            "from {d/15, d/5, d/3, 2d/3} (16 combinations), min-energy branch; one `phjax.sweep` call."
+        ),
+        new_code_cell(SETUP + PAPER),
+        new_code_cell(
+            "E = np.array([1/15, 1/5, 1/3, 2/3]) if not FAST else np.array([1/15, 1/5, 2/3])\n"
+            "EN = {1/15: 'd/15', 1/5: 'd/5', 1/3: 'd/3', 2/3: '2d/3'}\n"
+            "theta = np.arange(6) * math.pi / 6\n"
+            "r = sweep([0.0, 0.0, 0.0], [600.0, 800.0, 2 * math.pi / 3], theta_s=theta, eps0=E, eps1=E,\n"
+            "          relative=True, kappa_max=0.02)\n"
+            "print(r.axes, r.shape)\n"
+            "K = r['max_curvature'][0]            # (theta_s, eps0, eps1)\n"
+            "rows = K.reshape(6, -1).T\n"
+            "labels = [f'eps0={EN[a]}, eps1={EN[b]}' for a in E for b in E]\n"
+            "fig = pc.max_curvature_vs_heading(theta, rows, labels, title='max curvature vs theta_s (theta_f = 120 deg)')\n"
+            "fig.axes[0].axhline(0.02, color='k', ls=':', lw=1)\n"
+            "save(fig, 'fig7.png')\n"
+            "display(fig)\n"
+            "feasible = r['feasible'][0]\n"
+            "print('feasible (kappa_max = 0.02) combinations per heading:', feasible.reshape(6, -1).sum(-1))"
+        ),
+        new_code_cell(
+            "# eps0 = eps1 lines equal Table 1's columns (computed independently)\n"
+            "for j, e in enumerate(E):\n"
+            "    c = ph.select(ph.from_poses(np.stack([0 * theta, 0 * theta, theta], -1), [600.0, 800.0, 2 * math.pi / 3], e * D, e * D))\n"
+            "    assert np.allclose(K[:, j, j], ph.max_curvature(c), rtol=1e-10)\n"
+            "# short tangents: curvature grows with the heading change and breaks kappa_max = 0.02\n"
+            "assert np.all(np.diff(K[:, 0, 0]) > 0) and K[0, 0, 0] > 0.02\n"
+            "assert abs(K[0, 0, 0] / PAPER[0, 0] - 1) < 0.015\n"
+            "# d/5 tangents satisfy the bound at every heading (the paper's 'appropriate interval')\n"
+            "i5 = list(E).index(1/5)\n"
+            "assert np.all(K[:, i5, i5] < 0.02)\n"
+            "print('all checks passed')"
+        ),
+    ]
+    return cells
+
+
+def build(execute: bool) -> None:
+    for name, make in (("01_ph_curves", nb01), ("02_table1", nb02), ("03_fig7", nb03)):
+        nb = new_notebook(cells=make())
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+        path = HERE / f"{name}.ipynb"
+        if execute:
+            from nbclient import NotebookClient
+
+            NotebookClient(nb, timeout=900, kernel_name="python3",
+                           resources={"metadata": {"path": str(HERE)}}).execute()
+        nbformat.write(nb, path)
+        print("wrote", path, f"{path.stat().st_size / 1e3:.0f} kB")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--execute", action="store_true")
+    a = ap.parse_args()
+    os.environ.pop("PHJAX_FAST", None) if a.execute else None
+    build(a.execute)
