@@ -1,0 +1,123 @@
+"""Online re-planning: joins, clearance, no-avoidance cases, bad input."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from phjax import obstacles as ob
+from phjax import ph
+from phjax import replan as rp
+
+START = jnp.array([0.0, 0.0, 0.0])
+GOAL = jnp.array([600.0, 0.0, 0.0])
+
+
+@jax.jit
+def _nominal():
+    return ph.select(ph._from_poses(START, GOAL, jnp.asarray(120.0), jnp.asarray(120.0)))
+
+
+def test_subdivide_is_exact():
+    c = ph.select(
+        ph._from_poses(jnp.array([0.0, 0.0, 0.3]), jnp.array([300.0, 200.0, 2.0]), jnp.asarray(80.0), jnp.asarray(90.0))
+    )
+    t0 = 0.37
+    left, right = rp.subdivide(c, t0, "left"), rp.subdivide(c, t0, "right")
+    tau = jnp.linspace(0, 1, 11)
+    np.testing.assert_allclose(ph.evaluate(left, tau), ph.evaluate(c, t0 * tau), atol=1e-9)
+    np.testing.assert_allclose(ph.evaluate(right, tau), ph.evaluate(c, t0 + (1 - t0) * tau), atol=1e-9)
+    assert float(ph.arc_length(left) + ph.arc_length(right)) == pytest.approx(float(ph.arc_length(c)))
+
+
+def test_bad_inputs():
+    o = ob.Obstacle(jnp.array([300.0, 0.0]), jnp.asarray(10.0), jnp.array([-10.0, 0.0]))
+    with pytest.raises(ValueError, match="obstacle.radius"):
+        rp.replan(START, GOAL, o._replace(radius=jnp.asarray(-1.0)), nominal=_nominal())
+    with pytest.raises(ValueError, match="speed"):
+        rp.replan(START, GOAL, o, speed=0.0, nominal=_nominal())
+    with pytest.raises(ValueError, match="overlaps the UAV"):
+        rp.replan(START, GOAL, o._replace(center=jnp.array([3.0, 0.0])), nominal=_nominal())
+    with pytest.raises(ValueError, match="detect_distance"):
+        rp.replan(START, GOAL, o, detect_distance=-5.0, nominal=_nominal())
+
+
+@pytest.fixture(scope="module")
+def cases():
+    """Four encounters through one compiled replan (compile dominates: marked slow)."""
+    nominal = _nominal()
+    V = 50.0
+    obstacles = {
+        "head_on": ob.Obstacle(jnp.array([400.0, 3.0]), jnp.asarray(20.0), jnp.array([-30.0, 0.0])),
+        "crossing": ob.Obstacle(jnp.array([330.0, -150.0]), jnp.asarray(15.0), jnp.array([0.0, 25.0])),
+        "behind": ob.Obstacle(jnp.array([-150.0, 0.0]), jnp.asarray(20.0), jnp.array([20.0, 0.0])),
+        "away": ob.Obstacle(jnp.array([200.0, 60.0]), jnp.asarray(10.0), jnp.array([0.0, 40.0])),
+    }
+    out = {}
+    for name, o in obstacles.items():
+        out[name] = rp.replan(
+            START,
+            GOAL,
+            o,
+            speed=V,
+            detect_distance=150.0,
+            safety_radius=5.0,
+            kappa_max=0.02,
+            nominal=nominal,
+            key=jax.random.key(3),
+        )
+    return out
+
+
+def _joins(res):
+    segs = [jax.tree.map(lambda a, k=k: a[k], res.segments) for k in range(3)]
+    return [s for s in segs if bool(s.valid)]
+
+
+@pytest.mark.slow
+def test_joins_continuous(cases):
+    for name in ("head_on", "crossing"):
+        res = cases[name]
+        assert int(res.status) == rp.AVOIDED, name
+        segs = _joins(res)
+        assert len(segs) == 3
+        for a, b, k in zip(segs[:-1], segs[1:], range(2)):
+            pa, pb = ph.evaluate(a, 1.0), ph.evaluate(b, 0.0)
+            assert float(jnp.max(jnp.abs(pa - pb))) <= 1e-9 * 600  # position
+            da = float(ph.tangent_angle(a, 1.0) - ph.tangent_angle(b, 0.0))
+            assert abs((da + np.pi) % (2 * np.pi) - np.pi) <= 1e-9  # tangent direction
+            gap = abs(float(ph.curvature(a, 1.0) - ph.curvature(b, 0.0)))
+            if bool(res.curvature_continuous[k]):
+                assert gap <= 1e-8 * 0.02  # curvature where promised
+            assert gap == pytest.approx(float(res.join_curvature_gap[k]), abs=1e-12)
+
+
+@pytest.mark.slow
+def test_avoidance_keeps_clearance_and_curvature(cases):
+    for name in ("head_on", "crossing"):
+        res = cases[name]
+        assert bool(res.needed) and bool(res.feasible)
+        assert float(res.min_clearance) >= 5.0 - 1e-9
+        assert float(res.max_curvature) <= 0.02 + 1e-12
+        # independent check: dense time samples of the flown path against the moving obstacle
+        s = rp.flown_samples(res, 50.0, dt=0.01)
+        o = {
+            "head_on": (np.array([400.0, 3.0]), np.array([-30.0, 0.0]), 20.0),
+            "crossing": (np.array([330.0, -150.0]), np.array([0.0, 25.0]), 15.0),
+        }[name]
+        d = np.linalg.norm(s[:, 1:3] - (o[0] + np.outer(s[:, 0], o[1])), axis=-1) - o[2]
+        assert d.min() >= 5.0 - 1e-6
+        assert d.min() == pytest.approx(float(res.min_clearance), abs=0.05)
+
+
+@pytest.mark.slow
+def test_no_avoidance_when_behind_or_moving_away(cases):
+    for name in ("behind", "away"):
+        res = cases[name]
+        assert not bool(res.needed), name
+        assert int(res.status) in (rp.CLEAR, rp.NOT_DETECTED)
+        assert float(res.flown_turn) == 0.0
+        # the flown path is the nominal path
+        segs = _joins(res)
+        total = sum(float(ph.arc_length(c)) for c in segs)
+        assert total == pytest.approx(float(ph.arc_length(_nominal())), rel=1e-9)
