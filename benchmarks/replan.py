@@ -1,0 +1,104 @@
+"""Monte-Carlo benchmark of online re-planning: random encounters, batched.
+
+    python benchmarks/replan.py --n 1000 [--x64]
+
+Each encounter: nominal straight PH path (0,0,0) -> (600,0,0) at V = 50 m/s, detection at a random
+point of its first half; the obstacle sits at distance S_t = 100 m on a random bearing within
++-60 deg of the heading with a random radius in [5, 25] m and a random velocity of speed up to
+0.9 V on a random heading.  Reports: share needing avoidance, share avoided, share with no
+feasible avoidance (reported, not hidden), collisions (distance < R_o) and safety violations
+(clearance < R_s) of the flown paths (exact closest approach), curvature violations, the
+clearance distribution, and the warm compute time per re-plan against a single planner call
+(phjax.planner.plan) measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--x64", action="store_true")
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    if a.x64:
+        jax.config.update("jax_enable_x64", True)
+    from phjax import obstacles as ob
+    from phjax import ph, planner
+    from phjax import replan as rp
+
+    V, S_t, R_s, kmax = 50.0, 100.0, 5.0, 0.02
+    start, goal = jnp.array([0.0, 0.0, 0.0]), jnp.array([600.0, 0.0, 0.0])
+    nominal = ph.select(ph._from_poses(start, goal, jnp.asarray(120.0), jnp.asarray(120.0)))
+    rng = np.random.default_rng(a.seed)
+    n = a.n
+    t_d = rng.uniform(0.05, 0.5, n)
+    p_d = np.asarray(ph.evaluate(nominal, jnp.asarray(t_d)))
+    tau_d = np.asarray(ph.arc_length_at(nominal, jnp.asarray(t_d))) / V
+    bearing = rng.uniform(-np.pi / 3, np.pi / 3, n)
+    center = p_d + S_t * np.stack([np.cos(bearing), np.sin(bearing)], -1)
+    radius = rng.uniform(5.0, 25.0, n)
+    vo = rng.uniform(0.0, 0.9 * V, n)
+    ho = rng.uniform(-np.pi, np.pi, n)
+    vel = vo[:, None] * np.stack([np.cos(ho), np.sin(ho)], -1)
+    dt = nominal.dtype
+    obs = ob.Obstacle(jnp.asarray(center, dt), jnp.asarray(radius, dt), jnp.asarray(vel, dt))
+    params = rp.ReplanParams(jnp.asarray(V, dt), jnp.asarray(R_s, dt))
+    keys = jax.random.split(jax.random.key(a.seed), n)
+    run = jax.jit(jax.vmap(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params)))
+    args = (jnp.asarray(t_d, dt), jnp.asarray(tau_d, dt), obs, keys)
+    t0 = time.perf_counter()
+    res = jax.block_until_ready(run(*args))
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = jax.block_until_ready(run(*args))
+    batch_s = time.perf_counter() - t0
+    one = jax.jit(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params))
+    pick = lambda i: jax.tree.map(lambda x: x[i], args)  # noqa: E731
+    jax.block_until_ready(one(*pick(0)))
+    t0 = time.perf_counter()
+    for i in range(10):
+        jax.block_until_ready(one(*pick(i)))
+    single_s = (time.perf_counter() - t0) / 10
+    planner.plan(start, goal, kmax, jax.random.key(0))
+    t0 = time.perf_counter()
+    for i in range(10):
+        jax.block_until_ready(planner.plan(start, goal, kmax, jax.random.key(i)).curve)
+    plan_s = (time.perf_counter() - t0) / 10
+
+    st = np.asarray(res.status)
+    needed = np.asarray(res.needed)
+    avoided = st == rp.AVOIDED
+    none = st == rp.NO_AVOIDANCE
+    cl = np.asarray(res.min_clearance)
+    kap = np.asarray(res.max_curvature)
+    print(f"encounters: {n}  (dtype {dt})")
+    print(
+        f"avoidance needed: {needed.mean():.3f}  avoided: {avoided.sum()}  "
+        f"no feasible avoidance: {none.sum()} ({none.sum() / max(needed.sum(), 1):.3f} of needed)  "
+        f"overlap at detection: {(st == rp.OVERLAP).sum()}"
+    )
+    ok = avoided | (st == rp.CLEAR)
+    print(f"collisions (clearance < 0) where an avoidance was found or none needed: {(cl[ok] < 0).sum()}")
+    print(f"safety violations (clearance < R_s - 1e-6) there: {(cl[ok] < R_s - 1e-6).sum()}")
+    print(f"curvature violations (> kappa_max) there: {(kap[ok] > kmax * (1 + 1e-9)).sum()}")
+    cont = np.asarray(res.curvature_continuous)[avoided].all(-1).mean()
+    print(f"curvature continuous at both joins (avoided): {cont:.3f}")
+    q = np.percentile(cl[avoided], [0, 5, 25, 50, 75, 95, 100]) if avoided.any() else []
+    print("clearance of avoided encounters, percentiles 0/5/25/50/75/95/100:", np.round(q, 3))
+    print(f"compile {compile_s:.1f} s; batch of {n}: {batch_s:.2f} s = {1e3 * batch_s / n:.2f} ms/replan")
+    print(
+        f"single replan warm: {1e3 * single_s:.1f} ms; single planner.plan warm: {1e3 * plan_s:.1f} ms; "
+        f"ratio replan/plan = {single_s / plan_s:.2f}; batched replan/plan = {batch_s / n / plan_s:.2f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
