@@ -86,6 +86,17 @@ def test_store_false_keeps_only_reductions(table):
         r.to_csv("unused.csv")
 
 
+def test_plots(table):
+    from phjax.plot.sweep import heatmap, lines
+
+    fig = heatmap(table, "max_curvature")
+    assert fig.axes[0].get_xlabel() == "eps" and fig.axes[0].get_ylabel() == "theta_s (deg)"
+    fig = lines(table, "energy", x="eps", hue="theta_s")
+    assert len(fig.axes[0].lines) == 3
+    with pytest.raises(ValueError, match="axis 'eps9'"):
+        lines(table, x="eps9")
+
+
 def test_npz_roundtrip(table, tmp_path):
     path = table.to_npz(tmp_path / "s.npz")
     z = np.load(path)
@@ -200,6 +211,7 @@ def test_cli(tmp_path, capsys):
     assert (out / "sweep.csv").read_text().count("\n") == 5
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_points"] == 4
+    assert (out / "sweep.png").stat().st_size > 1000
     bad = tmp_path / "bad.toml"
     bad.write_text('[problem]\nstart = [0, 0, 0]\ngoal = [1, 1, 0]\n[grid]\neps = [0.1]\nfoo = 1\n')
     assert main(["sweep", str(bad), "--out", str(out)]) == 2

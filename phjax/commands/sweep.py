@@ -19,7 +19,8 @@ Config layout (see ``configs/sweep_table1.toml``)::
     progress = true
     by = "energy"
 
-Writes ``DIR/sweep.npz``, ``DIR/sweep.csv`` and ``DIR/summary.json``.
+Writes ``DIR/sweep.npz``, ``DIR/sweep.csv``, ``DIR/summary.json`` and (two or more axes)
+``DIR/sweep.png``, a heat map of the max curvature.
 """
 
 from __future__ import annotations
@@ -172,6 +173,10 @@ def run(args) -> int:
     result = sweep(**kwargs, csv=csv_path)
     if result.data:
         result.to_npz(out / "sweep.npz")
+        if sum(n > 1 for n in result.shape) >= 2:
+            from phjax.plot.sweep import heatmap
+
+            heatmap(result, "max_curvature").savefig(out / "sweep.png", dpi=80)
     summary = {"axes": list(result.axes), "shape": list(result.shape), **result.summary}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
     sizes = dict(zip(result.axes, result.shape, strict=True))
