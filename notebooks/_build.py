@@ -24,7 +24,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import matplotlib
 matplotlib.use("Agg")
-from IPython.display import display
+from IPython.display import Image, display
 from phjax import ph
 from phjax.sweep import sweep
 from phjax.plot import curves as pc
@@ -35,6 +35,11 @@ SAVE = (not FAST) and IMG.is_dir()
 def save(fig, name, dpi=72):
     if SAVE:
         fig.savefig(IMG / name, dpi=dpi)
+def view(fig, dpi=60):
+    import io
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    display(Image(buf.getvalue()))
 np.set_printoptions(precision=4, suppress=True, linewidth=120)
 START, GOAL = (0.0, 0.0), (600.0, 800.0)
 D = 1000.0
@@ -86,13 +91,13 @@ def nb01():
             "    fig = pc.branches(ci, highlight='energy', kappa_max=0.02, control_polygon=True,\n"
             "                      title=f'theta_s = pi/6, theta_f = 2pi/3, eps0 = eps1 = {n}')\n"
             "    save(fig, f'fig{i + 1}_eps_{n.replace(\"/\", \"_\")}.png')\n"
-            "    display(fig)"
+            "    view(fig)"
         ),
         new_code_cell(
             "sel = ph.take_branch(c, chosen_energy)\n"
             "fig = pc.family(sel, [f'eps = {n}' for n in names], title='min-energy branch for each eps')\n"
             "save(fig, 'figs1-6_family.png')\n"
-            "display(fig)"
+            "view(fig)"
         ),
         new_markdown_cell("## Checks"),
         new_code_cell(
@@ -155,7 +160,7 @@ def nb02():
             "        ylabel='theta_s (deg)', title='relative difference (%)')\n"
             "fig.colorbar(im, ax=ax2, shrink=0.8)\n"
             "save(fig, 'table1.png')\n"
-            "display(fig)"
+            "view(fig)"
         ),
         new_markdown_cell(
             "## Hypotheses for the columns d/5 ... 2d/3\n\n"
@@ -286,7 +291,7 @@ def nb03():
             "fig = pc.max_curvature_vs_heading(theta, rows, labels, title='max curvature vs theta_s (theta_f = 120 deg)')\n"
             "fig.axes[0].axhline(0.02, color='k', ls=':', lw=1)\n"
             "save(fig, 'fig7.png')\n"
-            "display(fig)\n"
+            "view(fig)\n"
             "feasible = r['feasible'][0]\n"
             "print('feasible (kappa_max = 0.02) combinations per heading:', feasible.reshape(6, -1).sum(-1))"
         ),
