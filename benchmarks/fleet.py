@@ -1,7 +1,8 @@
 """Benchmark: warm planning time of ``phjax.plan_fleet`` and its growth with the fleet size.
 
-Problem: M UAVs on a circle of radius 12.5 M m swap with the diametrically opposite one through the
-common centre (the ``configs/fleet_swap8.toml`` roundabout, scaled), free arrival, R_s = 5 m,
+Problem: M UAVs on a circle of radius max(100, 12.5 M) m swap with the diametrically opposite one
+through the common centre (the ``configs/fleet_swap8.toml`` roundabout, scaled), free arrival,
+R_s = 5 m,
 kappa_max = 0.02, EDA n_pop = n_gen = 40 ("improved"), 64 time steps in the optimiser's
 separation check and 512 in the final check.
 
@@ -23,7 +24,7 @@ import time
 
 
 def swap_problem(m, np):
-    rc = 12.5 * m
+    rc = max(100.0, 12.5 * m)
     dl = math.radians(30.0)
     phi = 2 * np.pi * np.arange(m) / m
     start = np.stack([rc * np.cos(phi), rc * np.sin(phi), phi + np.pi - dl], -1)
