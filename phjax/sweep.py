@@ -437,6 +437,11 @@ def sweep(
     if not names:  # everything fixed: one point
         names, shape = ["case"], (1,)
     total = math.prod(shape)
+    if total >= 2**31 and not jax.config.jax_enable_x64:
+        raise ValueError(
+            f"a grid of {total} points needs 64-bit indices: enable x64 (phjax --x64, or "
+            "jax.config.update('jax_enable_x64', True))"
+        )
 
     mesh = _mesh()
     n_dev = 1 if mesh is None else mesh.size
