@@ -218,7 +218,9 @@ def nb02():
             "print('printed eqs (3)-(16) literally, eps = |Delta|:'); show(K_printed)\n"
             "print('LEG-corrected reference vs phjax, max rel diff:', np.max(np.abs(lit(PE.LEG) / OURS - 1)))\n"
             "variants = []\n"
-            "for fixes in PE.all_fix_sets():\n"
+            "# FAST: the printed set, the two corrected sets and each single correction undone\n"
+            "fix_sets = ([PE.PRINTED, PE.LEG, PE.RPRIME] + [PE.LEG - {f} for f in PE.LEG]) if FAST else list(PE.all_fix_sets())\n"
+            "for fixes in fix_sets:\n"
             "    for select in (('energy',) if FAST else ('energy', 'length')):\n"
             "        k = lit(fixes, select)\n"
             "        variants.append((within(k), -np.median(np.abs(k / PAPER - 1)), sorted(fixes), select))\n"
@@ -229,7 +231,7 @@ def nb02():
         ),
         new_code_cell(
             "# 6. for each cell, the tied eps (fraction of d) at which the min-energy branch reaches the paper's value\n"
-            "fr = np.linspace(0.03, 1.5, 150 if FAST else 600)\n"
+            "fr = np.linspace(0.03, 1.5, 100 if FAST else 600)\n"
             "T2, F2 = np.meshgrid(THETAS, fr, indexing='ij')\n"
             "st2 = np.stack([0 * T2, 0 * T2, T2], -1)\n"
             "k2 = np.asarray(metrics(ph.select(ph.from_poses(st2, goal, F2 * D, F2 * D))).max_curvature)\n"
