@@ -198,7 +198,7 @@ def _min_norm(q, samples: int, minima: int = 3, iterations: int = 12):
         ok = (dg > 0) & (tn >= lo) & (tn <= hi)
         return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
 
-    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t, lo, hi), unroll=True)
+    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t, lo, hi))
     cand_t = jnp.concatenate([t, tk[..., :1], tk[..., -1:]], axis=-1)
     cand_d = jnp.sum(_bezier(q, cand_t) ** 2, axis=-1)
     cand_d = jnp.where(jnp.isnan(cand_d), jnp.inf, cand_d)
