@@ -125,6 +125,31 @@ def test_crossing_straight_paths_exact_cpa():
     assert float(ev.fitness) >= 1.0
 
 
+def test_float32_matches_float64():
+    """The same crossing fleet in float32 gives the float64 separation to float32 accuracy."""
+    start = np.array([[-100.0, 0.0, 0.0], [0.0, -106.0, math.pi / 2]])
+    goal = np.array([[100.0, 30.0, 0.3], [0.0, 94.0, math.pi / 2]])
+    out = {}
+    for dt in (jnp.float32, jnp.float64):
+        ev = jax.jit(
+            lambda s, g, e: fleet.evaluate_fleet(
+                s, g, e, fleet.FleetParams(safety_radius=2.0), jnp.zeros((0, 2), s.dtype),
+                jnp.zeros((0,), s.dtype), mode="simultaneous", n_samples=16,
+            )
+        )(jnp.asarray(start, dt), jnp.asarray(goal, dt), jnp.full((2, 2), 60.0, dt))
+        assert ev.pair_separation_bound.dtype == dt
+        out[dt] = ev
+    a, b = out[jnp.float32], out[jnp.float64]
+    np.testing.assert_allclose(
+        np.asarray(a.pair_separation_bound, np.float64), np.asarray(b.pair_separation_bound),
+        rtol=1e-4,
+    )
+    np.testing.assert_allclose(
+        np.asarray(a.arrival_time, np.float64), np.asarray(b.arrival_time), rtol=1e-5
+    )
+    assert bool(a.feasible) == bool(b.feasible)
+
+
 # -------------------------------------------------------------------------------------------------
 # certified separation never overstates safety (swap through a common centre, random eps)
 
