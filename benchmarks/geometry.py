@@ -1,0 +1,232 @@
+"""Geometry throughput: length, max |curvature| and bending energy of 10^5 random Hermite problems x 4
+branches, phjax (jit, float32) against a plain vectorised NumPy implementation of the same maths
+(same Hermite solution, same sampling + Newton curvature search, same Gauss rule), in one run.
+
+    python benchmarks/geometry.py [--n 100000] [--chunk 25000] [--repeat 3]
+
+Prints both throughputs (branch evaluations per second) and their ratio, for the default accurate
+settings and for a lighter float32 setting (16 curvature samples, 1 x 8 Gauss nodes per piece),
+and checks that NumPy and phjax agree.  Batches are evaluated in chunks of ``--chunk`` problems so
+memory stays bounded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import phjax as P
+from phjax import ph
+
+# ---------------------------------------------------------------------------------------------
+# NumPy reference implementation (complex arithmetic, vectorised over the batch)
+
+
+def np_hermite(p0, p5, d0, d1):
+    z = lambda a: a[..., 0] + 1j * a[..., 1]  # noqa: E731
+    p0, p5, d0, d1 = z(p0), z(p5), z(d0), z(d1)
+    w0 = np.sqrt(d0)
+    w2p = np.sqrt(d1)
+    out = []
+    for s2, s1 in ph.BRANCHES:
+        w2 = s2 * w2p
+        q = np.sqrt(120 * (p5 - p0) - 15 * (d0 + d1) + 10 * w0 * w2)
+        out.append((w0, -0.75 * (w0 + w2) + 0.25 * s1 * q, w2))
+    w0, w1, w2 = (np.stack([o[k] for o in out], -1) for k in range(3))
+    return w0, w1, w2
+
+
+def np_polys(w0, w1, w2):
+    A = (w0, 2 * (w1 - w0), w0 - 2 * w1 + w2)
+    a = [x.real for x in A]
+    b = [x.imag for x in A]
+    n = (a[0] * b[1] - a[1] * b[0], 2 * (a[0] * b[2] - a[2] * b[0]), a[1] * b[2] - a[2] * b[1])
+    s = (a[0] ** 2 + b[0] ** 2, 2 * (a[0] * a[1] + b[0] * b[1]), a[1] ** 2 + b[1] ** 2 + 2 * (a[0] * a[2] + b[0] * b[2]),
+         2 * (a[1] * a[2] + b[1] * b[2]), a[2] ** 2 + b[2] ** 2)
+    return n, s
+
+
+def horner(c, t):
+    acc = c[-1]
+    for k in c[-2::-1]:
+        acc = acc * t + k
+    return acc
+
+
+def np_roots(w0, w1, w2):
+    A, B, C = w0 - 2 * w1 + w2, 2 * (w1 - w0), w0
+    disc = np.sqrt(B * B - 4 * A * C)
+    disc = np.where((B.real * disc.real + B.imag * disc.imag) < 0, -disc, disc)
+    q = -0.5 * (B + disc)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return q / A, C / q
+
+
+def cauchy_x(a):
+    return 2 * a / (1 + np.sqrt(1 + 4 * a * a))
+
+
+def cauchy_t(re, im, x):
+    q = 1 / (1 - x * x)
+    return re + im * x * q, im * (1 + x * x) * q * q
+
+
+def abs_kappa(n, s, t):
+    sv = horner(s, t)
+    return 2 * np.abs(horner(n, t)) / (sv * sv)
+
+
+def np_max_curvature(w0, w1, w2, n, s, samples, local=12, peaks=3, iterations=8):
+    ex = lambda p: [x[..., None] for x in p]  # noqa: E731
+    tk = np.linspace(0, 1, samples + 1, dtype=n[0].dtype)
+    fk = abs_kappa(ex(n), ex(s), tk)
+    best = fk.max(-1)
+    pad = np.full(fk.shape[:-1] + (1,), -np.inf, fk.dtype)
+    left = np.concatenate([pad, fk[..., :-1]], -1)
+    right = np.concatenate([fk[..., 1:], pad], -1)
+    score = np.where((fk >= left) & (fk >= right), fk, -np.inf)
+    idx = np.argsort(-score, axis=-1)[..., :peaks]
+    h = 1 / samples
+    t0 = idx * h
+    starts, los, his = [t0], [np.clip(t0 - h, 0, 1)], [np.clip(t0 + h, 0, 1)]
+    frac = np.linspace(0, 1, local, dtype=n[0].dtype)
+    for z in np_roots(w0, w1, w2):
+        re, im = z.real, z.imag
+        ok = np.isfinite(re) & np.isfinite(im) & (im != 0)
+        re = np.where(ok, re, 0.5)[..., None]
+        im = np.where(ok, np.abs(im), 1.0)[..., None]
+        x0, x1 = cauchy_x((0 - re) / im), cauchy_x((1 - re) / im)
+        tj = np.clip(cauchy_t(re, im, x0 + (x1 - x0) * frac)[0], 0, 1)
+        tj[..., 0], tj[..., -1] = 0, 1
+        fj = abs_kappa(ex(n), ex(s), tj)
+        best = np.maximum(best, fj.max(-1))
+        j = fj.argmax(-1)[..., None]
+        take = lambda k, tj=tj: np.take_along_axis(tj, np.clip(k, 0, local - 1), -1)  # noqa: E731
+        starts.append(take(j))
+        los.append(np.where(j == 0, 0.0, take(j - 1)))
+        his.append(np.where(j == local - 1, 1.0, take(j + 1)))
+    t = np.concatenate(starts, -1).astype(n[0].dtype)
+    lo, hi = np.concatenate(los, -1), np.concatenate(his, -1)
+    nn, ss = ex(n), ex(s)
+    dn, ds = [nn[1], 2 * nn[2]], [ss[1], 2 * ss[2], 3 * ss[3], 4 * ss[4]]
+    d2n, d2s = [2 * nn[2]], [2 * ss[2], 6 * ss[3], 12 * ss[4]]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(iterations):
+            nv, sv = horner(nn, t), horner(ss, t)
+            rn, rs = horner(dn, t) / nv, horner(ds, t) / sv
+            g = rn - 2 * rs
+            dg = (horner(d2n, t) / nv - rn * rn) - 2 * (horner(d2s, t) / sv - rs * rs)
+            lo = np.where(g > 0, t, lo)
+            hi = np.where(g <= 0, t, hi)
+            tn = t - g / np.where(dg < 0, dg, -1.0)
+            good = (dg < 0) & (tn >= lo) & (tn <= hi)
+            t = np.where(good, tn, 0.5 * (lo + hi))
+    return np.maximum(best, abs_kappa(nn, ss, t).max(-1))
+
+
+def np_energy(w0, w1, w2, n, s, panels, nodes):
+    u, wu = ph._gauss_legendre(panels, nodes)
+    u, wu = u.astype(n[0].dtype), wu.astype(n[0].dtype)
+    (za, zb) = np_roots(w0, w1, w2)
+
+    def fix(z):
+        ok = np.isfinite(z.real) & np.isfinite(z.imag) & (z.imag != 0)
+        return np.where(ok, z.real, 0.5), np.where(ok, np.abs(z.imag), 1.0)
+
+    (ra, ia), (rb, ib) = fix(za), fix(zb)
+    swap = rb < ra
+    ra, rb, ia, ib = np.where(swap, rb, ra), np.where(swap, ra, rb), np.where(swap, ib, ia), np.where(swap, ia, ib)
+    mid = np.clip(0.5 * (ra + rb), 0, 1)[..., None]
+    nk, sk = [x[..., None] for x in n], [x[..., None] for x in s]
+    total = 0
+    for lo, hi, re, im in ((0.0, mid, ra, ia), (mid, 1.0, rb, ib)):
+        re, im = re[..., None], im[..., None]
+        x0, x1 = cauchy_x((lo - re) / im), cauchy_x((hi - re) / im)
+        t, dtdx = cauchy_t(re, im, x0 + (x1 - x0) * u)
+        nv, sv = horner(nk, t), horner(sk, t)
+        total = total + np.sum(4 * nv * nv / (sv * sv * sv) * (x1 - x0) * dtdx * wu, -1)
+    return total
+
+
+def np_metrics(p0, p5, d0, d1, samples, panels, nodes):
+    w0, w1, w2 = np_hermite(p0, p5, d0, d1)
+    if p0.dtype == np.float32:
+        w0, w1, w2 = (x.astype(np.complex64) for x in (w0, w1, w2))
+    dot = lambda a, b: (a * np.conj(b)).real  # noqa: E731
+    length = (dot(w0, w0) + dot(w0, w1) + (2 * dot(w1, w1) + dot(w0, w2)) / 3 + dot(w1, w2) + dot(w2, w2)) / 5
+    n, s = np_polys(w0, w1, w2)
+    return length, np_max_curvature(w0, w1, w2, n, s, samples), np_energy(w0, w1, w2, n, s, panels, nodes)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def make_problems(n, seed=0, dtype=np.float32):
+    rng = np.random.default_rng(seed)
+    p0 = rng.normal(size=(n, 2)) * 100
+    p5 = p0 + rng.normal(size=(n, 2)) * 300
+    d0 = rng.normal(size=(n, 2)) * 300
+    d1 = rng.normal(size=(n, 2)) * 300
+    return [a.astype(dtype) for a in (p0, p5, d0, d1)]
+
+
+def chunked(fn, args, chunk):
+    outs = [fn(*[a[i:i + chunk] for a in args]) for i in range(0, len(args[0]), chunk)]
+    return [np.concatenate([np.asarray(o[k]) for o in outs]) for k in range(len(outs[0]))]
+
+
+def timeit(fn, repeat):
+    fn()
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=100_000)
+    ap.add_argument("--chunk", type=int, default=25_000)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    probs = make_problems(args.n)
+    jprobs = [jnp.asarray(a) for a in probs]
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform}; {args.n} problems x 4 branches, float32, "
+          f"chunks of {args.chunk}")
+    print(f"{'setting':<34}{'phjax Mbr/s':>12}{'numpy Mbr/s':>12}{'ratio':>8}{'max rel diff (kmax, E)':>26}")
+    for label, samples, panels, nodes in [
+        ("accurate (32 samples, 2x16 nodes)", ph.DEFAULT_CURVATURE_SAMPLES, ph.DEFAULT_ENERGY_PANELS,
+         ph.DEFAULT_ENERGY_NODES),
+        ("light (16 samples, 1x8 nodes)", 16, 1, 8),
+    ]:
+        @jax.jit
+        def f(p0, p5, d0, d1, samples=samples, panels=panels, nodes=nodes):
+            c = ph._hermite(p0, p5, d0, d1)
+            k = P.max_curvature(c, samples=samples)
+            e = P.bending_energy(c, panels=panels, nodes=nodes)
+            return P.arc_length(c), k, e
+
+        def run_jax(f=f):
+            return chunked(lambda *a: jax.block_until_ready(f(*a)), jprobs, args.chunk)
+
+        def run_np(samples=samples, panels=panels, nodes=nodes):
+            return chunked(lambda *a: np_metrics(*a, samples, panels, nodes), probs, args.chunk)
+
+        tj = timeit(run_jax, args.repeat)
+        tn = timeit(run_np, max(1, args.repeat - 1))
+        rj, rn = run_jax(), run_np()
+        ok = np.isfinite(rn[1]) & np.isfinite(rn[2]) & (rn[1] < 1e3)  # compare where float32 is meaningful
+        dk = np.max(np.abs(rj[1][ok] - rn[1][ok]) / rn[1][ok])
+        de = np.median(np.abs(rj[2][ok] - rn[2][ok]) / rn[2][ok])
+        nb = 4 * args.n
+        print(f"{label:<34}{nb / tj / 1e6:>12.2f}{nb / tn / 1e6:>12.2f}{tn / tj:>8.1f}{dk:>14.1e}{de:>12.1e}")
+
+
+if __name__ == "__main__":
+    main()
