@@ -32,9 +32,10 @@ Choices where the paper is ambiguous (each documented at its function and tested
 * *Generation index* ``t`` in eq. (24) runs ``1..G`` over the generations of the loop.
 * *sigma* (eq. 25) is in units of the box width: ``x' = x_b + N(0, (sigma (upper - lower))^2)``,
   clipped to the box (``sigma = 0.1`` is a tenth of the range; "variance" in the paper is read as
-  the standard deviation).  The perturbed individual replaces the best only when it is better,
-  and then also replaces the worst individual of the population ("retain the original optimal
-  individual" otherwise).
+  the standard deviation).  The best individual so far is perturbed at the start of each
+  generation and the perturbation is evaluated in the same batched fitness call as the new
+  population; it replaces the worst individual (and so becomes the best) only when it is better
+  than every other individual ("retain the original optimal individual" otherwise).
 * *Elitism*: when the best individual found so far is better than every new individual, it
   replaces the worst new one, so the best never worsens (tested).
 * *Chaotic initialisation* uses one logistic sequence per locus seeded by ``r_0 ~ U(0, 1)``
@@ -444,28 +445,27 @@ def step(
     low = interval_entropy(p_new) < diversity_threshold(t, n_gen, n_intervals, params.A, params.B)
     x, _ = chaos_substitution(key_chaos, x, low, lower, upper, params.P_a, params.p_c, params.mu)
     x = vaccinate(key_vacc, x, vaccine, params.P_i)
-    f = _fitness(fitness, x)
+
+    # Gaussian perturbation of the best so far (eq. 25), evaluated in the same fitness call as
+    # the new population (one batched call per generation); accepted only when better
+    n_loc = _n_local(variant, n_pop, n_local)
+    scale = params.sigma if variant == "paper" else params.sigma * params.shrink ** (t - 1.0)
+    xp = gaussian_perturbation(key_gauss, state.best_x, scale, lower, upper, n_loc)
+    f_all = _fitness(fitness, jnp.concatenate([x, xp]))
+    f, fp = f_all[:n_pop], f_all[n_pop:]
 
     # elitism: the best so far replaces the worst new individual when nothing new beats it
     worst = jnp.argmax(f)
     keep = state.best_f < jnp.min(f)
     x = jnp.where(keep, x.at[worst].set(state.best_x), x)
     f = jnp.where(keep, f.at[worst].set(state.best_f), f)
-    i = jnp.argmin(f)
-    best_x, best_f = x[i], f[i]
-
-    # Gaussian perturbation of the best (eq. 25); accepted only when better
-    n_loc = _n_local(variant, n_pop, n_local)
-    scale = params.sigma if variant == "paper" else params.sigma * params.shrink ** (t - 1.0)
-    xp = gaussian_perturbation(key_gauss, best_x, scale, lower, upper, n_loc)
-    fp = _fitness(fitness, xp)
     j = jnp.argmin(fp)
-    better = fp[j] < best_f
+    better = fp[j] < jnp.min(f)
     worst = jnp.argmax(f)
     x = jnp.where(better, x.at[worst].set(xp[j]), x)
     f = jnp.where(better, f.at[worst].set(fp[j]), f)
-    best_x = jnp.where(better, xp[j], best_x)
-    best_f = jnp.where(better, fp[j], best_f)
+    i = jnp.argmin(f)
+    best_x, best_f = x[i], f[i]
 
     improved = best_f < state.best_f
     stall_count = jnp.where(improved, 0, state.stall + 1).astype(jnp.int32)

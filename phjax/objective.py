@@ -32,6 +32,7 @@ __all__ = [
     "ObjectiveParams",
     "candidate_fitness",
     "branch_objective",
+    "best_branch",
     "eps_bounds",
     "fitness_function",
     "boundary_vaccine",
@@ -132,7 +133,16 @@ def candidate_fitness(start, goal, eps, params: ObjectiveParams = _DEFAULT_PARAM
     Example:
       >>> J, ok, b, m = candidate_fitness([0., 0., 0.5236], [200., 500., 3.927], [97.3, 98.2])
     """
-    ev = branch_objective(start, goal, eps, params, constraint)
+    return best_branch(branch_objective(start, goal, eps, params, constraint))[:4]
+
+
+def best_branch(ev):
+    """Reduce a :func:`branch_objective` result over the branch axis.
+
+    Returns:
+      ``(J, feasible, branch, metrics, curve)`` as :func:`candidate_fitness`, plus the chosen
+      :class:`phjax.PHQuintic` (batch ``(...)``).
+    """
     feasible = jnp.any(ev.feasible, axis=-1)
     best_feasible = jnp.argmin(ev.J, axis=-1)
     best_raw = jnp.argmin(ev.raw, axis=-1)
@@ -140,7 +150,7 @@ def candidate_fitness(start, goal, eps, params: ObjectiveParams = _DEFAULT_PARAM
     J = jnp.where(feasible, jnp.min(ev.J, axis=-1), jnp.inf)
     take = lambda a: jnp.take_along_axis(a, branch[..., None], axis=-1)[..., 0]  # noqa: E731
     metrics = jax.tree.map(take, ev.metrics)
-    return J, feasible, branch, metrics
+    return J, feasible, branch, metrics, ph.take_branch(ev.curves, branch)
 
 
 def eps_bounds(start, goal, low: float = EPS_LOW, high: float = EPS_HIGH):

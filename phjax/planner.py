@@ -84,8 +84,7 @@ def plan_one(
         stall=stall, vaccine=vac, variant=variant, n_local=n_local,
     )  # fmt: skip
     ev = obj.branch_objective(start, goal, res.x, objective, constraint)
-    J, feasible, branch, m = obj.candidate_fitness(start, goal, res.x, objective, constraint)
-    curve = ph.take_branch(ev.curves, branch)
+    J, feasible, branch, m, curve = obj.best_branch(ev)
     feasible = feasible & res.feasible & (m.max_curvature <= objective.kappa_max)
     return PlanResult(
         res.x, curve, branch, jnp.where(feasible, J, jnp.inf), m.length, m.max_curvature,

@@ -37,9 +37,9 @@ def generation_curves(result, generation: int = -1):
     """
     _one(result)
     eps = result.history_x[generation]
-    J, feas, branch, _ = obj.candidate_fitness(result.start, result.goal, eps, result.objective)
     ev = obj.branch_objective(result.start, result.goal, eps, result.objective)
-    return ph.take_branch(ev.curves, branch), np.asarray(feas), np.asarray(J)
+    J, feas, _, _, curves = obj.best_branch(ev)
+    return curves, np.asarray(feas), np.asarray(J)
 
 
 def trajectories(result, generation: int = -1, samples: int = 201, title: str | None = None):

@@ -1,0 +1,131 @@
+"""Benchmark: warm latency of one ``phjax.plan`` (N = 10, G = 10) and batched throughput.
+
+Baseline, in the same run: a straightforward implementation of the same algorithm, a Python loop
+over generations and candidates that scores each candidate with one call of the jit-compiled
+:func:`phjax.objective.candidate_fitness` on a single ``eps`` (the "per-candidate Python loop").
+It uses numpy for the EDA operators (the same operators, same budget: 120 evaluations), so its
+cost is dominated by the 120 dispatches of the compiled objective per plan.
+
+Reported: compile time, warm single-plan latency (median of ``--repeat`` calls with fresh keys),
+the throughput of ``--batch`` problems planned in one call, the baseline's per-plan time
+(median over ``--baseline-plans`` plans) and the ratios.  float32 unless ``--x64``.
+Usage: ``python benchmarks/planner.py [--batch 10000] [--repeat 20] [--x64]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+
+def baseline_plan(start, goal, kmax, rng, fit1, n_pop=10, n_gen=10, n_int=10):
+    """The paper's loop written plainly: numpy operators, one compiled objective call per candidate."""
+    d = float(np.hypot(goal[0] - start[0], goal[1] - start[1]))
+    lo, hi = np.full(2, d / 15), np.full(2, 2 * d / 3)
+
+    def f(e):
+        return float(fit1(start, goal, np.asarray(e, start.dtype), kmax))
+
+    r = rng.uniform(1e-3, 1 - 1e-3, 2)
+    X = []
+    for _ in range(n_pop):
+        r = 3.6 * r * (1 - r)
+        X.append(lo + (hi - lo) * r)
+    X = np.array(X)
+    F = np.array([f(x) for x in X])
+    for _ in range(n_gen):
+        elite = X[np.argsort(F)[: max(1, int(np.ceil(n_pop / 3)))]]
+        k = np.clip(((elite - lo) / (hi - lo) * n_int).astype(int), 0, n_int - 1)
+        new = np.empty_like(X)
+        for j in range(2):
+            p = np.bincount(k[:, j], minlength=n_int) / len(k)
+            kk = rng.choice(n_int, size=n_pop, p=p)
+            new[:, j] = lo[j] + (kk + rng.uniform(size=n_pop)) * (hi[j] - lo[j]) / n_int
+        Fn = np.array([f(x) for x in new])
+        b = np.argmin(F)
+        if F[b] < Fn.min():
+            w = np.argmax(Fn)
+            new[w], Fn[w] = X[b], F[b]
+        X, F = new, Fn
+        b = np.argmin(F)
+        xp = np.clip(X[b] + rng.normal(size=2) * 0.1 * (hi - lo), lo, hi)
+        fp = f(xp)
+        if fp < F[b]:
+            w = np.argmax(F)
+            X[w], F[w] = xp, fp
+    return X[np.argmin(F)], F.min()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--batch", type=int, default=10000)
+    ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--baseline-plans", type=int, default=5)
+    ap.add_argument("--x64", action="store_true")
+    args = ap.parse_args(argv)
+
+    import jax
+
+    if args.x64:
+        jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+
+    import phjax
+    from phjax import objective as O
+
+    dt = np.float64 if args.x64 else np.float32
+    start = np.array([0.0, 0.0, np.pi / 6], dt)
+    goal = np.array([200.0, 500.0, 5 * np.pi / 4], dt)
+
+    t0 = time.perf_counter()
+    phjax.plan(start, goal, 0.02, jax.random.key(0)).J.block_until_ready()
+    t_compile = time.perf_counter() - t0
+    times = []
+    for i in range(args.repeat):
+        t0 = time.perf_counter()
+        phjax.plan(start, goal, 0.02, jax.random.key(i + 1)).J.block_until_ready()
+        times.append(time.perf_counter() - t0)
+    t_single = statistics.median(times)
+
+    rng = np.random.default_rng(0)
+    n = args.batch
+    S = np.c_[np.zeros((n, 2)), rng.uniform(-np.pi, np.pi, n)].astype(dt)
+    dist = rng.uniform(200, 1000, n)
+    bear = rng.uniform(-np.pi, np.pi, n)
+    G = np.c_[dist * np.cos(bear), dist * np.sin(bear), rng.uniform(-np.pi, np.pi, n)].astype(dt)
+    K = np.array([0.01, 0.02, 0.05], dt)[np.arange(n) % 3]
+    t0 = time.perf_counter()
+    phjax.plan(S, G, K, jax.random.key(0)).J.block_until_ready()
+    t_bcompile = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    rb = phjax.plan(S, G, K, jax.random.key(1))
+    rb.J.block_until_ready()
+    t_batch = time.perf_counter() - t0
+
+    fit1 = jax.jit(lambda s, g, e, k: O.candidate_fitness(s, g, e, O.ObjectiveParams(0.008, 40.0, k))[0])
+    fit1(jnp.asarray(start), jnp.asarray(goal), jnp.asarray([100.0, 100.0], dt), dt(0.02)).block_until_ready()
+    bt = []
+    for i in range(args.baseline_plans):
+        t0 = time.perf_counter()
+        baseline_plan(start, goal, dt(0.02), np.random.default_rng(i), fit1)
+        bt.append(time.perf_counter() - t0)
+    t_base = statistics.median(bt)
+
+    print(f"dtype {np.dtype(dt).name}, devices {jax.devices()}")
+    print(f"compile (single plan)            : {t_compile:8.2f} s")
+    print(f"warm single plan (N=10, G=10)    : {1e3 * t_single:8.3f} ms  (target <= 1 ms)")
+    print(f"baseline per-candidate loop plan : {1e3 * t_base:8.3f} ms  -> speed-up {t_base / t_single:6.1f}x")
+    print(f"compile (batch of {n})         : {t_bcompile:8.2f} s")
+    print(f"batched {n} plans in one call   : {t_batch:8.3f} s = {n / t_batch:10.0f} plans/s "
+          f"(target >= 1e4); feasible {100 * float(np.mean(np.asarray(rb.feasible))):.1f}%")
+    print(f"baseline throughput              : {1 / t_base:10.1f} plans/s -> batched speed-up "
+          f"{(n / t_batch) * t_base:8.1f}x")
+    return dict(single_ms=1e3 * t_single, baseline_ms=1e3 * t_base, batch_per_s=n / t_batch,
+                compile_s=t_compile)
+
+
+if __name__ == "__main__":
+    main()
