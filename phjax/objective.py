@@ -33,6 +33,7 @@ __all__ = [
     "candidate_fitness",
     "branch_objective",
     "best_branch",
+    "evaluate",
     "eps_bounds",
     "fitness_function",
     "boundary_vaccine",
@@ -209,3 +210,8 @@ def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_fac
 
 def _describe_pose(x) -> str:  # pragma: no cover - used in messages
     return np.array2string(np.asarray(x), precision=4, separator=", ")
+
+
+#: :func:`candidate_fitness` compiled once per shape: a whole population ``(n_pop, 2)`` (or any
+#: batch) times the four branches in one call, e.g. ``evaluate(start, goal, eps, params)``.
+evaluate = jax.jit(candidate_fitness, static_argnames=("constraint",))
