@@ -2,7 +2,7 @@
 branches, phjax (jit, float32) against a plain vectorised NumPy implementation of the same maths
 (same Hermite solution, same sampling + Newton curvature search, same Gauss rule), in one run.
 
-    python benchmarks/geometry.py [--n 100000] [--chunk 25000] [--repeat 3]
+    python benchmarks/geometry.py [--n 100000] [--chunk 100000] [--repeat 3]
 
 Prints both throughputs (branch evaluations per second) and their ratio, for the default accurate
 settings and for a lighter float32 setting (16 curvature samples, 1 x 8 Gauss nodes per piece),
@@ -152,14 +152,15 @@ def np_energy(w0, w1, w2, n, s, panels, nodes):
     return total
 
 
-def np_metrics(p0, p5, d0, d1, samples, panels, nodes):
+def np_metrics(p0, p5, d0, d1, samples, panels, nodes, local=12, peaks=3, iterations=8):
     w0, w1, w2 = np_hermite(p0, p5, d0, d1)
     if p0.dtype == np.float32:
         w0, w1, w2 = (x.astype(np.complex64) for x in (w0, w1, w2))
     dot = lambda a, b: (a * np.conj(b)).real  # noqa: E731
     length = (dot(w0, w0) + dot(w0, w1) + (2 * dot(w1, w1) + dot(w0, w2)) / 3 + dot(w1, w2) + dot(w2, w2)) / 5
     n, s = np_polys(w0, w1, w2)
-    return length, np_max_curvature(w0, w1, w2, n, s, samples), np_energy(w0, w1, w2, n, s, panels, nodes)
+    kmax = np_max_curvature(w0, w1, w2, n, s, samples, local, peaks, iterations)
+    return length, kmax, np_energy(w0, w1, w2, n, s, panels, nodes)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -192,7 +193,7 @@ def timeit(fn, repeat):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=100_000)
-    ap.add_argument("--chunk", type=int, default=25_000)
+    ap.add_argument("--chunk", type=int, default=100_000, help="problems per call (phjax chunks further inside)")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     probs = make_problems(args.n)
@@ -200,11 +201,12 @@ def main():
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}; {args.n} problems x 4 branches, float32, "
           f"chunks of {args.chunk}")
     print(f"{'setting':<34}{'phjax Mbr/s':>12}{'numpy Mbr/s':>12}{'ratio':>8}{'max rel diff (kmax, E)':>26}")
-    for label, samples, panels, nodes in [
-        ("accurate (32 samples, 2x16 nodes)", ph.DEFAULT_CURVATURE_SAMPLES, ph.DEFAULT_ENERGY_PANELS,
-         ph.DEFAULT_ENERGY_NODES),
-        ("light (16 samples, 1x8 nodes)", 16, 1, 8),
+    for label, cfg in [
+        ("float32 defaults (16 smp, 1x16 nodes)", (None, None, None)),
+        ("heavier (32 smp, 2x20 nodes)", (32, 2, 20)),
     ]:
+        samples, local, peaks, iters, panels, nodes = ph._settings(jnp.float32, *cfg)
+
         @jax.jit
         def f(p0, p5, d0, d1, samples=samples, panels=panels, nodes=nodes):
             c = ph._hermite(p0, p5, d0, d1)
@@ -215,8 +217,8 @@ def main():
         def run_jax(f=f):
             return chunked(lambda *a: jax.block_until_ready(f(*a)), jprobs, args.chunk)
 
-        def run_np(samples=samples, panels=panels, nodes=nodes):
-            return chunked(lambda *a: np_metrics(*a, samples, panels, nodes), probs, args.chunk)
+        def run_np(s=(samples, panels, nodes, local, peaks, iters)):
+            return chunked(lambda *a: np_metrics(*a, *s), probs, args.chunk)
 
         tj = timeit(run_jax, args.repeat)
         tn = timeit(run_np, max(1, args.repeat - 1))

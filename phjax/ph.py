@@ -60,11 +60,20 @@ __all__ = [
 #: ``d0`` and ``w2 = (sign) * sqrt(d1)`` (principal root), see :func:`hermite`.
 BRANCHES: tuple[tuple[int, int], ...] = ((1, 1), (1, -1), (-1, 1), (-1, -1))
 
-#: Default number of uniform samples used to bracket the curvature maximum.
+#: Default number of uniform samples used to bracket the curvature maximum (float64).
 DEFAULT_CURVATURE_SAMPLES = 32
-#: Default Gauss-Legendre rule for the bending energy: panels x nodes per panel.
+#: Default Gauss-Legendre rule for the bending energy: panels x nodes per piece (float64).
 DEFAULT_ENERGY_PANELS = 2
 DEFAULT_ENERGY_NODES = 20
+# Work per curve by precision: (samples, local samples per root, peaks, Newton steps, panels,
+# nodes).  float32 carries ~7 digits, so a lighter rule reaches its rounding level.
+_SETTINGS = {
+    8: (DEFAULT_CURVATURE_SAMPLES, 12, 3, 8, DEFAULT_ENERGY_PANELS, DEFAULT_ENERGY_NODES),
+    4: (16, 8, 2, 5, 1, 16),
+}
+#: Batches larger than this many curves are evaluated chunk by chunk (``lax.map``) so that the
+#: per-curve loops work in cache (faster on CPU at 10^5 curves) and memory stays bounded.
+CHUNK = 2048
 
 
 class PHQuintic(NamedTuple):
@@ -568,6 +577,32 @@ def _abs_kappa(n, s, t):
     return jnp.where(sv > 0, 2.0 * jnp.abs(_horner(n, t)) / (sv * sv), jnp.inf)
 
 
+def _settings(dtype, samples=None, panels=None, nodes=None):
+    base = _SETTINGS[8 if jnp.dtype(dtype).itemsize >= 8 else 4]
+    samples = base[0] if samples is None else int(samples)
+    panels = base[4] if panels is None else int(panels)
+    nodes = base[5] if nodes is None else int(nodes)
+    if samples < 2 or panels < 1 or nodes < 1:
+        raise ValueError(f"samples must be >= 2 and panels, nodes >= 1, got {samples}, {panels}, {nodes}")
+    return samples, base[1], base[2], base[3], panels, nodes
+
+
+def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
+    """``fn(c)`` for a large batch, evaluated ``chunk`` curves at a time with ``lax.map``."""
+    shape = c.batch_shape
+    size = math.prod(shape)
+    if size <= 2 * chunk:
+        return fn(c)
+    nb = len(shape)
+    flat = jax.tree.map(lambda a: a.reshape((size,) + a.shape[nb:]), c)
+    pad = (-size) % chunk
+    if pad:
+        flat = jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad, axis=0)]), flat)
+    blocks = jax.tree.map(lambda a: a.reshape((-1, chunk) + a.shape[1:]), flat)
+    out = jax.lax.map(fn, blocks)
+    return jax.tree.map(lambda o: o.reshape((-1,) + o.shape[2:])[:size].reshape(shape + o.shape[2:]), out)
+
+
 def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, iterations: int = 8):
     """max_t |2 n / s^2| on [0, 1]; n, s ascending coefficient tuples with a common batch shape.
 
@@ -638,7 +673,7 @@ def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, i
 
 
 @partial(jax.jit, static_argnames=("samples",))
-def max_curvature(c: PHQuintic, samples: int = DEFAULT_CURVATURE_SAMPLES) -> jax.Array:
+def max_curvature(c: PHQuintic, samples: int | None = None) -> jax.Array:
     r"""Maximum of ``|kappa(t)|`` over ``t in [0, 1]``.
 
     ``kappa = 2 n / sigma^2`` is rational; its interior extrema are roots of the quintic
@@ -647,10 +682,16 @@ def max_curvature(c: PHQuintic, samples: int = DEFAULT_CURVATURE_SAMPLES) -> jax
     against dense sampling with root polishing).  ``+inf`` at a cusp and for invalid curves.
 
     Args:
-      samples: number of uniform intervals used to bracket the maximum (static).
+      samples: number of uniform intervals used to bracket the maximum (static); default 32 in
+        float64 and 16 in float32 (with fewer local samples and Newton steps, see ``_SETTINGS``).
     """
-    n, s = _curv_polys(c)
-    return _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples))
+    samples, local, peaks, iters, _, _ = _settings(c.dtype, samples)
+
+    def one(c):
+        n, s = _curv_polys(c)
+        return _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples, local, peaks, iters))
+
+    return _chunked(one, c)
 
 
 @cache
@@ -701,9 +742,7 @@ def _energy(c, n, s, dtype, panels: int, nodes: int):
 
 
 @partial(jax.jit, static_argnames=("panels", "nodes"))
-def bending_energy(
-    c: PHQuintic, panels: int = DEFAULT_ENERGY_PANELS, nodes: int = DEFAULT_ENERGY_NODES
-) -> jax.Array:
+def bending_energy(c: PHQuintic, panels: int | None = None, nodes: int | None = None) -> jax.Array:
     r"""Bending energy :math:`E = \int \kappa^2 ds = \int_0^1 \kappa^2 \sigma dt = \int_0^1 4 n^2/\sigma^3 dt`.
 
     Paper eq. (17).  Farouki's partial-fraction closed form (CAGD 13(3), 1996) is unstable for
@@ -713,11 +752,16 @@ def bending_energy(
     and each piece is integrated by Gauss-Legendre (``panels`` x ``nodes``, static) in the
     variable x of t = Re z + |Im z| x/(1 - x^2), a rational map that flattens the peak of its
     root (like the Cauchy substitution t = Re z + |Im z| tan(phi), without transcendentals).  The
-    default 2 x 16 rule per piece (64 nodes) matches adaptive quadrature to 5e-10 relative (worst
-    of 80 random selected branches) and 2e-7 on arbitrary branches, float64 (see the tests).
+    default 2 x 20 rule per piece (80 nodes; float32: 1 x 16) matches adaptive quadrature to
+    1e-8 relative on selected branches and 1e-5 on arbitrary branches in float64 (see the tests).
     """
-    n, s = _curv_polys(c)
-    return _inf_if_invalid(c, _energy(c, n, s, c.dtype, panels, nodes))
+    _, _, _, _, panels, nodes = _settings(c.dtype, None, panels, nodes)
+
+    def one(c):
+        n, s = _curv_polys(c)
+        return _inf_if_invalid(c, _energy(c, n, s, c.dtype, panels, nodes))
+
+    return _chunked(one, c)
 
 
 def _quadratic_roots01(n):
@@ -772,17 +816,25 @@ def rotation_index(c: PHQuintic) -> jax.Array:
 @partial(jax.jit, static_argnames=("samples", "panels", "nodes"))
 def metrics(
     c: PHQuintic,
-    samples: int = DEFAULT_CURVATURE_SAMPLES,
-    panels: int = DEFAULT_ENERGY_PANELS,
-    nodes: int = DEFAULT_ENERGY_NODES,
+    samples: int | None = None,
+    panels: int | None = None,
+    nodes: int | None = None,
 ) -> CurveMetrics:
-    """Length, max |curvature|, bending energy and rotation index in one fused pass."""
-    n, s = _curv_polys(c)
-    length = arc_length(c)
-    kmax = _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples))
-    energy = _inf_if_invalid(c, _energy(c, n, s, c.dtype, panels, nodes))
-    rot = _inf_if_invalid(c, _rotation(c, n))
-    return CurveMetrics(length, kmax, energy, rot, c.valid)
+    """Length, max |curvature|, bending energy and rotation index in one fused pass.
+
+    Settings as for :func:`max_curvature` and :func:`bending_energy` (defaults by dtype).
+    """
+    samples, local, peaks, iters, panels, nodes = _settings(c.dtype, samples, panels, nodes)
+
+    def one(c):
+        n, s = _curv_polys(c)
+        length = arc_length(c)
+        kmax = _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples, local, peaks, iters))
+        energy = _inf_if_invalid(c, _energy(c, n, s, c.dtype, panels, nodes))
+        rot = _inf_if_invalid(c, _rotation(c, n))
+        return CurveMetrics(length, kmax, energy, rot, c.valid)
+
+    return _chunked(one, c)
 
 
 _SELECTORS = {
