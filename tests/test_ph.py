@@ -84,8 +84,10 @@ def test_interpolates_hermite_data(dtype):
         assert np.max(np.abs(np.asarray(got) - want) / scale(want)) < 50 * tol
     # control-point form: 5 (p1 - p0) = d0, 5 (p5 - p4) = d1
     cp = P.control_points(c)
-    np.testing.assert_allclose(5 * (cp[..., 1, :] - cp[..., 0, :]), np.broadcast_to(d0[:, None], (200, 4, 2)), rtol=tol * 10, atol=tol * 10)
-    np.testing.assert_allclose(cp[..., 5, :], np.broadcast_to(p5[:, None], (200, 4, 2)), rtol=tol * 50, atol=tol * 50)
+    want_d0 = np.broadcast_to(d0[:, None], (200, 4, 2))
+    want_p5 = np.broadcast_to(p5[:, None], (200, 4, 2))
+    np.testing.assert_allclose(5 * (cp[..., 1, :] - cp[..., 0, :]), want_d0, rtol=tol * 10, atol=tol * 10)
+    np.testing.assert_allclose(cp[..., 5, :], want_p5, rtol=tol * 50, atol=tol * 50)
 
 
 def test_four_branches_are_distinct_and_sign_flip_invariant():
