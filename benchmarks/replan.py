@@ -62,16 +62,21 @@ def main():
     batch_s = time.perf_counter() - t0
     one = jax.jit(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params))
     pick = lambda i: jax.tree.map(lambda x: x[i], args)  # noqa: E731
+    t0 = time.perf_counter()
     jax.block_until_ready(one(*pick(0)))
-    t0 = time.perf_counter()
-    for i in range(10):
+    compile1_s = time.perf_counter() - t0
+    singles = []
+    for i in range(20):
+        t0 = time.perf_counter()
         jax.block_until_ready(one(*pick(i)))
-    single_s = (time.perf_counter() - t0) / 10
+        singles.append(time.perf_counter() - t0)
     planner.plan(start, goal, kmax, jax.random.key(0))
-    t0 = time.perf_counter()
-    for i in range(10):
+    plans = []
+    for i in range(20):
+        t0 = time.perf_counter()
         jax.block_until_ready(planner.plan(start, goal, kmax, jax.random.key(i)).curve)
-    plan_s = (time.perf_counter() - t0) / 10
+        plans.append(time.perf_counter() - t0)
+    single_s, plan_s = float(np.median(singles)), float(np.median(plans))
 
     st = np.asarray(res.status)
     needed = np.asarray(res.needed)
@@ -89,14 +94,22 @@ def main():
     print(f"collisions (clearance < 0) where an avoidance was found or none needed: {(cl[ok] < 0).sum()}")
     print(f"safety violations (clearance < R_s - 1e-6) there: {(cl[ok] < R_s - 1e-6).sum()}")
     print(f"curvature violations (> kappa_max) there: {(kap[ok] > kmax * (1 + 1e-9)).sum()}")
-    cont = np.asarray(res.curvature_continuous)[avoided].all(-1).mean()
-    print(f"curvature continuous at both joins (avoided): {cont:.3f}")
+    cc = np.asarray(res.curvature_continuous)[avoided]
+    print(
+        f"curvature continuous (avoided): detection join {cc[:, 0].mean():.3f}, interrupt join "
+        f"{cc[:, 1].mean():.3f}, both {cc.all(-1).mean():.3f}"
+    )
     q = np.percentile(cl[avoided], [0, 5, 25, 50, 75, 95, 100]) if avoided.any() else []
     print("clearance of avoided encounters, percentiles 0/5/25/50/75/95/100:", np.round(q, 3))
-    print(f"compile {compile_s:.1f} s; batch of {n}: {batch_s:.2f} s = {1e3 * batch_s / n:.2f} ms/replan")
+    print(f"compile: batched {compile_s:.1f} s, single {compile1_s:.1f} s")
+    print(f"batch of {n}: {batch_s:.2f} s = {1e3 * batch_s / n:.2f} ms/replan")
     print(
-        f"single replan warm: {1e3 * single_s:.1f} ms; single planner.plan warm: {1e3 * plan_s:.1f} ms; "
-        f"ratio replan/plan = {single_s / plan_s:.2f}; batched replan/plan = {batch_s / n / plan_s:.2f}"
+        f"single replan warm (20 calls): median {1e3 * single_s:.1f} ms, min {1e3 * min(singles):.1f} ms; "
+        f"single planner.plan warm: median {1e3 * plan_s:.1f} ms, min {1e3 * min(plans):.1f} ms"
+    )
+    print(
+        f"ratio replan/plan: median {single_s / plan_s:.2f}, min {min(singles) / min(plans):.2f}; "
+        f"batched replan/plan = {batch_s / n / plan_s:.2f}"
     )
 
 

@@ -171,72 +171,264 @@ def _end_curvatures(curves: ph.PHQuintic):
 
 
 # ---------------------------------------------------------------------------------------------
-# one segment
+# fast, vectorised measures for the EDA fitness (the exact ones are used for the final check)
+
+#: Uniform samples of |kappa| and of the squared obstacle distance inside the fitness.
+FIT_SAMPLES = 32
+#: Gauss-Legendre nodes per piece of the bending-energy quadrature inside the fitness.
+FIT_ENERGY_NODES = 8
+#: Grid points bracketing the roots of the curvature-continuity equation; refinement steps.
+ROOT_GRID = 12
+ROOT_STEPS_FIT = 4
+ROOT_STEPS_FINAL = 30
 
 
-class _Segment(NamedTuple):
-    curve: ph.PHQuintic
-    eps: jax.Array
+def _start_curvature(c: ph.PHQuintic):
+    r"""``kappa(0) = 2 n(0)/sigma(0)^2 = 4 Im(conj(w0) w1)/|w0|^4`` (``n = u v' - u' v``, ``w'(0) = 2(w1-w0)``)."""
+    im = c.w0[..., 0] * c.w1[..., 1] - c.w0[..., 1] * c.w1[..., 0]
+    s0 = c.w0[..., 0] ** 2 + c.w0[..., 1] ** 2
+    return jnp.where(c.valid & (s0 > 0), 4.0 * im / jnp.where(s0 > 0, s0 * s0, 1.0), jnp.nan)
+
+
+def _end_curvature(c: ph.PHQuintic):
+    r"""``kappa(1) = 2 n(1)/sigma(1)^2 = -4 Im(conj(w2) w1)/|w2|^4`` (``w'(1) = 2(w2 - w1)``)."""
+    im = c.w2[..., 0] * c.w1[..., 1] - c.w2[..., 1] * c.w1[..., 0]
+    s1 = c.w2[..., 0] ** 2 + c.w2[..., 1] ** 2
+    return jnp.where(c.valid & (s1 > 0), -4.0 * im / jnp.where(s1 > 0, s1 * s1, 1.0), jnp.nan)
+
+
+def _per_branch(start, goal, eps0, eps1) -> ph.PHQuintic:
+    """Branch ``b`` of the quintic with tangent lengths ``(eps0[..., b], eps1)``: batch ``(..., 4)``."""
+    c = ph._from_poses(start, goal, eps0, eps1[..., None])  # (..., 4 eps, 4 branches)
+    return jax.tree.map(lambda a: jnp.diagonal(a, axis1=-2, axis2=-1) if a.ndim == eps0.ndim + 1
+                        else jnp.moveaxis(jnp.diagonal(a, axis1=-3, axis2=-2), -1, -2), c)
+
+
+def _poly_t(coeffs, t):
+    """Ascending coefficient tuple (batch shape) at t (batch + (K,))."""
+    return ph._horner(tuple(k[..., None] for k in coeffs), t)
+
+
+def _fast_metrics(c: ph.PHQuintic, samples: int = FIT_SAMPLES, nodes: int = FIT_ENERGY_NODES):
+    """Length (exact), max |kappa| (samples + near-cusp samples + 2 Newton steps) and energy
+    (Gauss-Legendre in the Cauchy variable of each w-root, ``nodes`` per piece), vectorised.
+
+    No loops over samples: on a CPU the sequential loops of :func:`phjax.ph.metrics` cost more
+    than the arithmetic at EDA population sizes.  Used for ranking only; the flown segments are
+    re-checked with :func:`phjax.ph.metrics` (exact to ~1e-9).
+    """
+    dtype = c.dtype
+    n, s = ph._curv_polys(c)
+    length = ph.arc_length(c)
+    tu = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
+    roots = []
+    for re, im in ph._w_roots_real_parts(c):
+        ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
+        roots.append((jnp.where(ok, re, 0.5), jnp.where(ok, jnp.abs(im), 1.0)))
+    local = []
+    xs = jnp.linspace(-0.95, 0.95, 9, dtype=dtype)
+    for re, im in roots:
+        t, _ = ph._cauchy_t(re[..., None], im[..., None], xs)
+        local.append(jnp.clip(t, 0.0, 1.0))
+    tt = jnp.concatenate([jnp.broadcast_to(tu, c.valid.shape + tu.shape)] + local, axis=-1)
+    sv = _poly_t(s, tt)
+    f = jnp.where(sv > 0, 2.0 * jnp.abs(_poly_t(n, tt)) / (sv * sv), jnp.inf)
+    j = jnp.argmax(f, axis=-1)
+    t0 = jnp.take_along_axis(tt, j[..., None], -1)[..., 0]
+    h = 1.0 / samples
+    tr = ph._refine_max(n, s, t0, jnp.clip(t0 - h, 0.0, 1.0), jnp.clip(t0 + h, 0.0, 1.0), 2)
+    kmax = jnp.maximum(jnp.max(f, axis=-1), ph._abs_kappa(n, s, tr))
+    # energy: int 4 n^2/s^3 dt, two pieces split between the root real parts
+    u, wu = ph._gauss_legendre(1, nodes)
+    u, wu = jnp.asarray(u, dtype), jnp.asarray(4.0 * wu, dtype)
+    (ra, ia), (rb, ib) = roots
+    swap = rb < ra
+    ra, rb, ia, ib = (jnp.where(swap, rb, ra), jnp.where(swap, ra, rb), jnp.where(swap, ib, ia),
+                      jnp.where(swap, ia, ib))
+    mid = jnp.clip(0.5 * (ra + rb), 0.0, 1.0)
+    energy = jnp.zeros_like(ra)
+    for lo, hi, re, im in ((0.0, mid, ra, ia), (mid, 1.0, rb, ib)):
+        x0 = ph._cauchy_x((lo - re) / im)
+        dx = ph._cauchy_x((hi - re) / im) - x0
+        t, dtdx = ph._cauchy_t(re[..., None], im[..., None], x0[..., None] + dx[..., None] * u)
+        nv, svq = _poly_t(n, t), _poly_t(s, t)
+        g = jnp.where(svq > 0, nv * nv / (svq * svq * svq), jnp.inf)
+        piece = jnp.sum(wu * g * dtdx, axis=-1) * dx
+        energy = energy + jnp.where(dx != 0, piece, 0.0)
+    bad = ~c.valid
+    return (jnp.where(bad, jnp.inf, length), jnp.where(bad, jnp.inf, kmax), jnp.where(bad, jnp.inf, energy))
+
+
+def _fast_distance(q, samples: int = FIT_SAMPLES, steps: int = 2):
+    """min_t |q(t)| of Bezier quintics ``q (..., 6, 2)``: uniform samples + Newton on ``q.q'``."""
+    dtype = q.dtype
+    tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
+    pts = jnp.einsum("kj,...jd->...kd", ph._bernstein(5, tk), q)
+    dk = jnp.sum(pts * pts, axis=-1)
+    j = jnp.argmin(jnp.where(jnp.isnan(dk), jnp.inf, dk), axis=-1)
+    dmin = jnp.take_along_axis(dk, j[..., None], -1)[..., 0]
+    a = jnp.einsum("km,...kd->...md", jnp.asarray(ob._M5, dtype), q)
+    da = a[..., 1:, :] * jnp.arange(1, 6, dtype=dtype)[:, None]
+    d2a = da[..., 1:, :] * jnp.arange(1, 5, dtype=dtype)[:, None]
+
+    def pv(coef, t):
+        acc = coef[..., -1, :]
+        for k in range(coef.shape[-2] - 2, -1, -1):
+            acc = acc * t[..., None] + coef[..., k, :]
+        return acc
+
+    t = tk[j]
+    for _ in range(steps):
+        qv, q1, q2 = pv(a, t), pv(da, t), pv(d2a, t)
+        g = jnp.sum(qv * q1, axis=-1)
+        dg = jnp.sum(q1 * q1 + qv * q2, axis=-1)
+        t = jnp.clip(t - jnp.where(dg > 0, g / jnp.where(dg > 0, dg, 1.0), 0.0), 0.0, 1.0)
+        qv = pv(a, t)
+        dmin = jnp.minimum(dmin, jnp.sum(qv * qv, axis=-1))
+    return jnp.sqrt(dmin)
+
+
+def _fast_clearance(curves, obstacle, speed, time0, statics):
+    """Approximate moving + static clearance (``>= R_s`` is the constraint), batch of ``curves``."""
+    q = ob._offset_control_points(curves, obstacle.center, obstacle.velocity, speed, time0)
+    cl = _fast_distance(q) - obstacle.radius
+    if statics is not None:
+        pts = ph.control_points(curves)[..., None, :, :] - statics[0][:, None, :]
+        cs = _fast_distance(pts) - statics[1]
+        cl = jnp.minimum(cl, jnp.min(cs, axis=-1))
+    return jnp.where(curves.valid, cl, -jnp.inf)
+
+
+def _exact_measures(c: ph.PHQuintic):
+    m = ph.metrics(c)
+    return m.length, m.max_curvature, m.energy
+
+
+def _exact_clearance(curves, obstacle, speed, time0, statics):
+    cl = ob.closest_approach(curves, obstacle, speed, time0).clearance
+    if statics is not None:
+        cs = ob.clearance(jax.tree.map(lambda a: a[..., None, :] if a.ndim > curves.valid.ndim else a[..., None],
+                                       curves), statics[0], statics[1])
+        cl = jnp.minimum(cl, jnp.min(cs, axis=-1))
+    return cl
+
+
+# ---------------------------------------------------------------------------------------------
+# one segment, decoded from its two genes
+
+
+class _Seg(NamedTuple):
+    curve: ph.PHQuintic  # chosen branch, batch (...)
+    eps: jax.Array  # (..., 2)
+    J: jax.Array  # objective of the chosen branch (inf if infeasible)
+    raw: jax.Array  # objective ignoring feasibility
     feasible: jax.Array
-    continuous: jax.Array
-    gap: jax.Array
-    J: jax.Array
+    continuous: jax.Array  # curvature matched at the start
+    gap: jax.Array  # |kappa(0) - kappa_join|
+    length: jax.Array
 
 
-def _segment(start, goal, kappa_join, obstacle, time0, statics, p: ReplanParams, key, n_pop, n_gen, polish_steps=8):
-    """EDA-optimise one avoidance segment (unchecked, traceable); see the module docstring."""
-    kmax = jnp.asarray(p.objective.kappa_max, start.dtype)
-    rs = jnp.asarray(p.safety_radius, start.dtype)
+def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps):
+    r"""Solve ``kappa_b(0)(eps0; eps1) = kappa_join`` for ``eps0`` in ``[lo, hi]``, per branch ``b``.
 
-    def clear_ok(curves):
-        ok = ob.closest_approach(curves, obstacle, p.speed, time0).clearance >= rs
-        if statics is not None:
-            cl = ob.clearance(
-                jax.tree.map(lambda a: a[..., None, :] if a.ndim > curves.valid.ndim else a[..., None], curves),
-                statics[0],
-                statics[1],
-            )
-            ok = ok & jnp.all(cl >= rs, axis=-1)
-        return ok
+    ``kappa(0) = 4 Im(conj(w0) w1)/|w0|^4`` with ``|w0|^2 = 5 eps0`` and ``w1`` from the Hermite
+    solution, a smooth function of ``eps0`` on each branch.  A grid of :data:`ROOT_GRID` points
+    brackets the sign changes; the bracket nearest the gene ``e0_gene`` is taken (so the EDA can
+    select among several roots) and refined by ``steps`` Illinois (regula falsi) steps.  A root
+    is accepted where the residual is below ``1e-9 kappa_max``-scale (checked by the caller).
 
-    def fitness(eps):
-        ev = obj.branch_objective(start, goal, eps, p.objective, clear_ok)
-        k0 = ph.curvature(ev.curves, 0.0)
-        pen = p.curvature_weight * jnp.abs(k0 - kappa_join) / kmax
-        return jnp.min(ev.J + jnp.where(jnp.isfinite(pen), pen, jnp.inf), axis=-1)
+    Returns ``(eps0 (..., 4), found (..., 4))``.
+    """
+    dtype = e1.dtype
+    grid = lo[..., None] + (hi - lo)[..., None] * jnp.linspace(0.0, 1.0, ROOT_GRID, dtype=dtype)
+    cg = ph._from_poses(start, goal, grid, e1[..., None])  # (..., G, 4)
+    g = _start_curvature(cg) - kappa_join[..., None, None]
+    ga, gb = g[..., :-1, :], g[..., 1:, :]
+    sc = (ga * gb <= 0) & jnp.isfinite(ga) & jnp.isfinite(gb)
+    mid = 0.5 * (grid[..., :-1] + grid[..., 1:])
+    dist = jnp.where(sc, jnp.abs(mid - e0_gene[..., None])[..., None], jnp.inf)
+    j = jnp.argmin(dist, axis=-2)  # (..., 4)
+    found = jnp.any(sc, axis=-2)
+    take = lambda x: jnp.take_along_axis(x, j[..., None, :], axis=-2)[..., 0, :]  # noqa: E731
+    a = take(jnp.broadcast_to(grid[..., :-1, None], ga.shape))
+    b = take(jnp.broadcast_to(grid[..., 1:, None], gb.shape))
+    fa, fb = take(ga), take(gb)
+    fa = jnp.where(found, fa, -1.0)
+    fb = jnp.where(found, fb, 1.0)
 
+    def body(_, st):
+        a, b, fa, fb, side = st
+        den = fb - fa
+        x = jnp.where(den != 0, (a * fb - b * fa) / jnp.where(den != 0, den, 1.0), 0.5 * (a + b))
+        x = jnp.clip(x, jnp.minimum(a, b), jnp.maximum(a, b))
+        fx = _start_curvature(_per_branch(start, goal, x, e1)) - kappa_join[..., None]
+        fx = jnp.where(jnp.isfinite(fx), fx, fa)
+        left = fa * fx > 0  # root in [x, b]
+        a_n, fa_n = jnp.where(left, x, a), jnp.where(left, fx, fa)
+        b_n, fb_n = jnp.where(left, b, x), jnp.where(left, fb, fx)
+        # Illinois: halve the stale end's value when the same end is kept twice
+        fb_n = jnp.where(left & (side == 1), 0.5 * fb_n, fb_n)
+        fa_n = jnp.where(~left & (side == -1), 0.5 * fa_n, fa_n)
+        side_n = jnp.where(left, 1, -1).astype(jnp.int32)
+        return a_n, b_n, fa_n, fb_n, side_n
+
+    side0 = jnp.zeros(a.shape, jnp.int32)
+    a, b, fa, fb, _ = jax.lax.fori_loop(0, steps, body, (a, b, fa, fb, side0))
+    x = jnp.where(jnp.abs(fa) <= jnp.abs(fb), a, b)
+    return x, found
+
+
+def _decode_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: ReplanParams, exact: bool):
+    """Decode genes ``(..., 2)`` into the best branch of one avoidance segment.
+
+    ``genes[..., 1]`` is ``eps1``; ``eps0`` solves the curvature-continuity equation on each
+    branch (:func:`_continuity_root`) where a root exists, else ``eps0 = genes[..., 0]``
+    (tangent continuity only, penalised by ``mu |kappa(0) - kappa_join|/kappa_max``).
+    ``exact`` selects the exact measures (final check) instead of the fast ones (fitness).
+    """
+    dtype = genes.dtype
+    kmax = jnp.asarray(p.objective.kappa_max, dtype)
+    rs = jnp.asarray(p.safety_radius, dtype)
     lower, upper = obj.eps_bounds(start, goal)
-    res = eda.minimize(fitness, lower, upper, key, n_pop=n_pop, n_gen=n_gen)
-    ev = obj.branch_objective(start, goal, res.x, p.objective, clear_ok)
-    k0 = ph.curvature(ev.curves, 0.0)
-    score = ev.J + p.curvature_weight * jnp.abs(k0 - kappa_join) / kmax
-    score = jnp.where(jnp.isfinite(score), score, jnp.inf)
-    branch = jnp.argmin(jnp.where(ev.feasible, score, jnp.where(jnp.isfinite(ev.raw), ev.raw, jnp.inf) + 1e30))
+    e0g, e1 = genes[..., 0], genes[..., 1]
+    lo = jnp.broadcast_to(lower[0], e1.shape)
+    hi = jnp.broadcast_to(upper[0], e1.shape)
+    steps = ROOT_STEPS_FINAL if exact else ROOT_STEPS_FIT
+    root, found = _continuity_root(start, goal, e0g, e1, kappa_join, lo, hi, steps)
+    tol = (1e-9 if exact else 1e-4) * kmax
+    cr = _per_branch(start, goal, root, e1)
+    gap_r = jnp.abs(_start_curvature(cr) - kappa_join[..., None])
+    ok_root = found & (gap_r <= tol)
+    eps0 = jnp.where(ok_root, root, e0g[..., None])
+    curves = _per_branch(start, goal, eps0, e1)
+    gap = jnp.abs(_start_curvature(curves) - kappa_join[..., None])
+    gap = jnp.where(jnp.isfinite(gap), gap, jnp.inf)
+    length, kap, energy = (_exact_measures if exact else _fast_measures_alias)(curves)
+    cl = (_exact_clearance if exact else _fast_clearance)(curves, obstacle, p.speed, time0[..., None], statics)
+    raw = p.objective.lam1 * length + p.objective.lam2 * energy
+    raw = jnp.where(jnp.isfinite(raw), raw, jnp.inf)
+    pen = jnp.where(ok_root, 0.0, p.curvature_weight * jnp.minimum(gap / kmax, 1e3))
+    feas = curves.valid & (kap <= kmax) & (cl >= rs) & jnp.isfinite(raw)
+    score = jnp.where(feas, raw + pen, jnp.inf)
+    b = jnp.argmin(jnp.where(feas, score, jnp.where(jnp.isfinite(raw), raw + 1e30, jnp.inf)), axis=-1)
+    tk = lambda x: jnp.take_along_axis(x, b[..., None], -1)[..., 0]  # noqa: E731
+    curve = ph.take_branch(curves, b)
+    return _Seg(curve, jnp.stack([tk(eps0), e1], -1), tk(score), tk(raw), tk(feas), tk(ok_root), tk(gap), tk(length))
 
-    def k0_of(eps):
-        c = ph._from_poses(start, goal, eps[0], eps[1])
-        return ph.curvature(ph.take_branch(c, branch), 0.0)
 
-    def gn(_, eps):
-        g, grad = jax.value_and_grad(lambda e: k0_of(e) - kappa_join)(eps)
-        gg = jnp.sum(grad * grad)
-        step = jnp.where(gg > 0, g / jnp.where(gg > 0, gg, 1.0), 0.0) * grad
-        new = jnp.clip(eps - step, 0.5 * lower, 2.0 * upper)
-        return jnp.where(jnp.all(jnp.isfinite(new)), new, eps)
+def _fast_measures_alias(c):
+    return _fast_metrics(c)
 
-    eps_p = jax.lax.fori_loop(0, polish_steps, gn, res.x)
-    evp = obj.branch_objective(start, goal, eps_p, p.objective, clear_ok)
-    gap_p = jnp.abs(ph.curvature(ph.take_branch(evp.curves, branch), 0.0) - kappa_join)
-    use_p = evp.feasible[branch] & (gap_p <= 1e-9 * kmax)
-    feasible0 = ev.feasible[branch]
-    eps = jnp.where(use_p, eps_p, res.x)
-    curve = jax.tree.map(
-        lambda a, b: jnp.where(use_p, a, b), ph.take_branch(evp.curves, branch), ph.take_branch(ev.curves, branch)
-    )
-    gap = jnp.where(use_p, gap_p, jnp.abs(k0[branch] - kappa_join))
-    feasible = jnp.where(use_p, evp.feasible[branch], feasible0)
-    J = jnp.where(use_p, evp.raw[branch], ev.raw[branch])
-    return _Segment(curve, eps, feasible, use_p, gap, J)
+
+def _decode(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanParams, exact: bool):
+    """Genes ``(..., 4)`` = (eps0 selector, eps1) of segment 1 and of segment 2 -> both segments."""
+    speed = jnp.asarray(p.speed, genes.dtype)
+    zero = jnp.zeros(genes.shape[:-1], genes.dtype)
+    s1 = _decode_segment(start_d, pose_i, genes[..., :2], kap_d + zero, zero, obstacle, statics, p, exact)
+    k1 = _end_curvature(s1.curve)
+    k1 = jnp.where(jnp.isfinite(k1), k1, 0.0)
+    s2 = _decode_segment(pose_i, goal, genes[..., 2:], k1, s1.length / speed, obstacle, statics, p, exact)
+    return s1, s2
 
 
 # ---------------------------------------------------------------------------------------------
@@ -297,7 +489,7 @@ def replan_at(
     base = jnp.stack([a_ccw, a_cw])
     alphas = jnp.concatenate([base + m * jnp.array([1.0, -1.0], dtype) for m in TURN_MARGINS])
     alphas = jnp.clip(alphas, -0.9 * jnp.pi, 0.9 * jnp.pi)
-    keys = jax.random.split(key, (alphas.shape[0], 2))
+    keys = jax.random.split(key, alphas.shape[0])
 
     def candidate(alpha, k):
         head_a = head_d + alpha
@@ -307,22 +499,29 @@ def replan_at(
         t_c = jnp.clip(t_c, 0.5 * jnp.linalg.norm(r) / speed, 4.0 * jnp.linalg.norm(r) / speed)
         p_i = p_d + speed * t_c * _unit(head_a)
         pose_i = jnp.concatenate([p_i, head_a[None]])
+        lo1, hi1 = obj.eps_bounds(start_d, pose_i)
+        lo2, hi2 = obj.eps_bounds(pose_i, goal)
+        lower, upper = jnp.concatenate([lo1, lo2]), jnp.concatenate([hi1, hi2])
 
-        def leg(carry, x):
-            pose0, kappa_join, time0 = carry
-            pose1, k_leg = x
-            seg = _segment(pose0, pose1, kappa_join, obstacle, time0, statics, p, k_leg, n_pop, n_gen)
-            nxt = (pose1, ph.curvature(seg.curve, 1.0), time0 + ph.arc_length(seg.curve) / speed)
-            return nxt, seg
+        def fitness(genes):
+            s1, s2 = _decode(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p, False)
+            return jnp.where(s1.feasible & s2.feasible, s1.J + s2.J, jnp.inf)
 
-        _, segs = jax.lax.scan(leg, (start_d, kap_d, jnp.zeros((), dtype)), (jnp.stack([pose_i, goal]), k))
-        s1, s2 = jax.tree.map(lambda a: a[0], segs), jax.tree.map(lambda a: a[1], segs)
-        return s1, s2, p_i
+        res = eda.minimize(fitness, lower, upper, k, n_pop=n_pop, n_gen=n_gen)
+        # exact check of the final population and the best: the best exactly feasible one is kept
+        pool = jnp.concatenate([res.x[None], res.history_x[-1]])
+        e1, e2 = _decode(pool, start_d, pose_i, goal, kap_d, obstacle, statics, p, True)
+        ok = e1.feasible & e2.feasible
+        tot = e1.raw + e2.raw
+        j = jnp.where(jnp.any(ok), jnp.argmin(jnp.where(ok, e1.J + e2.J, jnp.inf)),
+                      jnp.argmin(jnp.where(jnp.isfinite(tot), tot, jnp.inf)))
+        pick1 = lambda tree: jax.tree.map(lambda a: a[j], tree)  # noqa: E731
+        return pick1(e1), pick1(e2), p_i
 
     s1, s2, p_i = jax.vmap(candidate)(alphas, keys)
     feas = s1.feasible & s2.feasible
-    score = jnp.where(feas, 1e3 * jnp.abs(alphas) + s1.J + s2.J, jnp.inf)
-    fallback = jnp.where(jnp.isfinite(s1.J + s2.J), jnp.abs(alphas) + s1.J + s2.J, jnp.inf)
+    score = jnp.where(feas, 1e3 * jnp.abs(alphas) + s1.raw + s2.raw, jnp.inf)
+    fallback = jnp.where(jnp.isfinite(s1.raw + s2.raw), jnp.abs(alphas) + s1.raw + s2.raw, jnp.inf)
     i = jnp.where(jnp.any(feas), jnp.argmin(score), jnp.argmin(fallback))
     pick = lambda tree: jax.tree.map(lambda a: a[i], tree)  # noqa: E731
     c1, c2 = pick(s1), pick(s2)
