@@ -1,5 +1,7 @@
 """phjax: curvature-constrained UAV trajectories from Pythagorean-hodograph quintics, in JAX."""
 
+import importlib as _importlib
+
 from phjax.ph import (
     BRANCHES,
     CurveMetrics,
@@ -22,8 +24,6 @@ from phjax.ph import (
     take_branch,
     tangent_angle,
 )
-
-import importlib as _importlib
 
 __version__ = "0.1.0"
 

@@ -41,7 +41,8 @@ def state_at_length(c: ph.PHQuintic, s) -> FlightState:
 
     xy, head, kap = jax.vmap(one)(cb, tf)
     shape = t.shape
-    s_arr = jnp.broadcast_to(jnp.clip(jnp.asarray(s, c.dtype), 0.0, ph.arc_length(c)[(...,) + (None,) * (len(shape) - len(batch))]), shape)
+    total = ph.arc_length(c)[(...,) + (None,) * (len(shape) - len(batch))]
+    s_arr = jnp.broadcast_to(jnp.clip(jnp.asarray(s, c.dtype), 0.0, total), shape)
     return FlightState(xy.reshape(shape + (2,)), head.reshape(shape), kap.reshape(shape), s_arr, t)
 
 
