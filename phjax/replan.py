@@ -19,18 +19,32 @@ sensor sees the obstacle centre within the detect distance ``S_t``
    ``t_c = r.w_a/|w_a|^2``; the interrupt point is ``p_I = p_d + V t_c (cos, sin)(theta_a)`` with
    heading ``theta_a`` there.
 4. **Segments.**  A PH quintic from ``(p_d, theta_d)`` to ``(p_I, theta_a)`` and one from
-   ``(p_I, theta_a)`` to the goal, each optimised by the EDA (:func:`phjax.eda.minimize`) over its
-   tangent lengths under ``max|kappa| <= kappa_max`` and the exact moving- and static-obstacle
-   clearance ``>= R_s`` (paper constraint 3, on the whole curve).  The tangent direction is
-   continuous at each join by construction (the paper's requirement).
+   ``(p_I, theta_a)`` to the goal, optimised *jointly* by one EDA run (:func:`phjax.eda.minimize`)
+   per candidate turn over the genes ``(g1, eps1_1, g2, eps1_2)`` (D = 4) under
+   ``max|kappa| <= kappa_max`` and the moving- and static-obstacle clearance ``>= R_s`` (paper
+   constraint 3, on the whole curve).  The tangent direction is continuous at each join by
+   construction (the paper's requirement).  Inside the fitness the measures are vectorised
+   (no loops over samples): exact length, |kappa| on uniform + near-cusp samples refined by two
+   Newton steps, energy by 2 x 8 Gauss-Legendre nodes, clearance by uniform samples of the
+   distance quintic + two Newton steps (:func:`_fast_metrics`, :func:`_fast_clearance`).  The
+   final population and the best are then re-decoded with the **exact** measures
+   (:func:`phjax.ph.metrics`, :func:`phjax.obstacles.closest_approach`) and the best exactly
+   feasible individual is kept, so the flown segments satisfy the constraints exactly.
 5. **Curvature continuity (beyond the paper).**  A PH quintic's start curvature is
-   ``kappa(0) = 4 Im(conj(w0) w1)/|w0|^4`` (from ``kappa = 2(u v' - u' v)/(u^2+v^2)^2`` and
-   ``w'(0) = 2(w1 - w0)``), a smooth function of ``(eps0, eps1)``.  The EDA minimises
-   ``J + mu |kappa(0) - kappa_join|/kappa_max``; the best candidate is then polished by
-   minimum-norm Gauss-Newton steps on ``kappa(0)(eps) = kappa_join`` with its branch fixed.  The
-   polished segment is kept only if it is still feasible and matches to ``1e-9 kappa_max``;
-   otherwise the join is reported as tangent-continuous only (``curvature_continuous`` False).
-   Segment 1 matches the nominal path's ``kappa_d``; segment 2 matches segment 1's end curvature.
+   ``kappa(0) = 2 n(0)/sigma(0)^2 = 4 Im(conj(w0) w1)/|w0|^4`` (from ``kappa = 2(u v' - u' v)/(u^2+v^2)^2``
+   and ``w'(0) = 2(w1 - w0)``), with ``|w0|^2 = 5 eps0`` and ``w1`` from the Hermite solution,
+   a smooth function of ``eps0`` on each branch.  For each branch the decoder solves
+   ``kappa(0)(eps0; eps1) = kappa_join`` for ``eps0`` in the box ``[d/15, 2d/3]``
+   (:func:`_continuity_root`: a 12-point grid brackets the sign changes, the bracket nearest the
+   gene ``g`` is taken, Illinois regula falsi refines it: 4 steps in the fitness, 30 in the
+   final check, accepted at ``|gap| <= 1e-9 kappa_max``), so the EDA searches the 1-D family of
+   exactly continuous segments.  Where no root exists (or the root's segment is infeasible) the
+   segment uses ``eps0 = g`` (tangent continuity only) with the penalty
+   ``mu |kappa(0) - kappa_join|/kappa_max`` and ``curvature_continuous`` is False.  Segment 1
+   matches the nominal path's ``kappa_d``; segment 2 matches segment 1's end curvature
+   ``kappa(1) = -4 Im(conj(w2) w1)/|w2|^4``.  With a straight nominal (``kappa_d = 0``) the
+   detection join has no root in the box: ``kappa(0)`` keeps the sign of the turn and decays only
+   like ``1/eps0`` (docs/replan.md).
 
 Several candidate turns (both directions, the minimal turn plus extra margins) are optimised
 in one batch; the feasible one with the smallest ``|alpha|`` is flown.  If none is feasible the

@@ -121,3 +121,37 @@ def test_no_avoidance_when_behind_or_moving_away(cases):
         segs = _joins(res)
         total = sum(float(ph.arc_length(c)) for c in segs)
         assert total == pytest.approx(float(ph.arc_length(_nominal())), rel=1e-9)
+
+
+def test_continuity_root_matches_curvature():
+    """The decoder's eps0 root gives kappa(0) = kappa_join to 1e-9 kappa_max (ph.curvature as reference)."""
+    start, goal = jnp.array([0.0, 0.0, 0.4]), jnp.array([150.0, 60.0, -0.3])
+    e1 = jnp.array([30.0, 60.0, 90.0])
+    kj = jnp.array([-0.004, -0.008, 0.01])
+    lo, hi = jnp.full(3, 10.0), jnp.full(3, 110.0)
+    root, found = rp._continuity_root(start, goal, jnp.full(3, 50.0), e1, kj, lo, hi, rp.ROOT_STEPS_FINAL)
+    assert bool(jnp.any(found))
+    c = rp._per_branch(start, goal, root, e1)
+    k0 = ph.curvature(c, 0.0)
+    ok = np.asarray(found)
+    gap = np.abs(np.asarray(k0) - np.asarray(kj)[:, None])[ok]
+    assert gap.max() <= 1e-9 * 0.02
+    np.testing.assert_allclose(rp._start_curvature(c)[ok], k0[ok], rtol=1e-10)
+    np.testing.assert_allclose(rp._end_curvature(c)[ok], ph.curvature(c, 1.0)[ok], rtol=1e-10)
+
+
+def test_fast_measures_close_to_exact():
+    """Fitness measures (vectorised) against the exact ones: the final check uses the exact ones."""
+    start, goal = jnp.array([0.0, 0.0, 0.3]), jnp.array([250.0, 120.0, -0.5])
+    eps = jnp.array([[40.0, 60.0], [90.0, 30.0], [120.0, 120.0]])
+    c = ph._from_poses(start, goal, eps[:, 0], eps[:, 1])
+    length, kap, energy = rp._fast_metrics(c)
+    m = ph.metrics(c)
+    fine = np.asarray(m.max_curvature) < 0.1  # ranking-relevant curves (no near-cusp ones)
+    np.testing.assert_allclose(np.asarray(length), np.asarray(m.length), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(kap)[fine], np.asarray(m.max_curvature)[fine], rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(energy)[fine], np.asarray(m.energy)[fine], rtol=1e-3)
+    o = ob.Obstacle(jnp.array([120.0, 40.0]), jnp.asarray(10.0), jnp.array([-5.0, 8.0]))
+    cl = rp._fast_clearance(c, o, 50.0, 0.0, None)
+    ref = ob.closest_approach(c, o, 50.0, 0.0).clearance
+    np.testing.assert_allclose(np.asarray(cl)[fine], np.asarray(ref)[fine], atol=1e-6)
