@@ -49,6 +49,8 @@ _LAZY = {
     "ReplanResult": "phjax.replan",
     "Obstacle": "phjax.obstacles",
     "plan_fleet": "phjax.fleet",
+    "FleetParams": "phjax.fleet",
+    "fleet_states": "phjax.fleet",
     "FleetResult": "phjax.fleet",
     # submodules
     "plot": "phjax.plot",
