@@ -568,7 +568,7 @@ def _refine_max(n, s, t0, lo, hi, iterations):
         ok = (dg < 0) & (tn >= lo) & (tn <= hi)
         return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
 
-    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi), unroll=True)
+    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi))
     return t
 
 
