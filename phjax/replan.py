@@ -435,14 +435,25 @@ def _fast_measures_alias(c):
 
 
 def _decode(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanParams, exact: bool):
-    """Genes ``(..., 4)`` = (eps0 selector, eps1) of segment 1 and of segment 2 -> both segments."""
+    """Genes ``(..., 4)`` = (eps0 selector, eps1) of segment 1 and of segment 2 -> both segments.
+
+    The two segments run as a ``lax.scan`` of length 2 (segment 2's join curvature and start time
+    come from segment 1), so the segment decoder is traced and compiled once.
+    """
     speed = jnp.asarray(p.speed, genes.dtype)
     zero = jnp.zeros(genes.shape[:-1], genes.dtype)
-    s1 = _decode_segment(start_d, pose_i, genes[..., :2], kap_d + zero, zero, obstacle, statics, p, exact)
-    k1 = _end_curvature(s1.curve)
-    k1 = jnp.where(jnp.isfinite(k1), k1, 0.0)
-    s2 = _decode_segment(pose_i, goal, genes[..., 2:], k1, s1.length / speed, obstacle, statics, p, exact)
-    return s1, s2
+
+    def leg(carry, x):
+        kappa_join, time0 = carry
+        st, gl, gn = x
+        seg = _decode_segment(st, gl, gn, kappa_join, time0, obstacle, statics, p, exact)
+        k1 = _end_curvature(seg.curve)
+        return (jnp.where(jnp.isfinite(k1), k1, 0.0), time0 + seg.length / speed), seg
+
+    xs = (jnp.stack([start_d, pose_i]), jnp.stack([pose_i, goal]),
+          jnp.stack([genes[..., :2], genes[..., 2:]]))
+    _, segs = jax.lax.scan(leg, (kap_d + zero, zero), xs)
+    return jax.tree.map(lambda a: a[0], segs), jax.tree.map(lambda a: a[1], segs)
 
 
 # ---------------------------------------------------------------------------------------------
