@@ -104,6 +104,11 @@ def np_max_curvature(w0, w1, w2, n, s, samples, local=12, peaks=3, iterations=8)
         ok = np.isfinite(re) & np.isfinite(im) & (im != 0)
         re = np.where(ok, re, 0.5)[..., None]
         im = np.where(ok, np.abs(im), 1.0)[..., None]
+        if local == 0:  # seed Newton at Re z, bracketed by +-4 |Im z| (as phjax does)
+            starts.append(np.clip(re, 0, 1))
+            los.append(np.clip(re - 4 * im, 0, 1))
+            his.append(np.clip(re + 4 * im, 0, 1))
+            continue
         x0, x1 = cauchy_x((0 - re) / im), cauchy_x((1 - re) / im)
         tj = np.clip(cauchy_t(re, im, x0 + (x1 - x0) * frac)[0], 0, 1)
         tj[..., 0], tj[..., -1] = 0, 1

@@ -68,8 +68,8 @@ DEFAULT_ENERGY_NODES = 20
 # Work per curve by precision: (samples, local samples per root, peaks, Newton steps, panels,
 # nodes).  float32 carries ~7 digits, so a lighter rule reaches its rounding level.
 _SETTINGS = {
-    8: (DEFAULT_CURVATURE_SAMPLES, 12, 3, 8, DEFAULT_ENERGY_PANELS, DEFAULT_ENERGY_NODES),
-    4: (16, 8, 2, 5, 1, 16),
+    8: (DEFAULT_CURVATURE_SAMPLES, 0, 3, 8, DEFAULT_ENERGY_PANELS, DEFAULT_ENERGY_NODES),
+    4: (16, 0, 2, 5, 1, 16),
 }
 #: Batches larger than this many curves are evaluated chunk by chunk (``lax.map``) so that the
 #: per-curve loops work in cache (faster on CPU at 10^5 curves) and memory stays bounded.
@@ -606,38 +606,34 @@ def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
 def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, iterations: int = 8):
     """max_t |2 n / s^2| on [0, 1]; n, s ascending coefficient tuples with a common batch shape.
 
-    Candidate peaks, each bracketed by samples and then refined by a bracketed Newton iteration on
-    the stationarity condition d log|kappa|/dt = 0 (equivalently n' s - 2 n s' = 0, a quintic, so
-    at most five interior extrema):
+    Candidate peaks, each bracketed and then refined together by a bracketed Newton iteration
+    on the stationarity condition d log|kappa|/dt = 0 (equivalently n' s - 2 n s' = 0, a
+    quintic, so at most five interior extrema):
       * the ``peaks`` largest local maxima among ``samples + 1`` uniform samples (end points
         included), since the largest sample need not lie next to the largest peak;
-      * for each root z of w(t), the largest of ``local`` samples spaced evenly in the
-        variable x of t = Re z + |Im z| x/(1 - x^2): they crowd around Re z and so resolve the
-        near-cusp peak of width ~|Im z| that uniform samples miss.
-    All loops run over batch-shaped accumulators (``fori_loop``), so nothing of size
-    ``batch x samples`` is materialised.
+      * for each root z of w(t): Re z, bracketed by Re z +- 4 |Im z|.  sigma = |w|^2 nearly
+        vanishes there and |kappa| has a near-cusp peak of width ~|Im z| that uniform samples
+        miss.  (With ``local > 0``, ``local`` samples crowded around Re z in the variable x of
+        t = Re z + |Im z| x/(1 - x^2) pick the start instead; as accurate, and slower.)
     """
     dtype = c.dtype
     h = 1.0 / samples
     ninf = jnp.full(c.valid.shape, -jnp.inf, dtype)
     zero_i = jnp.zeros(c.valid.shape, jnp.int32)
-    f0 = _abs_kappa(n, s, jnp.zeros((), dtype))
-
-    def uniform(k, carry):
-        f_prev, f_cur, best, top = carry
-        t_next = jnp.asarray(k + 1, dtype) * h
-        f_next = jnp.where(k < samples, _abs_kappa(n, s, t_next), -jnp.inf)
-        cand = jnp.where((f_cur >= f_prev) & (f_cur >= f_next), f_cur, -jnp.inf)
-        ci = jnp.broadcast_to(k, zero_i.shape)
-        new = []
-        for v, i in top:  # insert (cand, ci) into the sorted list of the largest local maxima
-            gt = cand > v
-            new.append((jnp.where(gt, cand, v), jnp.where(gt, ci, i)))
-            cand, ci = jnp.where(gt, v, cand), jnp.where(gt, i, ci)
-        return f_cur, f_next, jnp.maximum(best, f_next), tuple(new)
-
-    top0 = tuple((ninf, zero_i) for _ in range(peaks))
-    _, _, best, top = jax.lax.fori_loop(0, samples + 1, uniform, (ninf, f0, f0, top0))
+    # uniform samples, vectorised over a trailing axis (batches arrive in cache-sized chunks)
+    tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
+    ex = lambda p: tuple(x[..., None] for x in p)  # noqa: E731
+    fk = _abs_kappa(ex(n), ex(s), tk)
+    best = jnp.max(fk, axis=-1)
+    pad = jnp.full(fk.shape[:-1] + (1,), -jnp.inf, dtype)
+    left = jnp.concatenate([pad, fk[..., :-1]], axis=-1)
+    right = jnp.concatenate([fk[..., 1:], pad], axis=-1)
+    score = jnp.where((fk >= left) & (fk >= right), fk, -jnp.inf)
+    top = []
+    for _ in range(peaks):  # the `peaks` largest local maxima (cheaper than top_k's sort on CPU)
+        j = jnp.argmax(score, axis=-1)
+        top.append((None, j))
+        score = jnp.where(jnp.arange(samples + 1) == j[..., None], -jnp.inf, score)
     cands = []
     for _, i in top:
         t_i = i.astype(dtype) * h
@@ -647,6 +643,10 @@ def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, i
         ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
         re = jnp.where(ok, re, 0.5)
         im = jnp.where(ok, jnp.abs(im), 1.0)
+        if local == 0:
+            # seed Newton at Re z itself, bracketed by +-4 |Im z| (the peak's width is ~|Im z|)
+            cands.append((jnp.clip(re, 0.0, 1.0), jnp.clip(re - 4.0 * im, 0.0, 1.0), jnp.clip(re + 4.0 * im, 0.0, 1.0)))
+            continue
         x0 = _cauchy_x((0.0 - re) / im)
         dx = _cauchy_x((1.0 - re) / im) - x0
 
@@ -666,10 +666,11 @@ def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, i
         best = jnp.maximum(best, fmax)
         cands.append((node(jmax), node(jmax - 1), node(jmax + 1)))
 
-    for t0, lo, hi in cands:
-        t = _refine_max(n, s, t0, lo, hi, iterations)
-        best = jnp.maximum(best, _abs_kappa(n, s, t))
-    return best
+    # all candidates refined together along a trailing axis: one loop of `iterations` steps
+    t0, lo, hi = (jnp.stack(x, axis=-1) for x in zip(*cands))
+    ex = lambda p: tuple(x[..., None] for x in p)  # noqa: E731
+    t = _refine_max(ex(n), ex(s), t0, lo, hi, iterations)
+    return jnp.maximum(best, jnp.max(_abs_kappa(ex(n), ex(s), t), axis=-1))
 
 
 @partial(jax.jit, static_argnames=("samples",))
