@@ -715,9 +715,13 @@ def _energy(c, n, s, dtype, panels: int, nodes: int):
     wu = jnp.asarray(4.0 * wu, dtype)
     (ra, ia), (rb, ib) = _w_roots_real_parts(c)
 
+    # |Im z| is floored at sqrt(eps): below it the map's x would round to +-1 (and 1 - x^2 to 0);
+    # such a branch is an (almost) exact cusp with energy ~ |Im z|^-5, far above any useful value.
+    floor = float(np.sqrt(np.finfo(dtype).eps))
+
     def fix(re, im):
         ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
-        return jnp.where(ok, re, 0.5), jnp.where(ok, jnp.abs(im), 1.0)
+        return jnp.where(ok, re, 0.5), jnp.where(ok, jnp.maximum(jnp.abs(im), floor), 1.0)
 
     ra, ia = fix(ra, ia)
     rb, ib = fix(rb, ib)
@@ -739,7 +743,8 @@ def _energy(c, n, s, dtype, panels: int, nodes: int):
             return acc + jnp.where(dx != 0, wu[k] * f * (dtdx * dx), 0.0)
 
         total = jax.lax.fori_loop(0, u.shape[0], body, total)
-    return total
+    # inf * 0 at an exact cusp is the only way to a NaN here; the energy of a cusp is +inf
+    return jnp.where(jnp.isnan(total), jnp.inf, total)
 
 
 @partial(jax.jit, static_argnames=("panels", "nodes"))
@@ -795,7 +800,9 @@ def _rotation(c: PHQuintic, n):
         delta = jnp.arctan2(cross, dot)  # increment of arg w, modulo 2 pi
         sgn = jnp.sign(_horner(n, 0.5 * (a + b)))
         # arg w is monotone between inflections, with the sign of n: undo the modulo.
-        delta = jnp.where(delta * sgn < 0, delta + 2.0 * jnp.pi * sgn, delta)
+        # (a |delta| at rounding level is a straight piece whose n is noise: keep it as it is)
+        wrong = (delta * sgn < 0) & (jnp.abs(delta) > 1e-6)
+        delta = jnp.where(wrong, delta + 2.0 * jnp.pi * sgn, delta)
         total = total + jnp.where(b > a, jnp.abs(delta), 0.0)
     # tangent angle theta = 2 arg w, so (1/2pi) int |kappa| ds = (1/2pi) sum 2|delta|
     return total / jnp.pi

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
@@ -260,10 +260,16 @@ positive = st.floats(0.5, 20)
 angle = st.floats(-math.pi, math.pi)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(x0=finite, y0=finite, dx=st.floats(5, 100), dy=st.floats(-100, 100), th0=angle, th1=angle,
        e0=positive, e1=positive, rot=angle, tx=finite, ty=finite, lam=st.floats(0.1, 10))
 def test_rigid_motion_and_scaling(x0, y0, dx, dy, th0, th1, e0, e1, rot, tx, ty, lam):
+    # Both headings along the chord make w real for every branch: the curves are straight
+    # segments, some traversed through a stop (an exact cusp), and rounding after a rotation
+    # turns those into near-cusps. That degenerate family is ill-conditioned: leave it out.
+    phi = math.atan2(dy, dx)
+    off = lambda a: abs(math.remainder(a - phi, 2 * math.pi))  # noqa: E731
+    assume(off(th0) > 1e-3 or off(th1) > 1e-3)
     start = jnp.asarray([x0, y0, th0])
     goal = jnp.asarray([x0 + dx, y0 + dy, th1])
     m = _pose_metrics(start, goal, e0, e1)
@@ -280,6 +286,9 @@ def test_rigid_motion_and_scaling(x0, y0, dx, dy, th0, th1, e0, e1, rot, tx, ty,
     # other branches can be near-cusps whose measures are ill-conditioned).
     b, br = int(np.argmin(np.asarray(m.energy))), int(np.argmin(np.asarray(mr.energy)))
     chord = math.hypot(dx, dy)
+    # exactly collinear data (headings along the chord) makes w real: branches with an exact
+    # cusp whose measures are undefined and flip between 0 and inf under rounding; skip those
+    assume(float(m.max_curvature[b]) * chord < 1e6 and float(mr.max_curvature[br]) * chord < 1e6)
     assert mr.length[br] == pytest.approx(float(m.length[b]), rel=1e-9)
     assert mr.energy[br] == pytest.approx(float(m.energy[b]), rel=1e-6, abs=1e-9 / chord)
     assert mr.max_curvature[br] == pytest.approx(float(m.max_curvature[b]), rel=1e-6, abs=1e-9 / chord)
@@ -287,9 +296,12 @@ def test_rigid_motion_and_scaling(x0, y0, dx, dy, th0, th1, e0, e1, rot, tx, ty,
     ms = _pose_metrics(start * jnp.asarray([lam, lam, 1.0]), goal * jnp.asarray([lam, lam, 1.0]),
                        e0 * lam, e1 * lam)
     np.testing.assert_allclose(ms.length, m.length * lam, rtol=1e-9)
-    np.testing.assert_allclose(ms.max_curvature, m.max_curvature / lam, rtol=1e-7)
-    np.testing.assert_allclose(ms.energy, m.energy / lam, rtol=1e-7, atol=1e-12)
-    np.testing.assert_allclose(ms.rotation_index, m.rotation_index, rtol=1e-9, atol=1e-12)
+    # near-cusp branches (kappa * chord >> 1) are ill-conditioned: compare the others
+    ok = np.asarray(m.max_curvature) * chord < 1e6
+    np.testing.assert_allclose(np.asarray(ms.max_curvature)[ok], np.asarray(m.max_curvature / lam)[ok], rtol=1e-7)
+    np.testing.assert_allclose(np.asarray(ms.energy)[ok], np.asarray(m.energy / lam)[ok], rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(ms.rotation_index)[ok], np.asarray(m.rotation_index)[ok], rtol=1e-9,
+                               atol=1e-12)
 
 
 # ------------------------------------------------------------------------------------------------
