@@ -72,8 +72,9 @@ _SETTINGS = {
     4: (16, 0, 2, 5, 1, 16),
 }
 #: Batches larger than this many curves are evaluated chunk by chunk (``lax.map``) so that the
-#: per-curve loops work in cache (faster on CPU at 10^5 curves) and memory stays bounded.
-CHUNK = 2048
+#: per-curve work stays in cache while each op is still big enough to use every core (measured on
+#: 2 cores at 10^5 problems x 4: 32768 -> 4.4-4.6 M/s, 2048 -> 3.4, unchunked 3.7) and memory stays bounded.
+CHUNK = 32768
 
 
 class PHQuintic(NamedTuple):

@@ -404,3 +404,24 @@ def test_invalid_inside_jit_is_flagged_not_nan():
     # eps <= 0 inside jit
     g = jax.jit(lambda e: P.from_poses(jnp.asarray([0.0, 0, 0]), jnp.asarray([1.0, 1, 0]), e, 1.0).valid)
     np.testing.assert_array_equal(g(jnp.asarray(-1.0)), [False] * 4)
+
+
+def test_large_batches_are_chunked_without_changing_results():
+    """More than 2 x CHUNK curves go through lax.map in padded chunks: same values as two
+    unchunked halves."""
+    from phjax import ph
+
+    n = (2 * ph.CHUNK) // 4 + 1001  # problems; x 4 branches > 2 * CHUNK curves, not a multiple
+    c = P.hermite(*random_hermite(15, n))
+    assert math.prod(c.batch_shape) > 2 * ph.CHUNK
+    full = P.metrics(c)
+    half = n // 2
+    parts = [P.metrics(jax.tree.map(lambda a, sl=sl: a[sl], c)) for sl in (slice(0, half), slice(half, n))]
+    # Different array sizes vectorise differently; near-cusp branches amplify those 1-ulp
+    # differences by their conditioning, so: 1e-12 on moderate branches, 1e-7 on all.
+    moderate = np.asarray(full.max_curvature) < 1e3
+    for k, field in enumerate(full):
+        got = np.asarray(field)
+        want = np.concatenate([np.asarray(p[k]) for p in parts])
+        np.testing.assert_allclose(got, want, rtol=1e-7)
+        np.testing.assert_allclose(got[moderate], want[moderate], rtol=1e-12)
