@@ -543,6 +543,27 @@ def _cauchy_t(re, im, x):
     return re + im * x * q, im * (1.0 + x * x) * q * q
 
 
+def _fixed_w_roots(c: PHQuintic, floor: float = 0.0):
+    """The two roots of w as ``(Re z, |Im z|)`` pairs; an undefined root (linear or constant w,
+    or a root on the real axis) becomes ``(0.5, 1.0)``, and ``|Im z|`` is floored at ``floor``."""
+    out = []
+    for re, im in _w_roots_real_parts(c):
+        ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
+        out.append((jnp.where(ok, re, 0.5), jnp.where(ok, jnp.maximum(jnp.abs(im), floor), 1.0)))
+    return out
+
+
+def _energy_pieces(roots):
+    """[0, 1] cut between the real parts of the two roots: ``(lo, hi, Re z, |Im z|)`` per piece,
+    each piece with the root nearer to it (see :func:`bending_energy`)."""
+    (ra, ia), (rb, ib) = roots
+    swap = rb < ra
+    ra, rb, ia, ib = (jnp.where(swap, rb, ra), jnp.where(swap, ra, rb), jnp.where(swap, ib, ia),
+                      jnp.where(swap, ia, ib))
+    mid = jnp.clip(0.5 * (ra + rb), 0.0, 1.0)
+    return ((0.0, mid, ra, ia), (mid, 1.0, rb, ib))
+
+
 def _refine_max(n, s, t0, lo, hi, iterations):
     """Bracketed Newton for a local maximum of |n/s^2| in [lo, hi], started at t0."""
     dn, ds = _deriv(n), _deriv(s)
@@ -640,10 +661,7 @@ def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, i
         t_i = i.astype(dtype) * h
         cands.append((t_i, jnp.clip(t_i - h, 0.0, 1.0), jnp.clip(t_i + h, 0.0, 1.0)))
 
-    for re, im in _w_roots_real_parts(c):
-        ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
-        re = jnp.where(ok, re, 0.5)
-        im = jnp.where(ok, jnp.abs(im), 1.0)
+    for re, im in _fixed_w_roots(c):
         if local == 0:
             # seed Newton at Re z itself, bracketed by +-4 |Im z| (the peak's width is ~|Im z|)
             cands.append((jnp.clip(re, 0.0, 1.0), jnp.clip(re - 4.0 * im, 0.0, 1.0), jnp.clip(re + 4.0 * im, 0.0, 1.0)))
@@ -714,24 +732,11 @@ def _energy(c, n, s, dtype, panels: int, nodes: int):
     u, wu = _gauss_legendre(panels, nodes)
     u = jnp.asarray(u, dtype)
     wu = jnp.asarray(4.0 * wu, dtype)
-    (ra, ia), (rb, ib) = _w_roots_real_parts(c)
-
     # |Im z| is floored at sqrt(eps): below it the map's x would round to +-1 (and 1 - x^2 to 0);
     # such a branch is an (almost) exact cusp with energy ~ |Im z|^-5, far above any useful value.
-    floor = float(np.sqrt(np.finfo(dtype).eps))
-
-    def fix(re, im):
-        ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
-        return jnp.where(ok, re, 0.5), jnp.where(ok, jnp.maximum(jnp.abs(im), floor), 1.0)
-
-    ra, ia = fix(ra, ia)
-    rb, ib = fix(rb, ib)
-    swap = rb < ra
-    ra, rb, ia, ib = (jnp.where(swap, rb, ra), jnp.where(swap, ra, rb), jnp.where(swap, ib, ia),
-                      jnp.where(swap, ia, ib))
-    mid = jnp.clip(0.5 * (ra + rb), 0.0, 1.0)
-    total = jnp.zeros_like(ra)
-    for lo, hi, re, im in ((0.0, mid, ra, ia), (mid, 1.0, rb, ib)):
+    roots = _fixed_w_roots(c, floor=float(np.sqrt(np.finfo(dtype).eps)))
+    total = jnp.zeros(c.valid.shape, dtype)
+    for lo, hi, re, im in _energy_pieces(roots):
         x0 = _cauchy_x((lo - re) / im)
         dx = _cauchy_x((hi - re) / im) - x0
 

@@ -235,10 +235,7 @@ def _fast_metrics(c: ph.PHQuintic, samples: int = FIT_SAMPLES, nodes: int = FIT_
     n, s = ph._curv_polys(c)
     length = ph.arc_length(c)
     tu = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
-    roots = []
-    for re, im in ph._w_roots_real_parts(c):
-        ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
-        roots.append((jnp.where(ok, re, 0.5), jnp.where(ok, jnp.abs(im), 1.0)))
+    roots = ph._fixed_w_roots(c)
     local = []
     xs = jnp.linspace(-0.95, 0.95, 9, dtype=dtype)
     for re, im in roots:
@@ -255,13 +252,8 @@ def _fast_metrics(c: ph.PHQuintic, samples: int = FIT_SAMPLES, nodes: int = FIT_
     # energy: int 4 n^2/s^3 dt, two pieces split between the root real parts
     u, wu = ph._gauss_legendre(1, nodes)
     u, wu = jnp.asarray(u, dtype), jnp.asarray(4.0 * wu, dtype)
-    (ra, ia), (rb, ib) = roots
-    swap = rb < ra
-    ra, rb, ia, ib = (jnp.where(swap, rb, ra), jnp.where(swap, ra, rb), jnp.where(swap, ib, ia),
-                      jnp.where(swap, ia, ib))
-    mid = jnp.clip(0.5 * (ra + rb), 0.0, 1.0)
-    energy = jnp.zeros_like(ra)
-    for lo, hi, re, im in ((0.0, mid, ra, ia), (mid, 1.0, rb, ib)):
+    energy = jnp.zeros(c.valid.shape, dtype)
+    for lo, hi, re, im in ph._energy_pieces(roots):
         x0 = ph._cauchy_x((lo - re) / im)
         dx = ph._cauchy_x((hi - re) / im) - x0
         t, dtdx = ph._cauchy_t(re[..., None], im[..., None], x0[..., None] + dx[..., None] * u)
