@@ -17,6 +17,7 @@ import numpy as np
 __all__ = [
     "is_concrete",
     "as_float_array",
+    "as_float_host",
     "check_trailing",
     "check_finite",
     "check_positive",
@@ -52,6 +53,27 @@ def as_float_array(name: str, x: Any, dtype: Any = None) -> jax.Array:
     if dtype is None:
         dtype = arr.dtype if jnp.issubdtype(arr.dtype, jnp.floating) else jnp.result_type(float)
     return arr.astype(dtype)
+
+
+def as_float_host(name: str, x: Any, dtype: Any = None):
+    """Like :func:`as_float_array`, but a host value (number, list, NumPy array) stays a NumPy
+    array of the canonical JAX dtype: boundary checks then cost no device dispatch (a JAX array or
+    a tracer is passed to :func:`as_float_array`)."""
+    if isinstance(x, jax.Array):  # includes tracers
+        return as_float_array(name, x, dtype)
+    if isinstance(x, (str, bytes)) or x is None:
+        raise ValueError(f"{name} must be numeric, got {x!r}")
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:
+        raise ValueError(f"{name} must be numeric array-like, got {x!r}") from exc
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        raise ValueError(f"{name} must be numeric array-like, got {x!r}")
+    if np.issubdtype(arr.dtype, np.complexfloating):
+        raise ValueError(f"{name} must be real, got complex dtype {arr.dtype}")
+    if dtype is None:
+        dtype = arr.dtype if np.issubdtype(arr.dtype, np.floating) else jnp.result_type(float)
+    return arr.astype(jax.dtypes.canonicalize_dtype(dtype), copy=False)
 
 
 def check_trailing(name: str, x: jax.Array, size: int) -> None:

@@ -9,7 +9,8 @@ problems (``vmap`` over problems and keys), and the same key gives the same plan
 
 from __future__ import annotations
 
-from functools import partial
+import math
+from functools import cache, partial
 from typing import NamedTuple
 
 import jax
@@ -95,12 +96,26 @@ def plan_one(
 _STATIC = ("n_pop", "n_gen", "n_intervals", "stall", "variant", "n_local", "vaccine", "bounds")
 
 
-@partial(jax.jit, static_argnames=_STATIC + ("constraint",))
-def _plan_flat(start, goal, keys, objective, params, **kw):
+@partial(jax.jit, static_argnames=_STATIC + ("constraint", "batch", "split_key"))
+def _plan_batch(start, goal, kappa_max, lam1, lam2, key, params, *, batch, split_key, **kw):
+    """Broadcast to ``batch``, derive the keys, vmap :func:`plan_one`, reshape back: one compiled
+    call, so a warm :func:`plan` pays a single dispatch (the boundary checks run on the host)."""
+    dtype = start.dtype
+    size = math.prod(batch)
+    flat = lambda x, tail: jnp.broadcast_to(jnp.asarray(x, dtype), batch + tail).reshape((size,) + tail)  # noqa: E731
+    if split_key:
+        keys = key[None] if batch == () else jax.random.split(key, size)
+    else:
+        typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+        keys = key.reshape((size,) + (() if typed else key.shape[-1:]))
+    objective = obj.ObjectiveParams(flat(lam1, ()), flat(lam2, ()), flat(kappa_max, ()))
+    params = eda.EDAParams(*(jnp.asarray(p, dtype) for p in params))
+
     def one(s, g, k, o):
         return plan_one(s, g, k, o, params, **kw)
 
-    return jax.vmap(one)(start, goal, keys, objective)
+    out = jax.vmap(one)(flat(start, (3,)), flat(goal, (3,)), keys, objective)
+    return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)
 
 
 def plan(
@@ -151,51 +166,51 @@ def plan(
       (True, (2,))
     """
     params = eda.EDAParams() if params is None else params
-    start = V.as_float_array("start", start)
-    goal = V.as_float_array("goal", goal, start.dtype)
+    start = V.as_float_host("start", start)
+    goal = V.as_float_host("goal", goal, start.dtype)
     dtype = start.dtype
     for name, x in (("start", start), ("goal", goal)):
         V.check_trailing(name, x, 3)
         V.check_finite(name, x)
-    kappa_max = V.as_float_array("kappa_max", kappa_max, dtype)
-    lam1 = V.as_float_array("lam1", lam1, dtype)
-    lam2 = V.as_float_array("lam2", lam2, dtype)
+    kappa_max = V.as_float_host("kappa_max", kappa_max, dtype)
+    lam1 = V.as_float_host("lam1", lam1, dtype)
+    lam2 = V.as_float_host("lam2", lam2, dtype)
     V.check_positive("kappa_max", kappa_max)
     V.check_nonnegative("lam1", lam1)
     V.check_nonnegative("lam2", lam2)
     b0, b1 = (float(b) for b in bounds)
     if not (0 < b0 < b1 and np.isfinite(b1)):
         raise ValueError(f"bounds must satisfy 0 < bounds[0] < bounds[1], got {bounds!r}")
-    eda._check(jnp.zeros(2), jnp.ones(2), params, n_pop, n_gen, n_intervals, stall, variant,
-               n_local)  # fmt: skip
+    eda._check(_UNIT_LO, _UNIT_HI, params, n_pop, n_gen, n_intervals, stall, variant, n_local)
     if V.is_concrete(start) and V.is_concrete(goal):
         same = np.all(np.asarray(start)[..., :2] == np.asarray(goal)[..., :2], axis=-1)
         if np.any(same):
             both = np.asarray(start)[..., :2][same]
             raise ValueError(f"start and goal positions must differ, both are {both}")
 
-    batch = np.broadcast_shapes(
+    batch = tuple(np.broadcast_shapes(
         start.shape[:-1], goal.shape[:-1], kappa_max.shape, lam1.shape, lam2.shape
-    )
-    size = int(np.prod(batch)) if batch else 1
+    ))  # fmt: skip
     if key is None:
-        key = jax.random.key(0)
-    key = jnp.asarray(key) if not isinstance(key, jax.Array) else key
+        key = _default_key()
+    elif not isinstance(key, jax.Array):
+        key = jnp.asarray(key)
     typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
     key_shape = key.shape if typed else key.shape[:-1]
-    if key_shape == ():
-        keys = key[None] if batch == () else jax.random.split(key, size)
-    elif tuple(key_shape) == tuple(batch):
-        keys = key.reshape((size,) + (() if typed else key.shape[-1:]))
-    else:
+    if key_shape != () and tuple(key_shape) != batch:
         raise ValueError(f"key must be one key or a key array of shape {batch}, got {key_shape}")
-
-    flat = lambda x, tail: jnp.broadcast_to(x, batch + tail).reshape((size,) + tail)  # noqa: E731
-    objective = obj.ObjectiveParams(flat(lam1, ()), flat(lam2, ()), flat(kappa_max, ()))
-    params = eda.EDAParams(*(jnp.asarray(p, dtype) for p in params))
-    out = _plan_flat(
-        flat(start, (3,)), flat(goal, (3,)), keys, objective, params,
-        n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals, stall=stall, variant=variant,
-        n_local=n_local, vaccine=bool(vaccine), constraint=constraint, bounds=(b0, b1),
+    return _plan_batch(
+        start, goal, kappa_max, lam1, lam2, key, tuple(params),
+        batch=batch, split_key=key_shape == (), n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals,
+        stall=stall, variant=variant, n_local=n_local, vaccine=bool(vaccine), constraint=constraint,
+        bounds=(b0, b1),
     )  # fmt: skip
-    return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)
+
+
+_UNIT_LO, _UNIT_HI = np.zeros(2), np.ones(2)
+
+
+@cache
+def _default_key():
+    with jax.ensure_compile_time_eval():  # concrete even when plan is called under jit
+        return jax.random.key(0)

@@ -46,6 +46,15 @@ def test_determinism(sim1):
         assert np.array_equal(np.asarray(a), np.asarray(b))
 
 
+def test_plan_under_jit_equals_eager_and_default_key(sim1):
+    # the boundary checks run on the host; under jit they see tracers and the same compiled
+    # core runs (the default key must not leak out of a trace)
+    f = jax.jit(lambda s, g: phjax.plan(s, g, 0.02, **SMALL).J)
+    J = f(jnp.asarray(START), jnp.asarray(GOAL))
+    np.testing.assert_allclose(float(J), float(sim1.J), rtol=1e-12)  # default key: jax.random.key(0)
+    assert float(phjax.plan(START, GOAL, 0.02, **SMALL).J) == float(sim1.J)
+
+
 @pytest.mark.slow  # compiles a second batch size (~30-100 s on 2 shared cores)
 def test_batch_equals_loop_and_kappa_broadcast():
     rng = np.random.default_rng(0)
