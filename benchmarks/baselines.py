@@ -34,6 +34,10 @@ import time
 import numpy as np
 
 
+# (n_pop, n_gen, n_local) of eda-improved per budget: n_pop + n_gen (n_pop + n_local) <= budget
+IMPROVED_SIZES = {100: (10, 6, 5), 1000: (30, 21, 15)}
+
+
 def problems(n, seed=0):
     rng = np.random.default_rng(seed)
     d = rng.uniform(200, 1000, n)
@@ -53,6 +57,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--methods", nargs="+",
                     default=["eda-paper", "eda-improved", "grid", "random", "cma-es", "de"])
     ap.add_argument("--json", default=None)
+    ap.add_argument("--save-reference", default=None, help="write J* and its eps to this .npz")
+    ap.add_argument("--improved-100", type=int, nargs=3, default=None, metavar=("N", "G", "L"),
+                    help="override (n_pop, n_gen, n_local) of eda-improved at budget 100")
+    ap.add_argument("--improved-1000", type=int, nargs=3, default=None, metavar=("N", "G", "L"),
+                    help="override (n_pop, n_gen, n_local) of eda-improved at budget 1000")
     args = ap.parse_args(argv)
 
     import jax
@@ -106,6 +115,8 @@ def main(argv=None) -> dict:
         half = half / 8
     t_ref = time.perf_counter() - t0
     ok = np.isfinite(J_ref)
+    if args.save_reference:
+        np.savez(args.save_reference, J=J_ref, x=x_ref)
     print(f"reference: {args.grid}^2 grid + 2 zooms, {t_ref:.1f} s; "
           f"{ok.sum()}/{n} problems feasible")
 
@@ -121,8 +132,12 @@ def main(argv=None) -> dict:
         print(f"  {name:13s} B={budget:5d} evals={evals:5d} median gap {100 * r['median_gap']:8.4f}% "
               f"p90 {100 * r['p90_gap']:8.4f}% feasible {100 * r['feasible']:5.1f}%  ({wall:.1f} s)")
 
-    sizes = {("eda-paper", 100): (10, 8), ("eda-paper", 1000): (30, 31),
-             ("eda-improved", 100): (10, 6), ("eda-improved", 1000): (30, 21)}
+    sizes = {("eda-paper", 100): (10, 8, None), ("eda-paper", 1000): (30, 31, None),
+             ("eda-improved", 100): IMPROVED_SIZES[100],
+             ("eda-improved", 1000): IMPROVED_SIZES[1000]}
+    for budget, ngl in ((100, args.improved_100), (1000, args.improved_1000)):
+        if ngl is not None:
+            sizes[("eda-improved", budget)] = tuple(ngl)
     key = jax.random.key(args.seed)
     for budget in args.budgets:
         print(f"budget {budget}:")
@@ -130,14 +145,17 @@ def main(argv=None) -> dict:
             t0 = time.perf_counter()
             if name.startswith("eda"):
                 variant = name.split("-")[1]
-                n_pop, n_gen = sizes.get((name, budget), (10, max(1, (budget - 10) // 11)))
+                n_pop, n_gen, n_local = sizes.get((name, budget),
+                                                  (10, max(1, (budget - 10) // 11), None))
+                if eda.evals_per_run(n_pop, n_gen, variant, n_local) > budget:
+                    raise ValueError(f"{name} sizes {(n_pop, n_gen, n_local)} exceed budget {budget}")
 
-                def one(s, g, k, kk, variant=variant, n_pop=n_pop, n_gen=n_gen):
+                def one(s, g, k, kk, variant=variant, n_pop=n_pop, n_gen=n_gen, n_local=n_local):
                     p = O.ObjectiveParams(0.008, 40.0, k)
                     lo1, hi1 = O.eps_bounds(s, g)
                     r = eda.minimize(O.fitness_function(s, g, p), lo1, hi1, kk, n_pop=n_pop,
                                      n_gen=n_gen, vaccine=O.boundary_vaccine(s, g, p, lo1, hi1),
-                                     variant=variant)
+                                     variant=variant, n_local=n_local)
                     return r.f, r.n_evals
 
                 J, ev = jax.jit(jax.vmap(one))(S, Gl, K, jax.random.split(key, n))
@@ -198,8 +216,8 @@ def main(argv=None) -> dict:
     print("\n| method | budget | evals | median gap | p90 gap | feasible |")
     print("|---|---:|---:|---:|---:|---:|")
     for (name, budget), r in results.items():
-        print(f"| {name} | {budget} | {r['evals']} | {100 * r['median_gap']:.3f}% | "
-              f"{100 * r['p90_gap']:.3f}% | {100 * r['feasible']:.0f}% |")
+        print(f"| {name} | {budget} | {r['evals']} | {100 * r['median_gap']:.4f}% | "
+              f"{100 * r['p90_gap']:.4f}% | {100 * r['feasible']:.0f}% |")
     out = {f"{k[0]}@{k[1]}": v for k, v in results.items()}
     out["_reference"] = dict(grid=args.grid, problems=n, feasible_problems=int(ok.sum()), wall_s=t_ref)
     if args.json:

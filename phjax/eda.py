@@ -92,6 +92,9 @@ __all__ = [
 
 VARIANTS = ("paper", "improved")
 
+# "improved": trust-region radius of the surrogate step, in units of the model's step size
+SURROGATE_RADIUS = 2.0
+
 
 class EDAParams(NamedTuple):
     """Numeric hyper-parameters, paper defaults (floats or arrays, so a sweep can ``vmap`` them).
@@ -129,6 +132,13 @@ class EDAState(NamedTuple):
       best_x: ``(D,)`` best individual so far.  best_f: ``()`` its fitness (``inf``: none feasible).
       gen: ``()`` generations run.  stall: ``()`` generations since the best last improved.
       n_evals: ``()`` fitness evaluations spent.  done: ``()`` stop criterion met.
+      cov: ``(D, D)`` ``"improved"`` only: shape (trace ``D``) of the Gaussian model of the
+        elites, in units of the box width (identity, unused, for ``"paper"``).
+      scale: ``()`` ``"improved"`` only: step size of the Gaussian model in units of the box
+        width, adapted by the success rule (``sigma``, unused, for ``"paper"``).
+      archive_x: ``(K, D)``, archive_f: ``(K,)`` ``"improved"`` only: the ``K`` best points
+        evaluated so far (``K = max(3 n_q, n_pop)``, ``n_q`` the coefficients of a quadratic
+        in ``D`` variables; ``inf`` marks an empty slot), fitted by the surrogate.
     """
 
     x: jax.Array
@@ -139,6 +149,10 @@ class EDAState(NamedTuple):
     stall: jax.Array
     n_evals: jax.Array
     done: jax.Array
+    cov: jax.Array
+    scale: jax.Array
+    archive_x: jax.Array
+    archive_f: jax.Array
 
 
 class EDAResult(NamedTuple):
@@ -342,6 +356,170 @@ def gaussian_perturbation(key, x_best, scale, lower, upper, n: int = 1):
     return jnp.clip(x_best + z * scale * (upper - lower), lower, upper)
 
 
+
+def model_box(x, elite, lower, upper, n_intervals: int):
+    """``"improved"``: the box of the interval model, the elites' bounding box widened by one
+    interval (at least ``1e-3`` of the box width), clipped to ``[lower, upper]``.
+
+    Args:
+      x: ``(N, D)``.  elite: ``(N,)`` bool (at least one True).  lower, upper: ``(D,)``.
+
+    Returns:
+      ``(m_lo, m_hi)``, each ``(D,)``.
+    """
+    ex = jnp.where(elite[:, None], x, jnp.nan)
+    e_lo, e_hi = jnp.nanmin(ex, axis=0), jnp.nanmax(ex, axis=0)
+    pad = jnp.maximum((e_hi - e_lo) / n_intervals, 1e-3 * (upper - lower))
+    return jnp.maximum(lower, e_lo - pad), jnp.minimum(upper, e_hi + pad)
+
+
+def gaussian_model_sample(key, center, cov, scale, lower, upper, n: int):
+    r"""``n`` mirrored samples of the Gaussian model around the best (eq. 25 with a shape):
+    :math:`x_i = \mathrm{clip}(x_b \pm s\,(u - l) \odot L z_i)`, ``z_i ~ N(0, I)``,
+    :math:`L L^T = C`.
+
+    Samples come in mirrored pairs ``(+z, -z)`` (the last one unpaired when ``n`` is odd): the
+    pair's mean is exactly ``x_b``, which halves the sampling noise of the model's step.
+
+    Args:
+      center: ``(D,)`` (the best so far).  cov: ``(D, D)`` symmetric positive definite shape.
+      scale: ``()`` step size ``s`` in units of the box width.  lower, upper: ``(D,)``.
+
+    Returns:
+      ``(n, D)``.
+    """
+    d = center.shape[0]
+    half = (n + 1) // 2
+    z = jax.random.normal(key, (half, d), center.dtype)
+    z = jnp.concatenate([z, -z])[:n]
+    chol = jnp.linalg.cholesky(cov)
+    return jnp.clip(center + scale * (upper - lower) * (z @ chol.T), lower, upper)
+
+
+def success_rule(scale, success_rate, shrink):
+    r"""One-fifth success rule for the step size of the Gaussian model.
+
+    :math:`s' = s\,\beta^{\,1 - 5 r}` with ``beta = shrink`` and ``r`` the fraction of model
+    samples that beat the best: ``r = 0`` shrinks by ``beta``, ``r = 1`` grows by
+    ``beta^-4``, and ``r = 1/5`` (Rechenberg's rule) keeps the scale.  Clipped to
+    ``[1e-12, 1]`` (a box width at most).
+
+    Args:
+      scale: ``()``.  success_rate: ``()`` in ``[0, 1]``.  shrink: ``beta`` in ``(0, 1]``.
+    """
+    s = scale * shrink ** (1.0 - 5.0 * success_rate)
+    return jnp.clip(s, 1e-12, 1.0)
+
+
+def elite_shape(x, f, center, lower, upper, n_elite: int, cov_old, ridge=0.2):
+    r"""Shape of the Gaussian model from the elites (EMNA-like), trace normalised to ``D``.
+
+    With ``y_i = (x_i - x_b) / (u - l)`` for the ``n_elite`` best finite individuals
+    (log-rank weights ``w_i ∝ log(n_elite + 1/2) - log i``),
+    :math:`\hat C = \sum_i w_i y_i y_i^T`, normalised to trace ``D`` and mixed with the
+    identity, :math:`C = (1 - \rho)\,\hat C_n + \rho I` (``rho = ridge``) so that it stays
+    positive definite.  When the elites carry no spread (all at ``x_b`` or none finite),
+    ``cov_old`` is kept.  The size of the steps is the job of :func:`success_rule`.
+
+    Args:
+      x: ``(N, D)``.  f: ``(N,)``.  center: ``(D,)``.  lower, upper: ``(D,)``.
+      n_elite: static count.  cov_old: ``(D, D)``.
+
+    Returns:
+      ``(D, D)``.
+    """
+    d = x.shape[1]
+    order = jnp.argsort(f, stable=True)[:n_elite]
+    xe, fe = x[order], f[order]
+    rank = jnp.arange(1, n_elite + 1, dtype=x.dtype)
+    w = jnp.where(jnp.isfinite(fe), math.log(n_elite + 0.5) - jnp.log(rank), 0.0)
+    y = (xe - center) / (upper - lower)
+    c_hat = jnp.einsum("n,ni,nj->ij", w, y, y) / jnp.maximum(jnp.sum(w), jnp.finfo(x.dtype).tiny)
+    tr = jnp.trace(c_hat)
+    ok = tr > 1e-24
+    c_new = (1.0 - ridge) * c_hat * (d / jnp.where(ok, tr, 1.0)) + ridge * jnp.eye(d, dtype=x.dtype)
+    return jnp.where(ok, c_new, cov_old)
+
+
+
+def _quadratic_features(y):
+    """``[1, y_i, y_i y_j (i <= j)]`` per row of ``y (K, D)`` -> ``(K, 1 + D + D (D + 1) / 2)``."""
+    d = y.shape[-1]
+    iu, ju = np.triu_indices(d)
+    return jnp.concatenate([jnp.ones(y.shape[:-1] + (1,), y.dtype), y, y[..., iu] * y[..., ju]],
+                           axis=-1)  # fmt: skip
+
+
+def n_quadratic_coefficients(d: int) -> int:
+    """Coefficients of a full quadratic in ``d`` variables: ``1 + d + d (d + 1) / 2``."""
+    return 1 + d + d * (d + 1) // 2
+
+
+def fit_quadratic(y, f, w):
+    r"""Weighted least-squares quadratic :math:`q(y) = c + g^T y + \frac12 y^T H y`.
+
+    Minimises :math:`\sum_k w_k (q(y_k) - f_k)^2` (plus a ridge of ``1e-10`` of the normal
+    matrix's mean diagonal, so a degenerate design still solves); rows with ``w_k = 0`` (e.g.
+    infeasible points) do not count.
+
+    Args:
+      y: ``(K, D)`` points.  f: ``(K,)`` values (non-finite entries must carry ``w = 0``).
+      w: ``(K,)`` non-negative weights.
+
+    Returns:
+      ``(c (), g (D,), H (D, D))``.
+    """
+    d = y.shape[-1]
+    phi = _quadratic_features(y)
+    f = jnp.where(w > 0, f, 0.0)
+    a = jnp.einsum("k,ki,kj->ij", w, phi, phi)
+    b = jnp.einsum("k,ki,k->i", w, phi, f)
+    n = a.shape[0]
+    a = a + 1e-10 * jnp.trace(a) / n * jnp.eye(n, dtype=y.dtype)
+    coef = jnp.linalg.solve(a, b)
+    c, g, q = coef[0], coef[1 : 1 + d], coef[1 + d :]
+    iu, ju = np.triu_indices(d)
+    upper_h = jnp.zeros((d, d), y.dtype).at[iu, ju].set(q)
+    h = upper_h + upper_h.T  # diagonal: 2 q_ii; off-diagonal: q_ij
+    return c, g, h
+
+
+def surrogate_step(archive_x, archive_f, center, radius, lower, upper):
+    r"""Trust-region step on a quadratic surrogate of the archive (``"improved"`` only).
+
+    In box units ``y = (x - x_b) / (u - l)``, :func:`fit_quadratic` is fitted to the finite
+    archive points with log-rank weights; the step is the Newton step :math:`-H^{-1} g` when
+    ``H`` is positive definite, else the steepest-descent direction, cut to length ``radius``
+    (the trust region), and the proposal is clipped to the box.  With fewer finite points than
+    coefficients the proposal is ``x_b`` itself (no step).
+
+    Args:
+      archive_x: ``(K, D)``.  archive_f: ``(K,)``.  center: ``(D,)`` (the best).
+      radius: ``()`` trust-region radius in box units.  lower, upper: ``(D,)``.
+
+    Returns:
+      ``(D,)`` proposal.
+    """
+    k, d = archive_x.shape
+    width = upper - lower
+    y = (archive_x - center) / width
+    finite = jnp.isfinite(archive_f)
+    rank = jnp.argsort(jnp.argsort(archive_f, stable=True), stable=True).astype(y.dtype)
+    w = jnp.where(finite, jnp.log(k + 0.5) - jnp.log1p(rank), 0.0)
+    # conditioning: fit in units of the archive's RMS spread around the best
+    spread = jnp.sqrt(jnp.sum(w * jnp.sum(y * y, axis=-1)) / jnp.maximum(jnp.sum(w), 1e-300))
+    spread = jnp.maximum(spread, 1e-12)
+    _, g, h = fit_quadratic(y / spread, archive_f, w)
+    evals, evecs = jnp.linalg.eigh(h)
+    pd = evals[0] > 1e-12 * jnp.maximum(jnp.abs(evals[-1]), 1e-300)
+    newton = -evecs @ ((evecs.T @ g) / jnp.where(pd, evals, 1.0))
+    step = jnp.where(pd, newton, -g) * spread
+    norm = jnp.sqrt(jnp.sum(step * step))
+    step = step * jnp.minimum(1.0, radius / jnp.maximum(norm, 1e-300))
+    ok = (jnp.sum(finite) >= n_quadratic_coefficients(d)) & jnp.all(jnp.isfinite(step))
+    return jnp.clip(center + jnp.where(ok, step, 0.0) * width, lower, upper)
+
+
 def evals_per_run(
     n_pop: int, n_gen: int, variant: str = "paper", n_local: int | None = None
 ) -> int:
@@ -386,9 +564,21 @@ def init(
     f = _fitness(fitness, x)
     i = jnp.argmin(f)
     zero = jnp.zeros((), jnp.int32)
+    d = lower.shape[0]
+    k = archive_size(d, n_pop)
+    order = jnp.argsort(f, stable=True)
+    pad = k - n_pop
+    archive_x = jnp.concatenate([x[order], jnp.broadcast_to(x[i], (pad, d))])
+    archive_f = jnp.concatenate([f[order], jnp.full((pad,), jnp.inf, f.dtype)])
     return EDAState(
-        x, f, x[i], f[i], zero, zero, jnp.asarray(n_pop, jnp.int32), jnp.zeros((), bool)
+        x, f, x[i], f[i], zero, zero, jnp.asarray(n_pop, jnp.int32), jnp.zeros((), bool),
+        jnp.eye(d, dtype=lower.dtype), params.sigma, archive_x, archive_f,
     )
+
+
+def archive_size(d: int, n_pop: int) -> int:
+    """Points kept for the surrogate: ``max(3 n_q(d), n_pop)``."""
+    return max(3 * n_quadratic_coefficients(d), n_pop)
 
 
 def _fitness(fitness, x):
@@ -423,23 +613,18 @@ def step(
     lower = jnp.asarray(lower)
     upper = jnp.asarray(upper, lower.dtype)
     params = _cast(params, lower.dtype)
+    if variant != "paper":
+        return _step_improved(state, key, fitness, lower, upper, params, n_gen=n_gen,
+                              n_intervals=n_intervals, stall=stall, vaccine=vaccine,
+                              n_local=n_local)  # fmt: skip
     dtype = lower.dtype
     n_pop = state.x.shape[0]
     key_sample, key_chaos, key_vacc, key_gauss = jax.random.split(key, 4)
     t = (state.gen + 1).astype(dtype)
 
     elite = elite_mask(state.f, params.p_e)
-    if variant == "paper":
-        m_lo, m_hi = lower, upper
-    else:
-        # model box: the elites' bounding box widened by one interval of the current model
-        ex = jnp.where(elite[:, None], state.x, jnp.nan)
-        e_lo, e_hi = jnp.nanmin(ex, axis=0), jnp.nanmax(ex, axis=0)
-        pad = jnp.maximum((e_hi - e_lo) / n_intervals, 1e-3 * (upper - lower))
-        m_lo = jnp.maximum(lower, e_lo - pad)
-        m_hi = jnp.minimum(upper, e_hi + pad)
-    p = interval_probabilities(state.x, elite, m_lo, m_hi, n_intervals)
-    x = sample_intervals(key_sample, p, m_lo, m_hi, n_pop)
+    p = interval_probabilities(state.x, elite, lower, upper, n_intervals)
+    x = sample_intervals(key_sample, p, lower, upper, n_pop)
 
     p_new = interval_probabilities(x, jnp.ones((n_pop,), dtype), lower, upper, n_intervals)
     low = interval_entropy(p_new) < diversity_threshold(t, n_gen, n_intervals, params.A, params.B)
@@ -449,8 +634,7 @@ def step(
     # Gaussian perturbation of the best so far (eq. 25), evaluated in the same fitness call as
     # the new population (one batched call per generation); accepted only when better
     n_loc = _n_local(variant, n_pop, n_local)
-    scale = params.sigma if variant == "paper" else params.sigma * params.shrink ** (t - 1.0)
-    xp = gaussian_perturbation(key_gauss, state.best_x, scale, lower, upper, n_loc)
+    xp = gaussian_perturbation(key_gauss, state.best_x, params.sigma, lower, upper, n_loc)
     f_all = _fitness(fitness, jnp.concatenate([x, xp]))
     f, fp = f_all[:n_pop], f_all[n_pop:]
 
@@ -473,7 +657,69 @@ def step(
     done = gen >= n_gen
     if stall is not None:
         done = done | (stall_count >= stall)
-    new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done)
+    new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done,
+                   state.cov, state.scale, state.archive_x, state.archive_f)
+    return jax.tree.map(lambda a, b: jnp.where(state.done, a, b), state, new)
+
+
+
+def _step_improved(state, key, fitness, lower, upper, params, *, n_gen, n_intervals, stall,
+                   vaccine, n_local):
+    """One generation of ``variant="improved"`` (see the module docstring)."""
+    dtype = lower.dtype
+    n_pop = state.x.shape[0]
+    key_sample, key_chaos, key_vacc, key_gauss = jax.random.split(key, 4)
+    t = (state.gen + 1).astype(dtype)
+
+    # global part: the paper's interval model, on the elites' bounding box
+    elite = elite_mask(state.f, params.p_e)
+    m_lo, m_hi = model_box(state.x, elite, lower, upper, n_intervals)
+    p = interval_probabilities(state.x, elite, m_lo, m_hi, n_intervals)
+    x = sample_intervals(key_sample, p, m_lo, m_hi, n_pop)
+    p_new = interval_probabilities(x, jnp.ones((n_pop,), dtype), lower, upper, n_intervals)
+    low = interval_entropy(p_new) < diversity_threshold(t, n_gen, n_intervals, params.A, params.B)
+    x, _ = chaos_substitution(key_chaos, x, low, lower, upper, params.P_a, params.p_c, params.mu)
+    x = vaccinate(key_vacc, x, vaccine, params.P_i)
+
+    # local part: the Gaussian model around the best (eq. 25 with an elite shape, success rule)
+    n_loc = _n_local("improved", n_pop, n_local)
+    n_sur = 1 if n_loc >= 2 else 0
+    xp = gaussian_model_sample(key_gauss, state.best_x, state.cov, state.scale, lower, upper,
+                               n_loc - n_sur)  # fmt: skip
+    if n_sur:
+        xs = surrogate_step(state.archive_x, state.archive_f, state.best_x,
+                            SURROGATE_RADIUS * state.scale, lower, upper)  # fmt: skip
+        xp = jnp.concatenate([xp, xs[None]])
+    xp = vaccinate(key_vacc, xp, vaccine, 1.0)  # changes only certainly infeasible samples
+    f_all = _fitness(fitness, jnp.concatenate([x, xp]))
+    fp = f_all[n_pop:]
+
+    # (mu + lambda) elitist selection: the n_pop best of the old and the new individuals
+    x_pool = jnp.concatenate([state.x, x, xp])
+    f_pool = jnp.concatenate([state.f, f_all])
+    order = jnp.argsort(f_pool, stable=True)
+    x, f = x_pool[order[:n_pop]], f_pool[order[:n_pop]]
+    k = state.archive_f.shape[0]
+    a_pool_x = jnp.concatenate([state.archive_x, jnp.concatenate([x_pool[n_pop:]])])
+    a_pool_f = jnp.concatenate([state.archive_f, f_all])
+    a_order = jnp.argsort(a_pool_f, stable=True)[:k]
+    archive_x, archive_f = a_pool_x[a_order], a_pool_f[a_order]
+    best_x, best_f = x[0], f[0]
+
+    rate = jnp.mean((fp < state.best_f).astype(dtype))
+    # success rule; while nothing feasible is known the model widens instead of collapsing
+    scale = jnp.where(jnp.isfinite(best_f), success_rule(state.scale, rate, params.shrink),
+                      jnp.minimum(state.scale / params.shrink, 1.0))
+    cov = elite_shape(x, f, best_x, lower, upper, max(2, n_pop // 2), state.cov)
+
+    improved = best_f < state.best_f
+    stall_count = jnp.where(improved, 0, state.stall + 1).astype(jnp.int32)
+    gen = state.gen + 1
+    done = gen >= n_gen
+    if stall is not None:
+        done = done | (stall_count >= stall)
+    new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done,
+                   cov, scale, archive_x, archive_f)
     return jax.tree.map(lambda a, b: jnp.where(state.done, a, b), state, new)
 
 
