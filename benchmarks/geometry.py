@@ -4,10 +4,11 @@ branches, phjax (jit, float32) against a plain vectorised NumPy implementation o
 
     python benchmarks/geometry.py [--n 100000] [--chunk 100000] [--repeat 3]
 
-Prints both throughputs (branch evaluations per second) and their ratio, for the default accurate
-settings and for a lighter float32 setting (16 curvature samples, 1 x 8 Gauss nodes per piece),
-and checks that NumPy and phjax agree.  Batches are evaluated in chunks of ``--chunk`` problems so
-memory stays bounded.
+phjax evaluates the three measures in one fused pass (:func:`phjax.metrics`, as the planner does).
+Prints both throughputs (branch evaluations per second) and their ratio, for the float32 defaults
+(12 curvature samples, 4 Newton steps, 1 x 12 Gauss nodes per piece) and for a heavier rule
+(32 samples, 2 x 20 nodes), and checks that NumPy and phjax agree.  Batches are evaluated in
+chunks of ``--chunk`` problems so memory stays bounded.
 """
 
 from __future__ import annotations
@@ -85,7 +86,7 @@ def abs_kappa(n, s, t):
     return 2 * np.abs(horner(n, t)) / (sv * sv)
 
 
-def np_max_curvature(w0, w1, w2, n, s, samples, local=12, peaks=3, iterations=8):
+def np_max_curvature(w0, w1, w2, n, s, samples, peaks=3, iterations=8):
     ex = lambda p: [x[..., None] for x in p]  # noqa: E731
     tk = np.linspace(0, 1, samples + 1, dtype=n[0].dtype)
     fk = abs_kappa(ex(n), ex(s), tk)
@@ -98,44 +99,36 @@ def np_max_curvature(w0, w1, w2, n, s, samples, local=12, peaks=3, iterations=8)
     h = 1 / samples
     t0 = idx * h
     starts, los, his = [t0], [np.clip(t0 - h, 0, 1)], [np.clip(t0 + h, 0, 1)]
-    frac = np.linspace(0, 1, local, dtype=n[0].dtype)
-    for z in np_roots(w0, w1, w2):
+    for z in np_roots(w0, w1, w2):  # seed Newton at Re z, bracketed by +-4 |Im z| (as phjax does)
         re, im = z.real, z.imag
         ok = np.isfinite(re) & np.isfinite(im) & (im != 0)
         re = np.where(ok, re, 0.5)[..., None]
         im = np.where(ok, np.abs(im), 1.0)[..., None]
-        if local == 0:  # seed Newton at Re z, bracketed by +-4 |Im z| (as phjax does)
-            starts.append(np.clip(re, 0, 1))
-            los.append(np.clip(re - 4 * im, 0, 1))
-            his.append(np.clip(re + 4 * im, 0, 1))
-            continue
-        x0, x1 = cauchy_x((0 - re) / im), cauchy_x((1 - re) / im)
-        tj = np.clip(cauchy_t(re, im, x0 + (x1 - x0) * frac)[0], 0, 1)
-        tj[..., 0], tj[..., -1] = 0, 1
-        fj = abs_kappa(ex(n), ex(s), tj)
-        best = np.maximum(best, fj.max(-1))
-        j = fj.argmax(-1)[..., None]
-        take = lambda k, tj=tj: np.take_along_axis(tj, np.clip(k, 0, local - 1), -1)  # noqa: E731
-        starts.append(take(j))
-        los.append(np.where(j == 0, 0.0, take(j - 1)))
-        his.append(np.where(j == local - 1, 1.0, take(j + 1)))
+        starts.append(np.clip(re, 0, 1))
+        los.append(np.clip(re - 4 * im, 0, 1))
+        his.append(np.clip(re + 4 * im, 0, 1))
     t = np.concatenate(starts, -1).astype(n[0].dtype)
     lo, hi = np.concatenate(los, -1), np.concatenate(his, -1)
-    nn, ss = ex(n), ex(s)
-    dn, ds = [nn[1], 2 * nn[2]], [ss[1], 2 * ss[2], 3 * ss[3], 4 * ss[4]]
-    d2n, d2s = [2 * nn[2]], [2 * ss[2], 6 * ss[3], 12 * ss[4]]
+    # Newton on P = n' s - 2 n s' from the power-basis u, v (as phjax.ph._refine_max)
+    A = [x[..., None] for x in (w0, 2 * (w1 - w0), w0 - 2 * w1 + w2)]
+    a0, a1, a2 = (x.real for x in A)
+    b0, b1, b2 = (x.imag for x in A)
     with np.errstate(divide="ignore", invalid="ignore"):
         for _ in range(iterations):
-            nv, sv = horner(nn, t), horner(ss, t)
-            rn, rs = horner(dn, t) / nv, horner(ds, t) / sv
-            g = rn - 2 * rs
-            dg = (horner(d2n, t) / nv - rn * rn) - 2 * (horner(d2s, t) / sv - rs * rs)
+            u, v = (a2 * t + a1) * t + a0, (b2 * t + b1) * t + b0
+            du, dv = 2 * a2 * t + a1, 2 * b2 * t + b1
+            nv, dnv, d2nv = u * dv - du * v, 2 * (u * b2 - a2 * v), 2 * (du * b2 - a2 * dv)
+            sv, dsv = u * u + v * v, 2 * (u * du + v * dv)
+            d2sv = 2 * (du * du + dv * dv) + 4 * (u * a2 + v * b2)
+            sg = np.where(nv < 0, -1.0, 1.0)
+            g = sg * (dnv * sv - 2 * nv * dsv)
+            dg = sg * (d2nv * sv - dnv * dsv - 2 * nv * d2sv)
             lo = np.where(g > 0, t, lo)
             hi = np.where(g <= 0, t, hi)
             tn = t - g / np.where(dg < 0, dg, -1.0)
             good = (dg < 0) & (tn >= lo) & (tn <= hi)
             t = np.where(good, tn, 0.5 * (lo + hi))
-    return np.maximum(best, abs_kappa(nn, ss, t).max(-1))
+    return np.maximum(best, abs_kappa(ex(n), ex(s), t).max(-1))
 
 
 def np_energy(w0, w1, w2, n, s, panels, nodes):
@@ -162,14 +155,14 @@ def np_energy(w0, w1, w2, n, s, panels, nodes):
     return total
 
 
-def np_metrics(p0, p5, d0, d1, samples, panels, nodes, local=12, peaks=3, iterations=8):
+def np_metrics(p0, p5, d0, d1, samples, panels, nodes, peaks=3, iterations=8):
     w0, w1, w2 = np_hermite(p0, p5, d0, d1)
     if p0.dtype == np.float32:
         w0, w1, w2 = (x.astype(np.complex64) for x in (w0, w1, w2))
     dot = lambda a, b: (a * np.conj(b)).real  # noqa: E731
     length = (dot(w0, w0) + dot(w0, w1) + (2 * dot(w1, w1) + dot(w0, w2)) / 3 + dot(w1, w2) + dot(w2, w2)) / 5
     n, s = np_polys(w0, w1, w2)
-    kmax = np_max_curvature(w0, w1, w2, n, s, samples, local, peaks, iterations)
+    kmax = np_max_curvature(w0, w1, w2, n, s, samples, peaks, iterations)
     return length, kmax, np_energy(w0, w1, w2, n, s, panels, nodes)
 
 
@@ -212,22 +205,21 @@ def main():
           f"chunks of {args.chunk}")
     print(f"{'setting':<34}{'phjax Mbr/s':>12}{'numpy Mbr/s':>12}{'ratio':>8}{'max rel diff (kmax, E)':>26}")
     for label, cfg in [
-        ("float32 defaults (16 smp, 1x16 nodes)", (None, None, None)),
+        ("float32 defaults (12 smp, 1x12 nodes)", (None, None, None)),
         ("heavier (32 smp, 2x20 nodes)", (32, 2, 20)),
     ]:
-        samples, local, peaks, iters, panels, nodes = ph._settings(jnp.float32, *cfg)
+        samples, peaks, iters, panels, nodes = ph._settings(jnp.float32, *cfg)
 
         @jax.jit
         def f(p0, p5, d0, d1, samples=samples, panels=panels, nodes=nodes):
             c = ph._hermite(p0, p5, d0, d1)
-            k = P.max_curvature(c, samples=samples)
-            e = P.bending_energy(c, panels=panels, nodes=nodes)
-            return P.arc_length(c), k, e
+            m = P.metrics(c, samples=samples, panels=panels, nodes=nodes)  # one fused pass
+            return m.length, m.max_curvature, m.energy
 
         def run_jax(f=f):
             return chunked(lambda *a: jax.block_until_ready(f(*a)), jprobs, args.chunk)
 
-        def run_np(s=(samples, panels, nodes, local, peaks, iters)):
+        def run_np(s=(samples, panels, nodes, peaks, iters)):
             return chunked(lambda *a: np_metrics(*a, *s), probs, args.chunk)
 
         tj = timeit(run_jax, args.repeat)

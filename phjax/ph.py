@@ -65,11 +65,12 @@ DEFAULT_CURVATURE_SAMPLES = 32
 #: Default Gauss-Legendre rule for the bending energy: panels x nodes per piece (float64).
 DEFAULT_ENERGY_PANELS = 2
 DEFAULT_ENERGY_NODES = 20
-# Work per curve by precision: (samples, local samples per root, peaks, Newton steps, panels,
-# nodes).  float32 carries ~7 digits, so a lighter rule reaches its rounding level.
+# Work per curve by precision: (samples, peaks, Newton steps, panels, nodes).  float32 carries
+# ~7 digits: its lighter rule sits at float32's own rounding level (f32 against f64 on the same
+# coefficients: median 1.7e-6 for max |kappa| and 7e-6 for the energy with either rule).
 _SETTINGS = {
-    8: (DEFAULT_CURVATURE_SAMPLES, 0, 3, 8, DEFAULT_ENERGY_PANELS, DEFAULT_ENERGY_NODES),
-    4: (16, 0, 2, 5, 1, 16),
+    8: (DEFAULT_CURVATURE_SAMPLES, 3, 8, DEFAULT_ENERGY_PANELS, DEFAULT_ENERGY_NODES),
+    4: (12, 2, 4, 1, 12),
 }
 #: Batches larger than this many curves are evaluated chunk by chunk (``lax.map``) so that the
 #: per-curve work stays in cache while each op is still big enough to use every core (measured on
@@ -564,26 +565,33 @@ def _energy_pieces(roots):
     return ((0.0, mid, ra, ia), (mid, 1.0, rb, ib))
 
 
-def _refine_max(n, s, t0, lo, hi, iterations):
-    """Bracketed Newton for a local maximum of |n/s^2| in [lo, hi], started at t0."""
-    dn, ds = _deriv(n), _deriv(s)
-    d2n, d2s = _deriv(dn), _deriv(ds)
+def _refine_max(uv, t0, lo, hi, iterations):
+    """Bracketed Newton for a local maximum of ``|kappa| = 2|n|/s^2`` in [lo, hi], started at t0.
 
-    def stat(t):
-        # d/dt log|kappa| = n'/n - 2 s'/s has the sign of d|kappa|/dt and is far closer to
-        # linear near a peak than n' s - 2 n s', so Newton needs only a few steps.
-        nv, sv = _horner(n, t), _horner(s, t)
-        dnv, dsv = _horner(dn, t), _horner(ds, t)
-        ok = (nv != 0) & (sv > 0)
-        nv, sv = jnp.where(ok, nv, 1.0), jnp.where(ok, sv, 1.0)
-        rn, rs = dnv / nv, dsv / sv
-        g = rn - 2.0 * rs
-        dg = (_horner(d2n, t) / nv - rn * rn) - 2.0 * (_horner(d2s, t) / sv - rs * rs)
-        return jnp.where(ok, g, 0.0), jnp.where(ok, dg, 0.0)
+    Newton runs on the stationarity quintic ``P = n' s - 2 n s'`` (``sign(n) P`` has the sign of
+    ``d|kappa|/dt``), with ``P`` and ``P'`` formed at ``t`` from the six power-basis coefficients
+    ``uv = ((a0, a1, a2), (b0, b1, b2))`` of ``u`` and ``v``: no derived coefficient arrays, so each
+    step streams 6 arrays instead of 15 and does one division (1.5x faster on a CPU than the
+    log-derivative form ``n'/n - 2 s'/s`` with its five divisions, same accuracy in the tests).
+    A step that leaves the bracket or meets a non-concave point bisects instead.
+    """
+    (a0, a1, a2), (b0, b1, b2) = uv
 
     def body(_, state):
         t, lo, hi = state
-        g, dg = stat(t)
+        u = (a2 * t + a1) * t + a0
+        v = (b2 * t + b1) * t + b0
+        du = 2.0 * a2 * t + a1
+        dv = 2.0 * b2 * t + b1
+        n = u * dv - du * v
+        dn = 2.0 * (u * b2 - a2 * v)  # n' = u v'' - u'' v
+        d2n = 2.0 * (du * b2 - a2 * dv)  # n'' = u' v'' - u'' v'
+        s = u * u + v * v
+        ds = 2.0 * (u * du + v * dv)
+        d2s = 2.0 * (du * du + dv * dv) + 4.0 * (u * a2 + v * b2)
+        sg = jnp.where(n < 0, -1.0, 1.0)
+        g = sg * (dn * s - 2.0 * n * ds)
+        dg = sg * (d2n * s - dn * ds - 2.0 * n * d2s)
         lo = jnp.where(g > 0, t, lo)
         hi = jnp.where(g <= 0, t, hi)
         tn = t - g / jnp.where(dg < 0, dg, -1.0)
@@ -602,21 +610,23 @@ def _abs_kappa(n, s, t):
 def _settings(dtype, samples=None, panels=None, nodes=None):
     base = _SETTINGS[8 if jnp.dtype(dtype).itemsize >= 8 else 4]
     samples = base[0] if samples is None else int(samples)
-    panels = base[4] if panels is None else int(panels)
-    nodes = base[5] if nodes is None else int(nodes)
+    panels = base[3] if panels is None else int(panels)
+    nodes = base[4] if nodes is None else int(nodes)
     if samples < 2 or panels < 1 or nodes < 1:
         raise ValueError(f"samples must be >= 2 and panels, nodes >= 1, got {samples}, {panels}, {nodes}")
-    return samples, base[1], base[2], base[3], panels, nodes
+    return samples, base[1], base[2], panels, nodes
 
 
 def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
     """``fn(c)`` for a large batch, evaluated ``chunk`` curves at a time with ``lax.map``."""
     shape = c.batch_shape
     size = math.prod(shape)
-    if size <= 2 * chunk:
-        return fn(c)
     nb = len(shape)
+    # flat batches: the batch is the minor (vectorised) axis of every per-curve array, not the
+    # branch axis of 4 (XLA's CPU loops vectorise along the minor axis)
     flat = jax.tree.map(lambda a: a.reshape((size,) + a.shape[nb:]), c)
+    if size <= 2 * chunk:
+        return jax.tree.map(lambda o: o.reshape(shape + o.shape[1:]), fn(flat))
     pad = (-size) % chunk
     if pad:
         flat = jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad, axis=0)]), flat)
@@ -625,70 +635,42 @@ def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
     return jax.tree.map(lambda o: o.reshape((-1,) + o.shape[2:])[:size].reshape(shape + o.shape[2:]), out)
 
 
-def _max_abs_curvature(c, n, s, samples: int, local: int = 12, peaks: int = 3, iterations: int = 8):
+def _max_abs_curvature(c, n, s, samples: int, peaks: int = 3, iterations: int = 8):
     """max_t |2 n / s^2| on [0, 1]; n, s ascending coefficient tuples with a common batch shape.
 
     Candidate peaks, each bracketed and then refined together by a bracketed Newton iteration
-    on the stationarity condition d log|kappa|/dt = 0 (equivalently n' s - 2 n s' = 0, a
-    quintic, so at most five interior extrema):
+    on the stationarity condition n' s - 2 n s' = 0 (a quintic, so at most five interior
+    extrema; see :func:`_refine_max`):
       * the ``peaks`` largest local maxima among ``samples + 1`` uniform samples (end points
         included), since the largest sample need not lie next to the largest peak;
       * for each root z of w(t): Re z, bracketed by Re z +- 4 |Im z|.  sigma = |w|^2 nearly
         vanishes there and |kappa| has a near-cusp peak of width ~|Im z| that uniform samples
-        miss.  (With ``local > 0``, ``local`` samples crowded around Re z in the variable x of
-        t = Re z + |Im z| x/(1 - x^2) pick the start instead; as accurate, and slower.)
+        miss.
+    Samples and candidates sit on a trailing axis (measured 1.6x faster on a CPU than stacking
+    them on a leading axis).
     """
     dtype = c.dtype
     h = 1.0 / samples
-    ninf = jnp.full(c.valid.shape, -jnp.inf, dtype)
-    zero_i = jnp.zeros(c.valid.shape, jnp.int32)
-    # uniform samples, vectorised over a trailing axis (batches arrive in cache-sized chunks)
-    tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
     ex = lambda p: tuple(x[..., None] for x in p)  # noqa: E731
-    fk = _abs_kappa(ex(n), ex(s), tk)
+    tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
+    fk = _abs_kappa(ex(n), ex(s), tk)  # (*batch, samples + 1)
     best = jnp.max(fk, axis=-1)
     pad = jnp.full(fk.shape[:-1] + (1,), -jnp.inf, dtype)
     left = jnp.concatenate([pad, fk[..., :-1]], axis=-1)
     right = jnp.concatenate([fk[..., 1:], pad], axis=-1)
     score = jnp.where((fk >= left) & (fk >= right), fk, -jnp.inf)
-    top = []
+    cands = []
     for _ in range(peaks):  # the `peaks` largest local maxima (cheaper than top_k's sort on CPU)
         j = jnp.argmax(score, axis=-1)
-        top.append((None, j))
         score = jnp.where(jnp.arange(samples + 1) == j[..., None], -jnp.inf, score)
-    cands = []
-    for _, i in top:
-        t_i = i.astype(dtype) * h
-        cands.append((t_i, jnp.clip(t_i - h, 0.0, 1.0), jnp.clip(t_i + h, 0.0, 1.0)))
-
+        t_j = j.astype(dtype) * h
+        cands.append((t_j, jnp.clip(t_j - h, 0.0, 1.0), jnp.clip(t_j + h, 0.0, 1.0)))
     for re, im in _fixed_w_roots(c):
-        if local == 0:
-            # seed Newton at Re z itself, bracketed by +-4 |Im z| (the peak's width is ~|Im z|)
-            cands.append((jnp.clip(re, 0.0, 1.0), jnp.clip(re - 4.0 * im, 0.0, 1.0), jnp.clip(re + 4.0 * im, 0.0, 1.0)))
-            continue
-        x0 = _cauchy_x((0.0 - re) / im)
-        dx = _cauchy_x((1.0 - re) / im) - x0
-
-        def node(j, re=re, im=im, x0=x0, dx=dx):
-            # sample j of `local`, evenly spaced in x; the first and last are t = 0 and t = 1
-            t, _ = _cauchy_t(re, im, x0 + dx * (jnp.asarray(j, dtype) / (local - 1)))
-            t = jnp.clip(t, 0.0, 1.0)
-            return jnp.where(j <= 0, 0.0, jnp.where(j >= local - 1, 1.0, t))
-
-        def scan_local(j, carry, node=node):
-            fmax, jmax = carry
-            f = _abs_kappa(n, s, node(j))
-            gt = f > fmax
-            return jnp.where(gt, f, fmax), jnp.where(gt, j, jmax)
-
-        fmax, jmax = jax.lax.fori_loop(0, local, scan_local, (ninf, zero_i))
-        best = jnp.maximum(best, fmax)
-        cands.append((node(jmax), node(jmax - 1), node(jmax + 1)))
-
+        # seed Newton at Re z itself, bracketed by +-4 |Im z| (the peak's width is ~|Im z|)
+        cands.append((jnp.clip(re, 0.0, 1.0), jnp.clip(re - 4.0 * im, 0.0, 1.0), jnp.clip(re + 4.0 * im, 0.0, 1.0)))
     # all candidates refined together along a trailing axis: one loop of `iterations` steps
     t0, lo, hi = (jnp.stack(x, axis=-1) for x in zip(*cands))
-    ex = lambda p: tuple(x[..., None] for x in p)  # noqa: E731
-    t = _refine_max(ex(n), ex(s), t0, lo, hi, iterations)
+    t = _refine_max(tuple(ex(x) for x in _uv_power(c)), t0, lo, hi, iterations)
     return jnp.maximum(best, jnp.max(_abs_kappa(ex(n), ex(s), t), axis=-1))
 
 
@@ -703,13 +685,13 @@ def max_curvature(c: PHQuintic, samples: int | None = None) -> jax.Array:
 
     Args:
       samples: number of uniform intervals used to bracket the maximum (static); default 32 in
-        float64 and 16 in float32 (with fewer local samples and Newton steps, see ``_SETTINGS``).
+        float64 and 12 in float32 (with fewer Newton steps, see ``_SETTINGS``).
     """
-    samples, local, peaks, iters, _, _ = _settings(c.dtype, samples)
+    samples, peaks, iters, _, _ = _settings(c.dtype, samples)
 
     def one(c):
         n, s = _curv_polys(c)
-        return _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples, local, peaks, iters))
+        return _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples, peaks, iters))
 
     return _chunked(one, c)
 
@@ -767,7 +749,7 @@ def bending_energy(c: PHQuintic, panels: int | None = None, nodes: int | None = 
     default 2 x 20 rule per piece (80 nodes; float32: 1 x 16) matches adaptive quadrature to
     1e-8 relative on selected branches and 1e-5 on arbitrary branches in float64 (see the tests).
     """
-    _, _, _, _, panels, nodes = _settings(c.dtype, None, panels, nodes)
+    _, _, _, panels, nodes = _settings(c.dtype, None, panels, nodes)
 
     def one(c):
         n, s = _curv_polys(c)
@@ -838,12 +820,12 @@ def metrics(
 
     Settings as for :func:`max_curvature` and :func:`bending_energy` (defaults by dtype).
     """
-    samples, local, peaks, iters, panels, nodes = _settings(c.dtype, samples, panels, nodes)
+    samples, peaks, iters, panels, nodes = _settings(c.dtype, samples, panels, nodes)
 
     def one(c):
         n, s = _curv_polys(c)
         length = arc_length(c)
-        kmax = _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples, local, peaks, iters))
+        kmax = _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples, peaks, iters))
         energy = _inf_if_invalid(c, _energy(c, n, s, c.dtype, panels, nodes))
         rot = _inf_if_invalid(c, _rotation(c, n))
         return CurveMetrics(length, kmax, energy, rot, c.valid)

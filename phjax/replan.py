@@ -247,7 +247,7 @@ def _fast_metrics(c: ph.PHQuintic, samples: int = FIT_SAMPLES, nodes: int = FIT_
     j = jnp.argmax(f, axis=-1)
     t0 = jnp.take_along_axis(tt, j[..., None], -1)[..., 0]
     h = 1.0 / samples
-    tr = ph._refine_max(n, s, t0, jnp.clip(t0 - h, 0.0, 1.0), jnp.clip(t0 + h, 0.0, 1.0), 2)
+    tr = ph._refine_max(ph._uv_power(c), t0, jnp.clip(t0 - h, 0.0, 1.0), jnp.clip(t0 + h, 0.0, 1.0), 2)
     kmax = jnp.maximum(jnp.max(f, axis=-1), ph._abs_kappa(n, s, tr))
     # energy: int 4 n^2/s^3 dt, two pieces split between the root real parts
     u, wu = ph._gauss_legendre(1, nodes)
