@@ -130,7 +130,8 @@ class ReplanResult(NamedTuple):
       min_clearance: exact minimum over the flown path of distance - R_o (moving obstacle and
         static ones).
       max_curvature: over the flown path.
-      eps: ``(2, 2)`` tangent lengths of segments 1 and 2.
+      eps: ``(2, 2)`` tangent lengths of segments 1 and 2 (NaN when no avoidance was
+        attempted: not needed, or an overlap at detection).
     """
 
     status: jax.Array
@@ -535,7 +536,26 @@ def replan_at(
         pick1 = lambda tree: jax.tree.map(lambda a: a[j], tree)  # noqa: E731
         return pick1(e1), pick1(e2), p_i
 
-    s1, s2, p_i = jax.vmap(candidate)(alphas, keys)
+    def run(lo, hi):
+        return jax.vmap(candidate)(alphas[lo:hi], keys[lo:hi])
+
+    def blank(lo, hi):
+        # what an unevaluated candidate reports: infeasible, infinite objective, NaN eps
+        z = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(partial(run, lo, hi)))
+        inf = jnp.full((hi - lo,), jnp.inf, dtype)
+        fix = lambda seg: seg._replace(J=inf, raw=inf, eps=jnp.full(seg.eps.shape, jnp.nan, dtype))  # noqa: E731
+        return fix(z[0]), fix(z[1]), z[2]
+
+    # the two minimal turns first; the margin turns only when neither is feasible (a feasible
+    # minimal turn always wins the score below, so this returns what evaluating all would), and
+    # nothing when no avoidance is needed.  Under vmap both branches run, as before.
+    n_first = 2
+    attempt = needed & ~overlap
+    first = jax.lax.cond(attempt, partial(run, 0, n_first), partial(blank, 0, n_first))
+    first_ok = jnp.any(first[0].feasible & first[1].feasible)
+    n_all = alphas.shape[0]
+    rest_c = jax.lax.cond(attempt & ~first_ok, partial(run, n_first, n_all), partial(blank, n_first, n_all))
+    s1, s2, p_i = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), first, rest_c)
     feas = s1.feasible & s2.feasible
     score = jnp.where(feas, 1e3 * jnp.abs(alphas) + s1.raw + s2.raw, jnp.inf)
     fallback = jnp.where(jnp.isfinite(s1.raw + s2.raw), jnp.abs(alphas) + s1.raw + s2.raw, jnp.inf)

@@ -117,6 +117,7 @@ def test_no_avoidance_when_behind_or_moving_away(cases):
         assert not bool(res.needed), name
         assert int(res.status) in (rp.CLEAR, rp.NOT_DETECTED)
         assert float(res.flown_turn) == 0.0
+        assert np.all(np.isnan(np.asarray(res.eps)))  # no avoidance attempted: documented NaN
         # the flown path is the nominal path
         segs = _joins(res)
         total = sum(float(ph.arc_length(c)) for c in segs)
