@@ -8,8 +8,8 @@ point of its first half; the obstacle sits at distance S_t = 100 m on a random b
 0.9 V on a random heading.  Reports: share needing avoidance, share avoided, share with no
 feasible avoidance (reported, not hidden), collisions (distance < R_o) and safety violations
 (clearance < R_s) of the flown paths (exact closest approach), curvature violations, the
-clearance distribution, and the warm compute time per re-plan against a single planner call
-(phjax.planner.plan) measured in the same run.
+clearance distribution, and the warm compute time per re-plan (by outcome: avoided, clear, no
+feasible avoidance) against a single planner call (phjax.planner.plan) measured in the same run.
 """
 
 from __future__ import annotations
@@ -65,18 +65,23 @@ def main():
     t0 = time.perf_counter()
     jax.block_until_ready(one(*pick(0)))
     compile1_s = time.perf_counter() - t0
-    singles = []
-    for i in range(20):
-        t0 = time.perf_counter()
-        jax.block_until_ready(one(*pick(i)))
-        singles.append(time.perf_counter() - t0)
+    status = np.asarray(res.status)
+    singles = {}  # warm single re-plan time by outcome (an avoidance costs far more than a clear check)
+    for code in (rp.AVOIDED, rp.CLEAR, rp.NO_AVOIDANCE):
+        times = []
+        for i in np.flatnonzero(status == code)[:20]:
+            a_i = jax.block_until_ready(pick(int(i)))
+            t0 = time.perf_counter()
+            jax.block_until_ready(one(*a_i))
+            times.append(time.perf_counter() - t0)
+        singles[code] = times
     planner.plan(start, goal, kmax, jax.random.key(0))
     plans = []
     for i in range(20):
         t0 = time.perf_counter()
         jax.block_until_ready(planner.plan(start, goal, kmax, jax.random.key(i)).curve)
         plans.append(time.perf_counter() - t0)
-    single_s, plan_s = float(np.median(singles)), float(np.median(plans))
+    plan_s = float(np.median(plans))
 
     st = np.asarray(res.status)
     needed = np.asarray(res.needed)
@@ -103,15 +108,15 @@ def main():
     print("clearance of avoided encounters, percentiles 0/5/25/50/75/95/100:", np.round(q, 3))
     print(f"compile: batched {compile_s:.1f} s, single {compile1_s:.1f} s")
     print(f"batch of {n}: {batch_s:.2f} s = {1e3 * batch_s / n:.2f} ms/replan")
-    print(
-        f"single replan warm (20 calls): median {1e3 * single_s:.1f} ms, min {1e3 * min(singles):.1f} ms; "
-        f"single planner.plan warm: median {1e3 * plan_s:.1f} ms, min {1e3 * min(plans):.1f} ms"
-    )
-    print(
-        f"ratio replan/plan: median {single_s / plan_s:.2f}, min {min(singles) / min(plans):.2f}; "
-        f"batched replan/plan = {batch_s / n / plan_s:.2f}"
-    )
-
+    print(f"single planner.plan warm: median {1e3 * plan_s:.2f} ms, min {1e3 * min(plans):.2f} ms")
+    for code, times in singles.items():
+        if times:
+            med = float(np.median(times))
+            print(
+                f"single replan warm, {rp.STATUS[code]!r} ({len(times)} calls): median {1e3 * med:.2f} ms, "
+                f"min {1e3 * min(times):.2f} ms, ratio to plan {med / plan_s:.2f}"
+            )
+    print(f"batched replan/plan = {batch_s / n / plan_s:.2f}")
 
 if __name__ == "__main__":
     main()
