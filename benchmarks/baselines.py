@@ -33,9 +33,8 @@ import time
 
 import numpy as np
 
-
 # (n_pop, n_gen, n_local) of eda-improved per budget: n_pop + n_gen (n_pop + n_local) <= budget
-IMPROVED_SIZES = {100: (10, 6, 5), 1000: (30, 21, 15)}
+IMPROVED_SIZES = {100: (4, 8, 8), 1000: (10, 49, 10)}
 
 
 def problems(n, seed=0):

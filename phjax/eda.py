@@ -87,13 +87,25 @@ __all__ = [
     "chaos_substitution",
     "vaccinate",
     "gaussian_perturbation",
+    "model_box",
+    "gaussian_model_sample",
+    "success_rule",
+    "elite_shape",
+    "rank_one_update",
+    "n_quadratic_coefficients",
+    "fit_quadratic",
+    "surrogate_step",
+    "archive_size",
     "evals_per_run",
 ]
 
 VARIANTS = ("paper", "improved")
 
-# "improved": trust-region radius of the surrogate step, in units of the model's step size
-SURROGATE_RADIUS = 2.0
+# "improved" constants (see the module docstring; chosen on the seed-1 development problems)
+SURROGATE_RADIUS = 2.0  # trust-region radius of the surrogate step / the model's step size
+PATTERN = 2.0  # pattern move: x_b + PATTERN * path
+RANK_ONE = 0.5  # weight of the path direction in the model's shape
+RIDGE = 0.2  # weight of the identity in the model's shape
 
 
 class EDAParams(NamedTuple):
@@ -139,6 +151,9 @@ class EDAState(NamedTuple):
       archive_x: ``(K, D)``, archive_f: ``(K,)`` ``"improved"`` only: the ``K`` best points
         evaluated so far (``K = max(3 n_q, n_pop)``, ``n_q`` the coefficients of a quadratic
         in ``D`` variables; ``inf`` marks an empty slot), fitted by the surrogate.
+      path: ``(D,)`` ``"improved"`` only: the last improving step of the best in box units,
+        halved after each generation without improvement (the pattern move; zeros for
+        ``"paper"``).
     """
 
     x: jax.Array
@@ -153,6 +168,7 @@ class EDAState(NamedTuple):
     scale: jax.Array
     archive_x: jax.Array
     archive_f: jax.Array
+    path: jax.Array
 
 
 class EDAResult(NamedTuple):
@@ -442,6 +458,24 @@ def elite_shape(x, f, center, lower, upper, n_elite: int, cov_old, ridge=0.2):
 
 
 
+def rank_one_update(cov, path, weight):
+    r"""Stretch the model's shape along the path of the best (a CMA-like rank-one update).
+
+    :math:`C' = (1 - c)\,C + c\,D\,\hat p \hat p^T`, ``c = weight``, ``p^ = p / |p|``; the
+    trace stays ``D``.  A zero path leaves ``C`` unchanged.
+
+    Args:
+      cov: ``(D, D)``.  path: ``(D,)``.  weight: ``c`` in ``[0, 1)``.
+
+    Returns:
+      ``(D, D)``.
+    """
+    d = path.shape[0]
+    pn = jnp.sum(path * path)
+    r1 = d * jnp.outer(path, path) / jnp.maximum(pn, jnp.finfo(path.dtype).tiny)
+    return jnp.where(pn > 1e-24, (1.0 - weight) * cov + weight * r1, cov)
+
+
 def _quadratic_features(y):
     """``[1, y_i, y_i y_j (i <= j)]`` per row of ``y (K, D)`` -> ``(K, 1 + D + D (D + 1) / 2)``."""
     d = y.shape[-1]
@@ -573,6 +607,7 @@ def init(
     return EDAState(
         x, f, x[i], f[i], zero, zero, jnp.asarray(n_pop, jnp.int32), jnp.zeros((), bool),
         jnp.eye(d, dtype=lower.dtype), params.sigma, archive_x, archive_f,
+        jnp.zeros((d,), lower.dtype),
     )
 
 
@@ -658,7 +693,7 @@ def step(
     if stall is not None:
         done = done | (stall_count >= stall)
     new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done,
-                   state.cov, state.scale, state.archive_x, state.archive_f)
+                   state.cov, state.scale, state.archive_x, state.archive_f, state.path)
     return jax.tree.map(lambda a, b: jnp.where(state.done, a, b), state, new)
 
 
@@ -684,13 +719,19 @@ def _step_improved(state, key, fitness, lower, upper, params, *, n_gen, n_interv
     # local part: the Gaussian model around the best (eq. 25 with an elite shape, success rule)
     n_loc = _n_local("improved", n_pop, n_local)
     n_sur = 1 if n_loc >= 2 else 0
+    n_pat = 1 if n_loc >= 3 else 0
     xp = gaussian_model_sample(key_gauss, state.best_x, state.cov, state.scale, lower, upper,
-                               n_loc - n_sur)  # fmt: skip
+                               n_loc - n_sur - n_pat)  # fmt: skip
+    width = upper - lower
     if n_sur:
         xs = surrogate_step(state.archive_x, state.archive_f, state.best_x,
                             SURROGATE_RADIUS * state.scale, lower, upper)  # fmt: skip
         xp = jnp.concatenate([xp, xs[None]])
-    xp = vaccinate(key_vacc, xp, vaccine, 1.0)  # changes only certainly infeasible samples
+    if n_pat:
+        xq = jnp.clip(state.best_x + PATTERN * state.path * width, lower, upper)
+        xp = jnp.concatenate([xp, xq[None]])
+    if vaccine is not None:  # every model sample: the vaccine moves only certain failures
+        xp = vaccine(xp)
     f_all = _fitness(fitness, jnp.concatenate([x, xp]))
     fp = f_all[n_pop:]
 
@@ -700,7 +741,7 @@ def _step_improved(state, key, fitness, lower, upper, params, *, n_gen, n_interv
     order = jnp.argsort(f_pool, stable=True)
     x, f = x_pool[order[:n_pop]], f_pool[order[:n_pop]]
     k = state.archive_f.shape[0]
-    a_pool_x = jnp.concatenate([state.archive_x, jnp.concatenate([x_pool[n_pop:]])])
+    a_pool_x = jnp.concatenate([state.archive_x, x_pool[n_pop:]])
     a_pool_f = jnp.concatenate([state.archive_f, f_all])
     a_order = jnp.argsort(a_pool_f, stable=True)[:k]
     archive_x, archive_f = a_pool_x[a_order], a_pool_f[a_order]
@@ -710,7 +751,11 @@ def _step_improved(state, key, fitness, lower, upper, params, *, n_gen, n_interv
     # success rule; while nothing feasible is known the model widens instead of collapsing
     scale = jnp.where(jnp.isfinite(best_f), success_rule(state.scale, rate, params.shrink),
                       jnp.minimum(state.scale / params.shrink, 1.0))
-    cov = elite_shape(x, f, best_x, lower, upper, max(2, n_pop // 2), state.cov)
+    cov = elite_shape(x, f, best_x, lower, upper, max(2, n_pop // 2), state.cov, RIDGE)
+    step_b = (best_x - state.best_x) / width
+    ok_step = jnp.isfinite(best_f) & jnp.isfinite(state.best_f) & (best_f < state.best_f)
+    path = jnp.where(ok_step, step_b, 0.5 * state.path)
+    cov = rank_one_update(cov, path, RANK_ONE)
 
     improved = best_f < state.best_f
     stall_count = jnp.where(improved, 0, state.stall + 1).astype(jnp.int32)
@@ -719,7 +764,7 @@ def _step_improved(state, key, fitness, lower, upper, params, *, n_gen, n_interv
     if stall is not None:
         done = done | (stall_count >= stall)
     new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done,
-                   cov, scale, archive_x, archive_f)
+                   cov, scale, archive_x, archive_f, path)
     return jax.tree.map(lambda a, b: jnp.where(state.done, a, b), state, new)
 
 
