@@ -11,7 +11,11 @@ Methods at budgets 100 and 1000 evaluations:
 
 * ``eda-paper``: :func:`phjax.eda.minimize`, faithful operators, with the boundary vaccine;
   ``(N, G) = (10, 8)`` -> 98 evaluations, ``(30, 31)`` -> 991.
-* ``eda-improved``: ``variant="improved"``; ``(10, 6)`` -> 100, ``(30, 21)`` -> 975.
+* ``eda-improved``: ``variant="improved"`` (Gaussian model + surrogate + pattern move, see
+  :mod:`phjax.eda`), ``(N, G, n_local)`` from ``IMPROVED_SIZES``: ``(4, 8, 8)`` -> 100,
+  ``(10, 49, 10)`` -> 990 evaluations (chosen on the ``--seed 1`` problems; the table in
+  ``docs/eda.md`` is on the default ``--seed 0`` problems).  ``--improved-100 N G L`` /
+  ``--improved-1000 N G L`` override them (a setting over the budget is refused).
 * ``grid``: the best of a ``k x k`` grid, ``k = floor(sqrt(B))``.
 * ``random``: the best of ``B`` uniform samples.
 * ``cma-es``: ``cma`` (pycma), sigma0 = 0.3 of the box, infeasible -> 1e6 + J of the best branch.
@@ -20,8 +24,9 @@ Methods at budgets 100 and 1000 evaluations:
 
 Reported per method and budget, over the problems whose J* is finite: the median and 90th
 percentile of the relative gap ``(J - J*) / J*`` (an infeasible answer counts as an infinite gap)
-and the feasibility rate.  Usage: ``python benchmarks/baselines.py [--problems 100] [--grid 128]``
-(float64).  ``--json PATH`` writes the table data.
+and the feasibility rate.  Usage: ``python benchmarks/baselines.py [--problems 100] [--grid 128]
+[--seed 0]`` (float64; ``--seed`` draws another problem set and the EDA keys).  ``--json PATH``
+writes the table data (full-precision gaps), ``--save-reference PATH.npz`` the reference optimum.
 """
 
 from __future__ import annotations

@@ -43,16 +43,49 @@ Choices where the paper is ambiguous (each documented at its function and tested
   ``(0, mu/4] = (0, 0.9]``, so the initial population never covers the top 10% of the box (a
   property of the paper's choice of ``mu``, tested; ``mu = 4`` covers ``(0, 1)``).
 
-Evaluation budget: ``n_pop`` at initialisation, then ``n_pop + 1`` per generation (the new
-population and the perturbed best); ``EDAResult.n_evals`` counts what was run.  The vaccine's
+Evaluation budget: ``n_pop`` at initialisation, then ``n_pop + n_local`` per generation (the new
+population and the local candidates; ``n_local = 1``, the perturbed best, for ``"paper"``);
+``EDAResult.n_evals`` counts what was run.  The vaccine's
 boundary-curvature look-up is system information, not a fitness evaluation, and is not counted.
 
-``variant="improved"`` (an option beside the faithful ``"paper"``) keeps every operator but
-(i) samples inside an interval model of the elites' own bounding box rather than of the whole
-box, so the model's resolution follows the population as it contracts, (ii) anneals the Gaussian
-perturbation ``sigma_t = sigma * (shrink)^t`` and spends ``n_local`` perturbations per
-generation, and (iii) accepts the best perturbation.  ``docs/eda.md`` has the measurements that
-motivated it.
+``variant="improved"`` (an option beside the faithful ``"paper"``, whose results are unchanged
+bit for bit) keeps the paper's operators -- chaotic initialisation, the interval histogram of the
+elites with entropy-driven chaos substitution, vaccination, Gaussian perturbation of the best,
+elitism -- and adds a local model, because the planner's search is 2-D, smooth inside a branch
+and usually has its optimum on the curvature constraint (``+inf`` beyond it), where a fixed
+``sigma = 0.1`` perturbation cannot refine it.  One generation (:func:`step`) evaluates, in one
+batched fitness call:
+
+1. ``n_pop`` individuals of the interval model (eq. 22) built on the elites' bounding box widened
+   by one interval (:func:`model_box`; the whole box with a uniform model while nothing feasible
+   is known), then chaos substitution (eqs 23-24) and vaccination with ``P_i``, as in the paper;
+2. ``n_local - 2`` samples of a **Gaussian model around the best** (eq. 25 with a shape):
+   ``x_b + s (u - l) * L z``, ``L L^T = C``, drawn in mirrored pairs
+   (:func:`gaussian_model_sample`).  The shape ``C`` (trace ``D``) is the log-rank-weighted
+   second moment of the best archive points about ``x_b`` (:func:`elite_shape`, an EMNA-like
+   estimate mixed with ``0.2 I``) stretched along the best's last improving step ``p`` with
+   weight 0.5 (:func:`rank_one_update`, as CMA-ES's rank-one update).  The step size ``s``
+   starts at ``sigma`` and follows the **one-fifth success rule**
+   ``s <- s shrink^(1 - 5 r)`` (:func:`success_rule`; ``r`` the fraction of the ``n_local``
+   local candidates that beat the best); while nothing feasible is known it widens
+   (``s / shrink``, at most the box);
+3. one **trust-region surrogate step**: a quadratic (6 coefficients in 2-D) fitted by weighted
+   least squares to the archive of the ``K = max(3 n_q, n_pop)`` best points evaluated so far
+   (:func:`fit_quadratic`), its Newton step (steepest descent if the fit is not convex) cut to
+   radius ``2 s`` (:func:`surrogate_step`); exact on a quadratic, so an interior optimum is
+   reached in a few generations;
+4. one **pattern move** ``x_b + 2 p`` (Hooke-Jeeves; ``p`` halves after each generation without
+   improvement), which doubles the step while the best keeps moving the same way -- the walk
+   along a curvature constraint towards a vertex of the feasible set.
+
+Every local candidate goes through the vaccine (it only moves certainly infeasible ones).
+Selection is elitist ``(mu + lambda)``: the new population is the ``n_pop`` best of the old
+population and all new individuals, so the best never worsens.  With ``n_local = 1`` only the
+Gaussian model runs, with ``n_local = 2`` the surrogate joins.  The constants (radius 2,
+pattern factor 2, rank-one weight 0.5, ridge 0.2) are module constants; they and the benchmark
+sizes ``(N, G, n_local) = (4, 8, 8)`` for 100 evaluations and ``(10, 49, 10)`` for 1000 were
+chosen on the ``--seed 1`` problems of ``benchmarks/baselines.py``; ``docs/eda.md`` reports the
+``--seed 0`` table against CMA-ES, differential evolution, grid and random search.
 """
 
 from __future__ import annotations
@@ -119,9 +152,12 @@ class EDAParams(NamedTuple):
       p_c: chaos-substitution probability per low-diversity gene (paper 0.5).
       P_i: vaccination probability per generation (paper 0.5).
       p_u: vaccination probability at initialisation (paper 0.6).
-      sigma: Gaussian perturbation scale in units of the box width (eq. 25, paper 0.1).
+      sigma: Gaussian perturbation scale in units of the box width (eq. 25, paper 0.1);
+        ``"improved"``: the initial step size of the Gaussian model.
       mu: logistic-map control parameter (eq. 20, paper 3.6).
-      shrink: ``"improved"`` only: per-generation annealing factor of ``sigma``.
+      shrink: ``"improved"`` only: the success rule's factor ``beta`` (the model's step size
+        is multiplied by ``beta`` after a generation without success, by ``beta^-4`` when
+        every local candidate succeeds; :func:`success_rule`).
     """
 
     p_e: float | jax.Array = 1.0 / 3.0
@@ -587,7 +623,9 @@ def init(
 ):
     """Initial state: chaotic population (eqs 20-21), vaccinated with ``p_u``, evaluated.
 
-    Pure and traceable; ``key`` is consumed here.
+    Also the ``"improved"`` fields: identity shape, step size ``sigma``, the archive (the
+    population sorted, ``inf``-padded to :func:`archive_size`), a zero path.  Pure and
+    traceable; ``key`` is consumed here.
     """
     lower = jnp.asarray(lower)
     upper = jnp.asarray(upper, lower.dtype)
@@ -710,6 +748,10 @@ def _step_improved(state, key, fitness, lower, upper, params, *, n_gen, n_interv
     elite = elite_mask(state.f, params.p_e)
     m_lo, m_hi = model_box(state.x, elite, lower, upper, n_intervals)
     p = interval_probabilities(state.x, elite, m_lo, m_hi, n_intervals)
+    # nothing feasible known: the elites carry no information, the model is uniform on the box
+    known = jnp.isfinite(state.best_f)
+    m_lo, m_hi = jnp.where(known, m_lo, lower), jnp.where(known, m_hi, upper)
+    p = jnp.where(known, p, 1.0 / n_intervals)
     x = sample_intervals(key_sample, p, m_lo, m_hi, n_pop)
     p_new = interval_probabilities(x, jnp.ones((n_pop,), dtype), lower, upper, n_intervals)
     low = interval_entropy(p_new) < diversity_threshold(t, n_gen, n_intervals, params.A, params.B)
@@ -751,7 +793,8 @@ def _step_improved(state, key, fitness, lower, upper, params, *, n_gen, n_interv
     # success rule; while nothing feasible is known the model widens instead of collapsing
     scale = jnp.where(jnp.isfinite(best_f), success_rule(state.scale, rate, params.shrink),
                       jnp.minimum(state.scale / params.shrink, 1.0))
-    cov = elite_shape(x, f, best_x, lower, upper, max(2, n_pop // 2), state.cov, RIDGE)
+    cov = elite_shape(archive_x, archive_f, best_x, lower, upper, min(k, max(6, n_pop)),
+                      state.cov, RIDGE)  # fmt: skip
     step_b = (best_x - state.best_x) / width
     ok_step = jnp.isfinite(best_f) & jnp.isfinite(state.best_f) & (best_f < state.best_f)
     path = jnp.where(ok_step, step_b, 0.5 * state.path)
@@ -854,8 +897,10 @@ def minimize(
       stall: stop when the best is unchanged for this many generations (``g``); None: never.
       vaccine: optional ``x (n_pop, D) -> (n_pop, D)`` proposal from system information.
       variant: ``"paper"`` (faithful) or ``"improved"`` (see module docstring).
-      n_local: Gaussian perturbations of the best per generation (default 1 for ``"paper"``,
-        ``n_pop // 2`` for ``"improved"``).
+      n_local: local candidates per generation: Gaussian perturbations of the best for
+        ``"paper"`` (default 1); for ``"improved"`` (default ``max(1, n_pop // 2)``) the
+        Gaussian-model samples, the surrogate step (``n_local >= 2``) and the pattern move
+        (``n_local >= 3``).
 
     Returns:
       :class:`EDAResult`.

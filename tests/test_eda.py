@@ -218,3 +218,156 @@ def test_bad_parameters_name_the_field(kwargs, field):
     lower, upper = args.pop("lower"), args.pop("upper")
     with pytest.raises(ValueError, match=field):
         eda.minimize(sphere, lower, upper, KEY, **args)
+
+
+# ----------------------------------------------------------------------------- variant="improved"
+
+
+def test_paper_variant_unchanged_by_the_improved_redesign():
+    # recorded with the faithful operators before the improved variant was redesigned (c107098)
+    f = lambda x: jnp.sum((x - 0.3) ** 2, axis=-1) + jnp.where(x[:, 0] + x[:, 1] < 0.5, jnp.inf, 0.0)  # noqa: E731, E501
+    r = eda.minimize(f, jnp.zeros(2), jnp.ones(2), jax.random.key(3), n_pop=10, n_gen=10)
+    np.testing.assert_allclose(float(r.f), 3.8533034407675316e-05, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(r.x), [0.30029026757751337, 0.30620070795483223],
+                               rtol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(float(np.sum(np.asarray(r.history_x))), float.fromhex("0x1.96bafd4b086a8p+6"),
+                               rtol=1e-12)  # fmt: skip
+
+
+def test_fit_quadratic_recovers_an_exact_quadratic():
+    rng = np.random.default_rng(4)
+    y = rng.normal(size=(15, 2))
+    H = np.array([[3.0, 0.7], [0.7, 1.5]])
+    g = np.array([-1.0, 0.4])
+    f = 2.0 + y @ g + 0.5 * np.einsum("ki,ij,kj->k", y, H, y)
+    w = np.ones(15)
+    w[3] = 0.0  # a zero-weight row (e.g. infeasible) does not count, even with an inf value
+    f[3] = np.inf
+    c, g_fit, H_fit = (np.asarray(a) for a in eda.fit_quadratic(jnp.asarray(y), jnp.asarray(f),
+                                                                  jnp.asarray(w)))  # fmt: skip
+    np.testing.assert_allclose(c, 2.0, atol=1e-8)
+    np.testing.assert_allclose(g_fit, g, atol=1e-8)
+    np.testing.assert_allclose(H_fit, H, atol=1e-8)
+    assert eda.n_quadratic_coefficients(2) == 6 and eda.n_quadratic_coefficients(3) == 10
+
+
+def test_surrogate_step_finds_the_minimiser_and_respects_the_trust_region():
+    lo, hi = jnp.array([0.0, 10.0]), jnp.array([2.0, 14.0])
+    x_star = np.array([1.3, 11.0])
+    A = np.array([[4.0, 1.0], [1.0, 2.0]])
+
+    def q(x):
+        u = (x - x_star) / np.array([2.0, 4.0])
+        return 5.0 + 0.5 * np.einsum("ki,ij,kj->k", u, A, u)
+
+    rng = np.random.default_rng(5)
+    ax = np.c_[rng.uniform(0.8, 1.6, 18), rng.uniform(10.5, 12.5, 18)]
+    af = q(ax)
+    af[0] = np.inf  # infeasible archive entries are ignored
+    centre = ax[np.argmin(af)]
+    x = np.asarray(eda.surrogate_step(jnp.asarray(ax), jnp.asarray(af), jnp.asarray(centre), 10.0,
+                                      lo, hi))  # fmt: skip
+    np.testing.assert_allclose(x, x_star, atol=1e-7)  # the Newton step lands on the minimiser
+    x_small = np.asarray(eda.surrogate_step(jnp.asarray(ax), jnp.asarray(af), jnp.asarray(centre),
+                                            0.01, lo, hi))  # fmt: skip
+    step = (x_small - centre) / np.array([2.0, 4.0])
+    np.testing.assert_allclose(np.linalg.norm(step), 0.01, rtol=1e-9)  # cut to the radius
+    assert float(q(x_small[None])[0]) < float(q(centre[None])[0])  # ... and still descends
+    # fewer finite points than coefficients: no step
+    af_few = np.full(18, np.inf)
+    af_few[:4] = af[1:5]
+    x_none = np.asarray(eda.surrogate_step(jnp.asarray(ax), jnp.asarray(af_few),
+                                           jnp.asarray(centre), 1.0, lo, hi))  # fmt: skip
+    np.testing.assert_array_equal(x_none, centre)
+
+
+def test_success_rule_moves_the_scale_the_right_way():
+    s = jnp.asarray(0.1)
+    assert float(eda.success_rule(s, 0.0, 0.7)) == pytest.approx(0.07)  # no success: shrink
+    assert float(eda.success_rule(s, 1.0, 0.7)) == pytest.approx(0.1 / 0.7**4)  # all: grow
+    assert float(eda.success_rule(s, 0.2, 0.7)) == pytest.approx(0.1)  # one fifth: keep
+    assert float(eda.success_rule(s, 0.1, 0.7)) < 0.1 < float(eda.success_rule(s, 0.4, 0.7))
+    assert float(eda.success_rule(jnp.asarray(0.9), 1.0, 0.7)) == 1.0  # at most a box width
+
+
+def test_gaussian_model_sample_is_mirrored_and_has_the_model_covariance():
+    lo, hi = jnp.array([0.0, 0.0]), jnp.array([100.0, 1.0])
+    C = jnp.array([[1.6, 0.6], [0.6, 0.4]])
+    centre = jnp.array([50.0, 0.5])
+    x = np.asarray(eda.gaussian_model_sample(KEY, centre, C, 0.05, lo, hi, 20001))
+    assert x.shape == (20001, 2)
+    half = 10001
+    pair_sum = x[:10000] + x[half:]
+    np.testing.assert_allclose(pair_sum, np.broadcast_to(2 * np.asarray(centre), pair_sum.shape),
+                               rtol=1e-12)  # fmt: skip
+    y = (x - np.asarray(centre)) / np.array([100.0, 1.0]) / 0.05
+    np.testing.assert_allclose(np.cov(y.T), np.asarray(C), atol=0.05)
+    xc = np.asarray(eda.gaussian_model_sample(KEY, jnp.array([99.0, 0.99]), C, 0.5, lo, hi, 500))
+    assert np.all(xc >= 0) and np.all(xc <= np.array([100.0, 1.0]))
+
+
+def test_elite_shape_and_rank_one_follow_the_elites():
+    lo, hi = jnp.zeros(2), jnp.array([1.0, 10.0])
+    t = np.linspace(-1, 1, 8)
+    x = np.c_[0.5 + 0.1 * t, 5.0 + 1.0 * t]  # elites on the box diagonal direction (1, 1)
+    f = np.abs(t)
+    centre = jnp.asarray(x[np.argmin(f)])
+    C = np.asarray(eda.elite_shape(jnp.asarray(x), jnp.asarray(f), centre, lo, hi, 6,
+                                   jnp.eye(2)))  # fmt: skip
+    np.testing.assert_allclose(np.trace(C), 2.0, rtol=1e-12)
+    ev, evec = np.linalg.eigh(C)
+    assert ev[0] > 0 and ev[1] / ev[0] > 5
+    assert abs(abs(evec[:, 1] @ np.array([1, 1]) / math.sqrt(2)) - 1) < 1e-9
+    old = jnp.array([[1.5, 0.2], [0.2, 0.5]])  # no spread: the old shape is kept
+    same = eda.elite_shape(jnp.asarray(np.tile(x[:1], (8, 1))), jnp.asarray(f), jnp.asarray(x[0]),
+                           lo, hi, 6, old)  # fmt: skip
+    np.testing.assert_array_equal(np.asarray(same), np.asarray(old))
+    R = np.asarray(eda.rank_one_update(jnp.eye(2), jnp.array([0.0, 0.3]), 0.5))
+    np.testing.assert_allclose(R, [[0.5, 0.0], [0.0, 1.5]], rtol=1e-12)
+    np.testing.assert_array_equal(np.asarray(eda.rank_one_update(old, jnp.zeros(2), 0.5)), old)
+
+
+def _half_plane(x):
+    # a quadratic whose minimiser (0.3, 0.3) is cut off by x0 + x1 >= 0.8: the optimum (0.4, 0.4),
+    # J* = 0.02, sits on the constraint (the common case of the planner: kappa_max binds)
+    return jnp.where(x[:, 0] + x[:, 1] >= 0.8, jnp.sum((x - 0.3) ** 2, axis=-1), jnp.inf)
+
+
+def test_improved_beats_paper_on_a_constrained_optimum():
+    lo, hi = jnp.zeros(2), jnp.ones(2)
+    keys = jax.random.split(KEY, 4)
+    imp = jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, n_pop=4, n_gen=8, n_local=8,
+                                          variant="improved").f)(keys)  # fmt: skip
+    pap = jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, n_pop=10, n_gen=8).f)(keys)
+    gap_imp, gap_pap = np.asarray(imp) / 0.02 - 1, np.asarray(pap) / 0.02 - 1  # both 100 evals
+    assert np.all(np.isfinite(gap_imp)) and np.all(gap_imp >= -1e-12)
+    assert np.median(gap_imp) < 0.1 and np.median(gap_imp) < 0.75 * np.median(gap_pap)
+
+
+def test_improved_scale_widens_while_nothing_is_feasible():
+    inf = lambda x: jnp.full(x.shape[:1], jnp.inf)  # noqa: E731
+    lo, hi = jnp.zeros(2), jnp.ones(2)
+    s, s1 = jax.jit(lambda k: (s := eda.init(k, inf, lo, hi, n_pop=4),
+                               eda.step(s, k, inf, lo, hi, variant="improved", n_local=4)))(KEY)
+    assert float(s1.scale) > float(s.scale)
+    assert np.all(np.isfinite(np.asarray(s1.x))) and np.isposinf(float(s1.best_f))
+
+
+def test_improved_determinism_vmap_equals_loop_and_exact_evals():
+    lo, hi = jnp.zeros(2), jnp.ones(2)
+    keys = jax.random.split(KEY, 3)
+    kw = dict(n_pop=4, n_gen=6, n_local=5, variant="improved")
+    one = jax.jit(lambda k: eda.minimize(_half_plane, lo, hi, k, **kw))
+    out = jax.jit(jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, **kw)))(keys)
+    for i in range(3):
+        a, b = one(keys[i]), one(keys[i])
+        for u, v in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+            assert np.array_equal(np.asarray(u), np.asarray(v))  # bit for bit
+        # batched and unbatched solve/eigh/cholesky round differently (1e-12 relative, grown to
+        # 1e-8 over 6 generations on the ill-conditioned fits of a linear objective)
+        np.testing.assert_allclose(np.asarray(out.history_f[i]), np.asarray(a.history_f), rtol=1e-7)
+        np.testing.assert_allclose(np.asarray(out.x[i]), np.asarray(a.x), rtol=1e-7)
+        assert int(a.n_evals) == eda.evals_per_run(4, 6, "improved", 5) == 4 + 6 * 9
+        assert np.all(np.diff(np.asarray(a.history_f)) <= 0)  # the best never worsens
+    r = eda.minimize(lambda x: jnp.zeros(x.shape[:1]), lo, hi, KEY, stall=2, **kw)
+    assert int(r.n_gen) == 2 and int(r.n_evals) == 4 + 2 * 9  # stall stop counts exactly
