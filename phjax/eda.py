@@ -257,7 +257,7 @@ def chaotic_sequence(key, shape, length: int, mu, dtype=None):
         r = logistic_map(r, mu)
         return r, r
 
-    _, seq = jax.lax.scan(body, r0, None, length=length)
+    _, seq = jax.lax.scan(body, r0, None, length=length, unroll=True)  # short: no loop overhead
     return seq
 
 
@@ -287,8 +287,11 @@ def elite_mask(f, p_e):
       ``(N,)`` bool.
     """
     n = f.shape[0]
-    order = jnp.argsort(f, stable=True)
-    rank = jnp.zeros((n,), jnp.int32).at[order].set(jnp.arange(n, dtype=jnp.int32))
+    # stable rank by pairwise comparison: N^2 compares in one fused op, cheaper on a CPU than a
+    # sort and a scatter at population sizes
+    i = jnp.arange(n)
+    before = (f[None, :] < f[:, None]) | ((f[None, :] == f[:, None]) & (i[None, :] < i[:, None]))
+    rank = jnp.sum(before, axis=1)
     n_elite = jnp.maximum(1.0, jnp.asarray(p_e, f.dtype) * n)
     elite = rank.astype(f.dtype) < n_elite
     finite = jnp.isfinite(f)
@@ -317,15 +320,17 @@ def interval_probabilities(x, weights, lower, upper, n_intervals: int):
       ``(D, n_intervals)`` probabilities.
     """
     k = interval_index(x, lower, upper, n_intervals)  # (N, D)
-    onehot = jax.nn.one_hot(k, n_intervals, dtype=x.dtype)  # (N, D, n)
     w = jnp.asarray(weights, x.dtype)
-    counts = jnp.einsum("n,ndk->dk", w, onehot)
+    hit = k[..., None] == jnp.arange(n_intervals, dtype=k.dtype)  # (N, D, n)
+    counts = jnp.sum(jnp.where(hit, w[:, None, None], 0.0), axis=0)
     return counts / jnp.maximum(jnp.sum(w), jnp.finfo(x.dtype).tiny)
 
 
 def sample_intervals(key, p, lower, upper, n_pop: int):
-    """Sample ``n_pop`` individuals by interval: pick interval ``k`` of locus ``j`` with probability
-    ``p_jk`` (the cumulative rule after eq. 22), then a uniform value inside it.
+    r"""Sample ``n_pop`` individuals by interval, the cumulative rule after eq. 22: one random
+    number :math:`p^j \in (0, 1]` per gene selects interval ``s + 1`` where
+    :math:`\sum_{k \le s} p_{jk} < p^j \le \sum_{k \le s+1} p_{jk}` (an interval of zero
+    probability is never selected), then a uniform value inside it.
 
     Args:
       p: ``(D, n)`` interval probabilities.  lower, upper: ``(D,)`` box of the intervals.
@@ -334,12 +339,15 @@ def sample_intervals(key, p, lower, upper, n_pop: int):
       ``(n_pop, D)``.
     """
     d, n = p.shape
-    key_k, key_u = jax.random.split(key)
-    logits = jnp.log(jnp.maximum(p, 0.0))
-    k = jax.random.categorical(key_k, logits, axis=-1, shape=(n_pop, d))
-    u = jax.random.uniform(key_u, (n_pop, d), p.dtype)
+    u = jax.random.uniform(key, (2, n_pop, d), p.dtype)
+    cdf = jnp.cumsum(p, axis=-1)  # (D, n)
+    # p^j in (0, 1], scaled by the total so rounding in the sum never selects past the last
+    # interval of positive probability
+    pj = (1.0 - u[0]) * cdf[:, -1]
+    k = jnp.sum(cdf[None] < pj[..., None], axis=-1)  # number of cumulative sums below p^j
+    k = jnp.minimum(k, n - 1)
     width = (upper - lower) / n
-    return lower + (k.astype(p.dtype) + u) * width
+    return lower + (k.astype(p.dtype) + u[1]) * width
 
 
 def interval_entropy(p):

@@ -197,9 +197,11 @@ def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_fac
         st = jnp.asarray(start, eps.dtype)
         gl = jnp.asarray(goal, eps.dtype)
         curves = ph._from_poses(st, gl, eps[..., 0], eps[..., 1])
-        t = jnp.asarray([0.0, 1.0], eps.dtype)
-        k_end = jnp.abs(ph.curvature(curves, t))  # (n, 4, 2): branches x (kappa(0), kappa(1))
-        k_end = jnp.where(jnp.isfinite(k_end), k_end, 0.0)
+        # kappa = 2 n / sigma^2 at t = 0 and t = 1 from the power-basis coefficients (closed form)
+        n, sig = ph._curv_polys(curves)
+        n1, s1 = sum(n), sum(sig)
+        k_end = jnp.stack([2.0 * n[0] / (sig[0] * sig[0]), 2.0 * n1 / (s1 * s1)], axis=-1)  # (n, 4, 2)
+        k_end = jnp.where(jnp.isfinite(k_end) & curves.valid[..., None], jnp.abs(k_end), 0.0)
         k_min = jnp.min(k_end, axis=-2)  # (n, 2): the most lenient branch at each end
         kmax = jnp.asarray(params.kappa_max, eps.dtype)[..., None]
         factor = jnp.clip(jnp.sqrt(k_min / kmax), 1.0, max_factor)

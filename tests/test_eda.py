@@ -223,14 +223,15 @@ def test_bad_parameters_name_the_field(kwargs, field):
 # ----------------------------------------------------------------------------- variant="improved"
 
 
-def test_paper_variant_unchanged_by_the_improved_redesign():
-    # recorded with the faithful operators before the improved variant was redesigned (c107098)
+def test_paper_variant_regression_values():
+    # recorded with the faithful operators after sample_intervals became the printed cumulative rule
+    # (one random number per gene); the improved redesign left these values unchanged
     f = lambda x: jnp.sum((x - 0.3) ** 2, axis=-1) + jnp.where(x[:, 0] + x[:, 1] < 0.5, jnp.inf, 0.0)  # noqa: E731, E501
     r = eda.minimize(f, jnp.zeros(2), jnp.ones(2), jax.random.key(3), n_pop=10, n_gen=10)
-    np.testing.assert_allclose(float(r.f), 3.8533034407675316e-05, rtol=1e-12)
-    np.testing.assert_allclose(np.asarray(r.x), [0.30029026757751337, 0.30620070795483223],
+    np.testing.assert_allclose(float(r.f), 0.00021942611234403462, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(r.x), [0.3142970589225369, 0.2961244073344142],
                                rtol=1e-12)  # fmt: skip
-    np.testing.assert_allclose(float(np.sum(np.asarray(r.history_x))), float.fromhex("0x1.96bafd4b086a8p+6"),
+    np.testing.assert_allclose(float(np.sum(np.asarray(r.history_x))), float.fromhex("0x1.8fb9268234ed0p+6"),
                                rtol=1e-12)  # fmt: skip
 
 
@@ -335,7 +336,7 @@ def _half_plane(x):
 
 def test_improved_beats_paper_on_a_constrained_optimum():
     lo, hi = jnp.zeros(2), jnp.ones(2)
-    keys = jax.random.split(KEY, 4)
+    keys = jax.random.split(KEY, 32)  # medians over 32 keys (4 were too few to be stable)
     imp = jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, n_pop=4, n_gen=8, n_local=8,
                                           variant="improved").f)(keys)  # fmt: skip
     pap = jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, n_pop=10, n_gen=8).f)(keys)
