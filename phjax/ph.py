@@ -227,6 +227,28 @@ def _hermite(p0, p5, d0, d1) -> PHQuintic:
     return PHQuintic(p0b, stack(w0s), stack(w1s), stack(w2s), validb)
 
 
+def _hermite_branchwise(p0, p5, d0, d1) -> PHQuintic:
+    """Unchecked Hermite interpolants whose branch ``b`` (order :data:`BRANCHES`) starts with its
+    own derivative ``d0[..., b, :]``: ``d0`` is ``(..., 4, 2)``, the others ``(..., 2)``; batch
+    ``(..., 4)``.  Branch ``b`` equals branch ``b`` of ``_hermite(p0, p5, d0[..., b, :], d1)``
+    without computing the other three (used where each branch carries its own tangent length)."""
+    s2 = jnp.asarray([b[0] for b in BRANCHES], d0.dtype)[:, None]
+    s1 = jnp.asarray([b[1] for b in BRANCHES], d0.dtype)[:, None]
+    p0, p5, d1 = (x[..., None, :] for x in (p0, p5, d1))
+    p0, p5, d0, d1 = jnp.broadcast_arrays(p0, p5, d0, d1)
+    finite = jnp.all(jnp.isfinite(jnp.stack([p0, p5, d0, d1])), axis=(0, -1))
+    valid = finite & jnp.any(d0 != 0, axis=-1) & jnp.any(d1 != 0, axis=-1) & jnp.any(p0 != p5, axis=-1)
+    one = jnp.zeros_like(p0).at[..., 0].set(1.0)
+    keep = valid[..., None]
+    p0, p5 = jnp.where(keep, p0, 0.0), jnp.where(keep, p5, one)
+    d0, d1 = jnp.where(keep, d0, one), jnp.where(keep, d1, one)
+    w0 = _csqrt(d0)
+    w2 = s2 * _csqrt(d1)
+    q = _csqrt(120.0 * (p5 - p0) - 15.0 * (d0 + d1) + 10.0 * _cmul(w0, w2))
+    w1 = -0.75 * (w0 + w2) + (0.25 * s1) * q
+    return PHQuintic(p0, w0, w1, w2, valid)
+
+
 def from_poses(start, goal, eps0, eps1) -> PHQuintic:
     r"""The four PH quintics joining two poses with tangent lengths ``eps0``, ``eps1``.
 

@@ -26,10 +26,11 @@ sensor sees the obstacle centre within the detect distance ``S_t``
    construction (the paper's requirement).  Inside the fitness the measures are vectorised
    (no loops over samples): exact length, |kappa| on uniform + near-cusp samples refined by two
    Newton steps, energy by 2 x 8 Gauss-Legendre nodes, clearance by uniform samples of the
-   distance quintic + two Newton steps (:func:`_fast_metrics`, :func:`_fast_clearance`).  The
-   final population and the best are then re-decoded with the **exact** measures
-   (:func:`phjax.ph.metrics`, :func:`phjax.obstacles.closest_approach`) and the best exactly
-   feasible individual is kept, so the flown segments satisfy the constraints exactly.
+   distance quintic + two Newton steps (:func:`_fast_metrics`, :func:`_fast_clearance`).  Each
+   candidate turn's best is then re-decoded with the **exact** measures
+   (:func:`phjax.ph.metrics`, :func:`phjax.obstacles.closest_approach`); only when one of them
+   fails are the final populations re-decoded too and the best exactly feasible individual kept,
+   so the flown segments satisfy the constraints exactly.
 5. **Curvature continuity (beyond the paper).**  A PH quintic's start curvature is
    ``kappa(0) = 2 n(0)/sigma(0)^2 = 4 Im(conj(w0) w1)/|w0|^4`` (from ``kappa = 2(u v' - u' v)/(u^2+v^2)^2``
    and ``w'(0) = 2(w1 - w0)``), with ``|w0|^2 = 5 eps0`` and ``w1`` from the Hermite solution,
@@ -214,9 +215,12 @@ def _end_curvature(c: ph.PHQuintic):
 
 def _per_branch(start, goal, eps0, eps1) -> ph.PHQuintic:
     """Branch ``b`` of the quintic with tangent lengths ``(eps0[..., b], eps1)``: batch ``(..., 4)``."""
-    c = ph._from_poses(start, goal, eps0, eps1[..., None])  # (..., 4 eps, 4 branches)
-    return jax.tree.map(lambda a: jnp.diagonal(a, axis1=-2, axis2=-1) if a.ndim == eps0.ndim + 1
-                        else jnp.moveaxis(jnp.diagonal(a, axis1=-3, axis2=-2), -1, -2), c)
+    ts, tf = start[..., 2], goal[..., 2]
+    d0 = (5.0 * eps0)[..., None] * jnp.stack([jnp.cos(ts), jnp.sin(ts)], axis=-1)[..., None, :]
+    d1 = (5.0 * eps1)[..., None] * jnp.stack([jnp.cos(tf), jnp.sin(tf)], axis=-1)
+    c = ph._hermite_branchwise(start[..., :2], goal[..., :2], d0, d1)
+    ok = (eps0 > 0) & jnp.isfinite(eps0) & ((eps1 > 0) & jnp.isfinite(eps1))[..., None]
+    return c._replace(valid=c.valid & ok)
 
 
 def _poly_t(coeffs, t):
@@ -526,18 +530,25 @@ def replan_at(
             return jnp.where(s1.feasible & s2.feasible, s1.J + s2.J, jnp.inf)
 
         res = eda.minimize(fitness, lower, upper, k, n_pop=n_pop, n_gen=n_gen)
-        # exact check of the final population and the best: the best exactly feasible one is kept
-        pool = jnp.concatenate([res.x[None], res.history_x[-1]])
+        return jnp.concatenate([res.x[None], res.history_x[-1]]), pose_i, p_i
+
+    def exact(pool, pose_i):
+        # exact check of a pool of genes: the best exactly feasible one is kept
         e1, e2 = _decode(pool, start_d, pose_i, goal, kap_d, obstacle, statics, p, True)
         ok = e1.feasible & e2.feasible
         tot = e1.raw + e2.raw
         j = jnp.where(jnp.any(ok), jnp.argmin(jnp.where(ok, e1.J + e2.J, jnp.inf)),
                       jnp.argmin(jnp.where(jnp.isfinite(tot), tot, jnp.inf)))
         pick1 = lambda tree: jax.tree.map(lambda a: a[j], tree)  # noqa: E731
-        return pick1(e1), pick1(e2), p_i
+        return pick1(e1), pick1(e2)
 
     def run(lo, hi):
-        return jax.vmap(candidate)(alphas[lo:hi], keys[lo:hi])
+        pools, poses, p_is = jax.vmap(candidate)(alphas[lo:hi], keys[lo:hi])
+        # exact check of each EDA's best; the final populations only when a best fails it
+        b1, b2 = jax.vmap(exact)(pools[:, :1], poses)
+        every = jnp.all(b1.feasible & b2.feasible)
+        e1, e2 = jax.lax.cond(every, lambda: (b1, b2), lambda: jax.vmap(exact)(pools, poses))
+        return e1, e2, p_is
 
     def blank(lo, hi):
         # what an unevaluated candidate reports: infeasible, infinite objective, NaN eps
