@@ -10,7 +10,7 @@ problems (``vmap`` over problems and keys), and the same key gives the same plan
 from __future__ import annotations
 
 import math
-from functools import cache, partial
+from functools import cache, lru_cache, partial
 from typing import NamedTuple
 
 import jax
@@ -181,7 +181,11 @@ def plan(
     b0, b1 = (float(b) for b in bounds)
     if not (0 < b0 < b1 and np.isfinite(b1)):
         raise ValueError(f"bounds must satisfy 0 < bounds[0] < bounds[1], got {bounds!r}")
-    eda._check(_UNIT_LO, _UNIT_HI, params, n_pop, n_gen, n_intervals, stall, variant, n_local)
+    sizes = (n_pop, n_gen, n_intervals, stall, variant, n_local)
+    if all(isinstance(v, (int, float)) for v in params):  # plain numbers: check each setting once
+        _check_settings(type(params), tuple(params), sizes)
+    else:
+        eda._check(_UNIT_LO, _UNIT_HI, params, *sizes)
     if V.is_concrete(start) and V.is_concrete(goal):
         same = np.all(np.asarray(start)[..., :2] == np.asarray(goal)[..., :2], axis=-1)
         if np.any(same):
@@ -208,6 +212,13 @@ def plan(
 
 
 _UNIT_LO, _UNIT_HI = np.zeros(2), np.ones(2)
+
+
+@lru_cache(maxsize=256)
+def _check_settings(kind, values, sizes):
+    """:func:`phjax.eda._check` for plain-number parameters, memoised (it raises, so a bad
+    setting is never cached)."""
+    eda._check(_UNIT_LO, _UNIT_HI, kind(*values), *sizes)
 
 
 @cache
