@@ -512,7 +512,7 @@ def plan_fleet(
       lam1, lam2: weights of length and bending energy.
       eda_params: :class:`phjax.EDAParams` (default ``EDAParams()``).
       n_pop, n_gen, n_intervals: EDA sizes (static).
-      variant: EDA variant, ``"improved"`` (default: annealed local search, better in ``2M``
+      variant: EDA variant, ``"improved"`` (default: Gaussian-model + surrogate local search, better in ``2M``
         dimensions) or ``"paper"`` (see :func:`phjax.eda.minimize`).
       n_samples: time steps of the separation check inside the optimiser (static).
       n_check: time steps of the final check of the returned fleet (static).
