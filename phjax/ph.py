@@ -768,7 +768,7 @@ def bending_energy(c: PHQuintic, panels: int | None = None, nodes: int | None = 
     and each piece is integrated by Gauss-Legendre (``panels`` x ``nodes``, static) in the
     variable x of t = Re z + |Im z| x/(1 - x^2), a rational map that flattens the peak of its
     root (like the Cauchy substitution t = Re z + |Im z| tan(phi), without transcendentals).  The
-    default 2 x 20 rule per piece (80 nodes; float32: 1 x 16) matches adaptive quadrature to
+    default 2 x 20 rule per piece (80 nodes; float32: 1 x 12) matches adaptive quadrature to
     1e-8 relative on selected branches and 1e-5 on arbitrary branches in float64 (see the tests).
     """
     _, _, _, panels, nodes = _settings(c.dtype, None, panels, nodes)
