@@ -27,6 +27,8 @@ def main():
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--x64", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--n-pop", type=int, default=10, help="EDA population per candidate turn")
+    ap.add_argument("--n-gen", type=int, default=10, help="EDA generations per candidate turn")
     a = ap.parse_args()
     if a.x64:
         jax.config.update("jax_enable_x64", True)
@@ -52,7 +54,8 @@ def main():
     obs = ob.Obstacle(jnp.asarray(center, dt), jnp.asarray(radius, dt), jnp.asarray(vel, dt))
     params = rp.ReplanParams(jnp.asarray(V, dt), jnp.asarray(R_s, dt))
     keys = jax.random.split(jax.random.key(a.seed), n)
-    run = jax.jit(jax.vmap(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params)))
+    sizes = dict(n_pop=a.n_pop, n_gen=a.n_gen)
+    run = jax.jit(jax.vmap(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params, **sizes)))
     args = (jnp.asarray(t_d, dt), jnp.asarray(tau_d, dt), obs, keys)
     t0 = time.perf_counter()
     res = jax.block_until_ready(run(*args))
@@ -60,7 +63,7 @@ def main():
     t0 = time.perf_counter()
     res = jax.block_until_ready(run(*args))
     batch_s = time.perf_counter() - t0
-    one = jax.jit(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params))
+    one = jax.jit(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params, **sizes))
     pick = lambda i: jax.tree.map(lambda x: x[i], args)  # noqa: E731
     t0 = time.perf_counter()
     jax.block_until_ready(one(*pick(0)))
@@ -89,7 +92,7 @@ def main():
     none = st == rp.NO_AVOIDANCE
     cl = np.asarray(res.min_clearance)
     kap = np.asarray(res.max_curvature)
-    print(f"encounters: {n}  (dtype {dt})")
+    print(f"encounters: {n}  (dtype {dt}, EDA n_pop {a.n_pop}, n_gen {a.n_gen} per candidate turn)")
     print(
         f"avoidance needed: {needed.mean():.3f}  avoided: {avoided.sum()}  "
         f"no feasible avoidance: {none.sum()} ({none.sum() / max(needed.sum(), 1):.3f} of needed)  "
