@@ -52,9 +52,11 @@ _LAZY = {
     "FleetParams": "phjax.fleet",
     "fleet_states": "phjax.fleet",
     "FleetResult": "phjax.fleet",
+    "write_mission": "phjax.export",
     # submodules
     "plot": "phjax.plot",
     "config": "phjax.config",
+    "export": "phjax.export",
 }
 
 

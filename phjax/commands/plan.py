@@ -79,7 +79,27 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="PRNG seed (overrides the config's seed)")
     p.add_argument("--n-gen", type=int, default=None, help="generations G (overrides eda.n_gen)")
     p.add_argument("--no-figures", action="store_true", help="write result.json only")
+    p.add_argument("--export-home", default=None, metavar="LAT,LON,ALT",
+                   help="also write mission.plan (QGroundControl) and mission.waypoints (QGC WPL 110), "
+                        "the local origin at this WGS-84 position (degrees, degrees, m AMSL); x = east, y = north")
+    p.add_argument("--export-altitude", type=float, default=50.0, help="mission altitude above home, m (default 50)")
+    p.add_argument("--export-spacing", type=float, default=10.0,
+                   help="largest arc length between exported waypoints, m (default 10)")
+    p.add_argument("--export-speed", type=float, default=None, help="ground speed for a DO_CHANGE_SPEED item, m/s")
     p.set_defaults(func=run)
+
+
+def _parse_home(text: str) -> tuple[float, float, float]:
+    from phjax.export import _check_home
+
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise ValueError(f"--export-home must be LAT,LON,ALT (three numbers), got {text!r}")
+    try:
+        vals = tuple(float(v) for v in parts)
+    except ValueError as exc:
+        raise ValueError(f"--export-home must be LAT,LON,ALT (three numbers), got {text!r}") from exc
+    return _check_home(vals)
 
 
 def load(path: str | None) -> tuple[dict, str]:
@@ -102,6 +122,7 @@ def run(args) -> int:
     from phjax.planner import plan
 
     cfg, source = load(args.config)
+    home = _parse_home(args.export_home) if args.export_home is not None else None
     seed = cfg["seed"] if args.seed is None else args.seed
     e = dict(cfg["eda"])
     if args.n_gen is not None:
@@ -185,6 +206,14 @@ def run(args) -> int:
         for name, fig in figs.items():
             fig.savefig(out / name, dpi=120)
             _progress(f"  wrote {out / name}")
+    if home is not None:
+        if not bool(res.feasible):
+            _progress("  note: the planned path is infeasible; exporting it anyway")
+        from phjax.export import write_mission
+
+        for f in write_mission(res.curve, out, home, args.export_altitude, args.export_spacing,
+                               args.export_speed):
+            _progress(f"  wrote {f}")
     r = report["result"]
     print(f"eps = ({r['eps'][0]:.2f}, {r['eps'][1]:.2f})  J = {r['J']:.6f}  s = {r['length']:.2f}  "
           f"max|kappa| = {r['max_curvature']:.5f}  feasible = {r['feasible']}")
