@@ -40,40 +40,33 @@ def _describe(x: Any) -> str:
     return f"array of shape {arr.shape}"
 
 
-def as_float_array(name: str, x: Any, dtype: Any = None) -> jax.Array:
-    """Convert ``x`` to a floating JAX array, naming ``name`` when that fails."""
+def _as_float(name: str, x: Any, dtype: Any, xp):
+    """``x`` as a floating ``xp`` array (``xp`` is ``jnp`` or ``np``), naming ``name`` on failure."""
     if isinstance(x, (str, bytes)) or x is None:
         raise ValueError(f"{name} must be numeric, got {x!r}")
     try:
-        arr = jnp.asarray(x)
+        arr = xp.asarray(x)
     except Exception as exc:
         raise ValueError(f"{name} must be numeric array-like, got {x!r}") from exc
+    if arr.dtype == object or not (jnp.issubdtype(arr.dtype, jnp.number) or arr.dtype == bool):
+        raise ValueError(f"{name} must be numeric array-like, got {x!r}")
     if jnp.issubdtype(arr.dtype, jnp.complexfloating):
         raise ValueError(f"{name} must be real, got complex dtype {arr.dtype}")
     if dtype is None:
         dtype = arr.dtype if jnp.issubdtype(arr.dtype, jnp.floating) else jnp.result_type(float)
-    return arr.astype(dtype)
+    return arr.astype(jax.dtypes.canonicalize_dtype(dtype))
+
+
+def as_float_array(name: str, x: Any, dtype: Any = None) -> jax.Array:
+    """Convert ``x`` to a floating JAX array, naming ``name`` when that fails."""
+    return _as_float(name, x, dtype, jnp)
 
 
 def as_float_host(name: str, x: Any, dtype: Any = None):
     """Like :func:`as_float_array`, but a host value (number, list, NumPy array) stays a NumPy
     array of the canonical JAX dtype: boundary checks then cost no device dispatch (a JAX array or
     a tracer is passed to :func:`as_float_array`)."""
-    if isinstance(x, jax.Array):  # includes tracers
-        return as_float_array(name, x, dtype)
-    if isinstance(x, (str, bytes)) or x is None:
-        raise ValueError(f"{name} must be numeric, got {x!r}")
-    try:
-        arr = np.asarray(x)
-    except Exception as exc:
-        raise ValueError(f"{name} must be numeric array-like, got {x!r}") from exc
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
-        raise ValueError(f"{name} must be numeric array-like, got {x!r}")
-    if np.issubdtype(arr.dtype, np.complexfloating):
-        raise ValueError(f"{name} must be real, got complex dtype {arr.dtype}")
-    if dtype is None:
-        dtype = arr.dtype if np.issubdtype(arr.dtype, np.floating) else jnp.result_type(float)
-    return arr.astype(jax.dtypes.canonicalize_dtype(dtype), copy=False)
+    return _as_float(name, x, dtype, jnp if isinstance(x, jax.Array) else np)
 
 
 def check_trailing(name: str, x: jax.Array, size: int) -> None:

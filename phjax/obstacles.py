@@ -187,18 +187,11 @@ def _min_norm(q, samples: int, minima: int = 3, iterations: int = 12):
             acc = acc * t[..., :, None] + coef[..., j : j + 1, :]
         return acc
 
-    def body(_, state):
-        t, lo, hi = state
+    def fn(t):
         qv, q1, q2 = poly(a, t, 6), poly(da, t, 5), poly(d2a, t, 4)
-        g = jnp.sum(qv * q1, axis=-1)  # D'/2
-        dg = jnp.sum(q1 * q1 + qv * q2, axis=-1)  # D''/2
-        lo = jnp.where(g < 0, t, lo)
-        hi = jnp.where(g >= 0, t, hi)
-        tn = t - g / jnp.where(dg > 0, dg, 1.0)
-        ok = (dg > 0) & (tn >= lo) & (tn <= hi)
-        return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
+        return jnp.sum(qv * q1, axis=-1), jnp.sum(q1 * q1 + qv * q2, axis=-1)  # D'/2, D''/2
 
-    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t, lo, hi))
+    t = ph._bracketed_newton(fn, t, lo, hi, iterations)
     cand_t = jnp.concatenate([t, tk[..., :1], tk[..., -1:]], axis=-1)
     cand_d = jnp.sum(_bezier(q, cand_t) ** 2, axis=-1)
     cand_d = jnp.where(jnp.isnan(cand_d), jnp.inf, cand_d)

@@ -195,46 +195,21 @@ def hermite(p0, p5, d0, d1) -> PHQuintic:
 
 @jax.jit
 def _hermite(p0, p5, d0, d1) -> PHQuintic:
-    p0, p5, d0, d1 = jnp.broadcast_arrays(p0, p5, d0, d1)
-    finite = jnp.all(jnp.isfinite(jnp.stack([p0, p5, d0, d1])), axis=(0, -1))
-    valid = (
-        finite
-        & jnp.any(d0 != 0, axis=-1)
-        & jnp.any(d1 != 0, axis=-1)
-        & jnp.any(p0 != p5, axis=-1)
-    )
-    # Replace invalid data by a harmless straight segment so the arithmetic stays finite.
-    one = jnp.zeros_like(p0).at[..., 0].set(1.0)
-    keep = valid[..., None]
-    p0 = jnp.where(keep, p0, 0.0)
-    p5 = jnp.where(keep, p5, one)
-    d0 = jnp.where(keep, d0, one)
-    d1 = jnp.where(keep, d1, one)
-
-    w0 = _csqrt(d0)
-    w2p = _csqrt(d1)
-    base = 120.0 * (p5 - p0) - 15.0 * (d0 + d1)
-    w0s, w1s, w2s = [], [], []
-    for s2, s1 in BRANCHES:
-        w2 = s2 * w2p
-        q = _csqrt(base + 10.0 * _cmul(w0, w2))
-        w0s.append(w0)
-        w1s.append(-0.75 * (w0 + w2) + (0.25 * s1) * q)
-        w2s.append(w2)
-    stack = lambda xs: jnp.stack(xs, axis=-2)  # noqa: E731
-    p0b = jnp.broadcast_to(p0[..., None, :], p0.shape[:-1] + (4, 2))
-    validb = jnp.broadcast_to(valid[..., None], valid.shape + (4,))
-    return PHQuintic(p0b, stack(w0s), stack(w1s), stack(w2s), validb)
+    return _hermite_branchwise(p0, p5, d0, d1, shared=True)
 
 
-def _hermite_branchwise(p0, p5, d0, d1) -> PHQuintic:
-    """Unchecked Hermite interpolants whose branch ``b`` (order :data:`BRANCHES`) starts with its
-    own derivative ``d0[..., b, :]``: ``d0`` is ``(..., 4, 2)``, the others ``(..., 2)``; batch
-    ``(..., 4)``.  Branch ``b`` equals branch ``b`` of ``_hermite(p0, p5, d0[..., b, :], d1)``
-    without computing the other three (used where each branch carries its own tangent length)."""
+def _hermite_branchwise(p0, p5, d0, d1, shared: bool = False) -> PHQuintic:
+    """Unchecked Hermite interpolants, the four branches (order :data:`BRANCHES`) on a new
+    trailing axis.  With ``shared`` all inputs broadcast to ``(..., 2)`` and one ``d0`` serves the
+    four branches (:func:`hermite`; the checks and the square root of ``d0`` run once).  Otherwise
+    ``d0`` is ``(..., 4, 2)``: branch ``b`` starts with its own derivative ``d0[..., b, :]`` and
+    equals branch ``b`` of ``_hermite(p0, p5, d0[..., b, :], d1)`` without computing the other
+    three (used where each branch carries its own tangent length).  Invalid data give
+    ``valid=False`` and are replaced by a harmless straight segment so the arithmetic stays finite."""
     s2 = jnp.asarray([b[0] for b in BRANCHES], d0.dtype)[:, None]
     s1 = jnp.asarray([b[1] for b in BRANCHES], d0.dtype)[:, None]
-    p0, p5, d1 = (x[..., None, :] for x in (p0, p5, d1))
+    if not shared:
+        p0, p5, d1 = (x[..., None, :] for x in (p0, p5, d1))
     p0, p5, d0, d1 = jnp.broadcast_arrays(p0, p5, d0, d1)
     finite = jnp.all(jnp.isfinite(jnp.stack([p0, p5, d0, d1])), axis=(0, -1))
     valid = finite & jnp.any(d0 != 0, axis=-1) & jnp.any(d1 != 0, axis=-1) & jnp.any(p0 != p5, axis=-1)
@@ -243,10 +218,15 @@ def _hermite_branchwise(p0, p5, d0, d1) -> PHQuintic:
     p0, p5 = jnp.where(keep, p0, 0.0), jnp.where(keep, p5, one)
     d0, d1 = jnp.where(keep, d0, one), jnp.where(keep, d1, one)
     w0 = _csqrt(d0)
-    w2 = s2 * _csqrt(d1)
+    w2p = _csqrt(d1)
+    if shared:  # to the branch axis
+        p0, p5, d0, d1, w0, w2p = (x[..., None, :] for x in (p0, p5, d0, d1, w0, w2p))
+        valid = valid[..., None]
+    w2 = s2 * w2p
     q = _csqrt(120.0 * (p5 - p0) - 15.0 * (d0 + d1) + 10.0 * _cmul(w0, w2))
     w1 = -0.75 * (w0 + w2) + (0.25 * s1) * q
-    return PHQuintic(p0, w0, w1, w2, valid)
+    out = jnp.broadcast_arrays(p0, w0, w1, w2)
+    return PHQuintic(*out, jnp.broadcast_to(valid, out[0].shape[:-1]))
 
 
 def from_poses(start, goal, eps0, eps1) -> PHQuintic:
@@ -509,17 +489,10 @@ def param_at_length(c: PHQuintic, s, iterations: int = 24) -> jax.Array:
     hi = jnp.ones_like(target)
     t0 = jnp.where(total > 0, target / jnp.where(total > 0, total, 1.0), 0.0)
 
-    def body(_, state):
-        t, lo, hi = state
-        f = jnp.sum(coef * _bernstein(5, t), axis=-1) - target
-        df = jnp.sum(sig_b * _bernstein(4, t), axis=-1)
-        lo = jnp.where(f < 0, t, lo)
-        hi = jnp.where(f >= 0, t, hi)
-        tn = t - f / jnp.where(df > 0, df, 1.0)
-        ok = (df > 0) & (tn >= lo) & (tn <= hi)
-        return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
+    def fn(t):
+        return jnp.sum(coef * _bernstein(5, t), axis=-1) - target, jnp.sum(sig_b * _bernstein(4, t), axis=-1)
 
-    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi))
+    t = _bracketed_newton(fn, t0, lo, hi, iterations)
     t = jnp.where(target >= total, 1.0, jnp.where(target <= 0, 0.0, t))
     return jnp.where(ce.valid, t, jnp.nan)
 
@@ -587,6 +560,25 @@ def _energy_pieces(roots):
     return ((0.0, mid, ra, ia), (mid, 1.0, rb, ib))
 
 
+def _bracketed_newton(fn, t0, lo, hi, iterations: int):
+    """Root of an increasing ``f`` in ``[lo, hi]``: ``fn(t) -> (f, f')``.  Each step narrows the
+    bracket by the sign of ``f`` and takes the Newton step when it lands inside the bracket with
+    ``f' > 0``, else bisects; ``iterations`` steps (static).  Shared by :func:`param_at_length`,
+    :func:`_refine_max` and :func:`phjax.obstacles.closest_approach`."""
+
+    def body(_, state):
+        t, lo, hi = state
+        f, df = fn(t)
+        lo = jnp.where(f < 0, t, lo)
+        hi = jnp.where(f >= 0, t, hi)
+        tn = t - f / jnp.where(df > 0, df, 1.0)
+        ok = (df > 0) & (tn >= lo) & (tn <= hi)
+        return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
+
+    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi))
+    return t
+
+
 def _refine_max(uv, t0, lo, hi, iterations):
     """Bracketed Newton for a local maximum of ``|kappa| = 2|n|/s^2`` in [lo, hi], started at t0.
 
@@ -599,8 +591,7 @@ def _refine_max(uv, t0, lo, hi, iterations):
     """
     (a0, a1, a2), (b0, b1, b2) = uv
 
-    def body(_, state):
-        t, lo, hi = state
+    def fn(t):
         u = (a2 * t + a1) * t + a0
         v = (b2 * t + b1) * t + b0
         du = 2.0 * a2 * t + a1
@@ -611,17 +602,10 @@ def _refine_max(uv, t0, lo, hi, iterations):
         s = u * u + v * v
         ds = 2.0 * (u * du + v * dv)
         d2s = 2.0 * (du * du + dv * dv) + 4.0 * (u * a2 + v * b2)
-        sg = jnp.where(n < 0, -1.0, 1.0)
-        g = sg * (dn * s - 2.0 * n * ds)
-        dg = sg * (d2n * s - dn * ds - 2.0 * n * d2s)
-        lo = jnp.where(g > 0, t, lo)
-        hi = jnp.where(g <= 0, t, hi)
-        tn = t - g / jnp.where(dg < 0, dg, -1.0)
-        ok = (dg < 0) & (tn >= lo) & (tn <= hi)
-        return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
+        sg = jnp.where(n < 0, 1.0, -1.0)  # -sign(n): -sign(n) P increases through a maximum
+        return sg * (dn * s - 2.0 * n * ds), sg * (d2n * s - dn * ds - 2.0 * n * d2s)
 
-    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi))
-    return t
+    return _bracketed_newton(fn, t0, lo, hi, iterations)
 
 
 def _abs_kappa(n, s, t):
