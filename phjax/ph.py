@@ -308,7 +308,12 @@ def _curv_polys(c: PHQuintic):
 
     Curvature is kappa = 2 n / sigma^2 (paper eq. 18, Farouki 2008 eq. 17.8).
     """
-    (a0, a1, a2), (b0, b1, b2) = _uv_power(c)
+    return _curv_polys_uv(_uv_power(c))
+
+
+def _curv_polys_uv(uv):
+    """:func:`_curv_polys` from the power-basis coefficients ``uv`` of u and v."""
+    (a0, a1, a2), (b0, b1, b2) = uv
     n = (a0 * b1 - a1 * b0, 2.0 * (a0 * b2 - a2 * b0), a1 * b2 - a2 * b1)
     s = (
         a0 * a0 + b0 * b0,
@@ -501,30 +506,37 @@ def param_at_length(c: PHQuintic, s, iterations: int = 24) -> jax.Array:
 # curvature extremum, energy and rotation index
 
 
-def _w_roots_real_parts(c: PHQuintic):
-    """Real and imaginary parts of the two roots of the complex quadratic w(t).
+def _w_roots_real_parts(uv):
+    """Real and imaginary parts of the two roots of the quadratic w(t) = u(t) + i v(t), from the
+    power-basis coefficients ``uv`` (:func:`_uv_power`).
 
     sigma = |w|^2 is smallest near the real parts of these roots, and |kappa| peaks there with a
-    width of about |Im z|: a near-cusp peak far narrower than any uniform sampling.
+    width of about |Im z|: a near-cusp peak far narrower than any uniform sampling.  Computed on
+    separate real and imaginary arrays (no ``(..., 2)`` pairs: on a CPU the pair layout made this
+    step 3-8x slower inside the fused metrics pass).
     """
-    a = c.w0 - 2.0 * c.w1 + c.w2
-    b = 2.0 * (c.w1 - c.w0)
-    cc = c.w0
-    disc = _csqrt(_csq(b) - 4.0 * _cmul(a, cc))
+    (cr, br, ar), (ci, bi, ai) = uv  # w = a t^2 + b t + c
+    dr = br * br - bi * bi - 4.0 * (ar * cr - ai * ci)
+    di = 2.0 * br * bi - 4.0 * (ar * ci + ai * cr)
+    # principal square root of the discriminant
+    r = jnp.hypot(dr, di)
+    sr = jnp.sqrt(jnp.maximum((r + dr) * 0.5, 0.0))
+    si = jnp.sqrt(jnp.maximum((r - dr) * 0.5, 0.0))
+    si = jnp.where(di < 0, -si, si)
     # choose the sign that avoids cancellation in -(b +- sqrt(disc))/2
-    flip = (b[..., 0] * disc[..., 0] + b[..., 1] * disc[..., 1]) < 0
-    disc = jnp.where(flip[..., None], -disc, disc)
-    q = -0.5 * (b + disc)
+    flip = (br * sr + bi * si) < 0
+    qr = -0.5 * (br + jnp.where(flip, -sr, sr))
+    qi = -0.5 * (bi + jnp.where(flip, -si, si))
 
-    def cdiv(x, y):
-        den = y[..., 0] ** 2 + y[..., 1] ** 2
+    def cdiv(xr, xi, yr, yi):
+        den = yr * yr + yi * yi
         ok = den > 0
         den = jnp.where(ok, den, 1.0)
-        re = (x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1]) / den
-        im = (x[..., 1] * y[..., 0] - x[..., 0] * y[..., 1]) / den
+        re = (xr * yr + xi * yi) / den
+        im = (xi * yr - xr * yi) / den
         return jnp.where(ok, re, jnp.inf), jnp.where(ok, im, jnp.inf)
 
-    return cdiv(q, a), cdiv(cc, q)
+    return cdiv(qr, qi, ar, ai), cdiv(cr, ci, qr, qi)
 
 
 def _cauchy_x(a):
@@ -539,11 +551,12 @@ def _cauchy_t(re, im, x):
     return re + im * x * q, im * (1.0 + x * x) * q * q
 
 
-def _fixed_w_roots(c: PHQuintic, floor: float = 0.0):
-    """The two roots of w as ``(Re z, |Im z|)`` pairs; an undefined root (linear or constant w,
-    or a root on the real axis) becomes ``(0.5, 1.0)``, and ``|Im z|`` is floored at ``floor``."""
+def _fixed_w_roots(uv, floor: float = 0.0):
+    """The two roots of w as ``(Re z, |Im z|)`` pairs from the power-basis ``uv``; an undefined
+    root (linear or constant w, or a root on the real axis) becomes ``(0.5, 1.0)``, and ``|Im z|``
+    is floored at ``floor`` (< 1)."""
     out = []
-    for re, im in _w_roots_real_parts(c):
+    for re, im in _w_roots_real_parts(uv):
         ok = jnp.isfinite(re) & jnp.isfinite(im) & (im != 0)
         out.append((jnp.where(ok, re, 0.5), jnp.where(ok, jnp.maximum(jnp.abs(im), floor), 1.0)))
     return out
@@ -624,25 +637,30 @@ def _settings(dtype, samples=None, panels=None, nodes=None):
 
 
 def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
-    """``fn(c)`` for a large batch, evaluated ``chunk`` curves at a time with ``lax.map``."""
+    """``fn(uv, valid)`` for a large batch of curves, ``chunk`` curves at a time (``lax.map``).
+
+    ``fn`` sees the power-basis coefficients ``uv`` of u and v (:func:`_uv_power`) as separate
+    flat arrays (structure of arrays): the batch is the minor, vectorised axis of every array, with
+    no ``(..., 2)`` pairs to de-interleave inside the loops (measured 1.4x the throughput of the
+    pair layout for the fused metrics on a 2-core CPU).  Outputs get the curves' batch shape.
+    """
     shape = c.batch_shape
     size = math.prod(shape)
-    nb = len(shape)
-    # flat batches: the batch is the minor (vectorised) axis of every per-curve array, not the
-    # branch axis of 4 (XLA's CPU loops vectorise along the minor axis)
-    flat = jax.tree.map(lambda a: a.reshape((size,) + a.shape[nb:]), c)
+    tree = (jax.tree.map(lambda a: a.reshape(size), _uv_power(c)), c.valid.reshape(size))
     if size <= 2 * chunk:
-        return jax.tree.map(lambda o: o.reshape(shape + o.shape[1:]), fn(flat))
+        return jax.tree.map(lambda o: o.reshape(shape), fn(*tree))
     pad = (-size) % chunk
     if pad:
-        flat = jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad, axis=0)]), flat)
-    blocks = jax.tree.map(lambda a: a.reshape((-1, chunk) + a.shape[1:]), flat)
-    out = jax.lax.map(fn, blocks)
-    return jax.tree.map(lambda o: o.reshape((-1,) + o.shape[2:])[:size].reshape(shape + o.shape[2:]), out)
+        tree = jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad)]), tree)
+    blocks = jax.tree.map(lambda a: a.reshape(-1, chunk), tree)
+    out = jax.lax.map(lambda b: fn(*b), blocks)
+    return jax.tree.map(lambda o: o.reshape(-1)[:size].reshape(shape), out)
 
 
-def _max_abs_curvature(c, n, s, samples: int, peaks: int = 3, iterations: int = 8):
-    """max_t |2 n / s^2| on [0, 1]; n, s ascending coefficient tuples with a common batch shape.
+def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations: int = 8):
+    """max_t |2 n / s^2| on [0, 1]; ``uv`` the power basis of u, v (:func:`_uv_power`), n, s
+    ascending coefficient tuples and ``roots`` the w-roots (:func:`_fixed_w_roots`), all with a
+    common batch shape.
 
     Candidate peaks, each bracketed and then refined together by a bracketed Newton iteration
     on the stationarity condition n' s - 2 n s' = 0 (a quintic, so at most five interior
@@ -655,7 +673,7 @@ def _max_abs_curvature(c, n, s, samples: int, peaks: int = 3, iterations: int = 
     Samples and candidates sit on a trailing axis (measured 1.6x faster on a CPU than stacking
     them on a leading axis).
     """
-    dtype = c.dtype
+    dtype = n[0].dtype
     h = 1.0 / samples
     ex = lambda p: tuple(x[..., None] for x in p)  # noqa: E731
     tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
@@ -671,12 +689,12 @@ def _max_abs_curvature(c, n, s, samples: int, peaks: int = 3, iterations: int = 
         score = jnp.where(jnp.arange(samples + 1) == j[..., None], -jnp.inf, score)
         t_j = j.astype(dtype) * h
         cands.append((t_j, jnp.clip(t_j - h, 0.0, 1.0), jnp.clip(t_j + h, 0.0, 1.0)))
-    for re, im in _fixed_w_roots(c):
+    for re, im in roots:
         # seed Newton at Re z itself, bracketed by +-4 |Im z| (the peak's width is ~|Im z|)
         cands.append((jnp.clip(re, 0.0, 1.0), jnp.clip(re - 4.0 * im, 0.0, 1.0), jnp.clip(re + 4.0 * im, 0.0, 1.0)))
     # all candidates refined together along a trailing axis: one loop of `iterations` steps
     t0, lo, hi = (jnp.stack(x, axis=-1) for x in zip(*cands))
-    t = _refine_max(tuple(ex(x) for x in _uv_power(c)), t0, lo, hi, iterations)
+    t = _refine_max(tuple(tuple(x[..., None] for x in p) for p in uv), t0, lo, hi, iterations)
     return jnp.maximum(best, jnp.max(_abs_kappa(ex(n), ex(s), t), axis=-1))
 
 
@@ -695,9 +713,10 @@ def max_curvature(c: PHQuintic, samples: int | None = None) -> jax.Array:
     """
     samples, peaks, iters, _, _ = _settings(c.dtype, samples)
 
-    def one(c):
-        n, s = _curv_polys(c)
-        return _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples, peaks, iters))
+    def one(uv, valid):
+        n, s = _curv_polys_uv(uv)
+        kmax = _max_abs_curvature(uv, n, s, _fixed_w_roots(uv), samples, peaks, iters)
+        return jnp.where(valid, kmax, jnp.inf)
 
     return _chunked(one, c)
 
@@ -711,19 +730,21 @@ def _gauss_legendre(panels: int, nodes: int):
     return t, wt
 
 
-def _energy(c, n, s, dtype, panels: int, nodes: int):
+def _energy(n, s, roots, panels: int, nodes: int):
     """int_0^1 4 n^2 / s^3 dt by Gauss-Legendre in the rational Cauchy variable of each w-root.
 
     The node loop is a ``fori_loop`` over batch-shaped accumulators: XLA then fuses each node into
     one pass instead of materialising ``batch x nodes`` intermediates (6x faster on CPU).
     """
+    dtype = n[0].dtype
     u, wu = _gauss_legendre(panels, nodes)
     u = jnp.asarray(u, dtype)
     wu = jnp.asarray(4.0 * wu, dtype)
     # |Im z| is floored at sqrt(eps): below it the map's x would round to +-1 (and 1 - x^2 to 0);
     # such a branch is an (almost) exact cusp with energy ~ |Im z|^-5, far above any useful value.
-    roots = _fixed_w_roots(c, floor=float(np.sqrt(np.finfo(dtype).eps)))
-    total = jnp.zeros(c.valid.shape, dtype)
+    floor = float(np.sqrt(np.finfo(dtype).eps))
+    roots = [(re, jnp.maximum(im, floor)) for re, im in roots]
+    total = jnp.zeros(n[0].shape, dtype)
     for lo, hi, re, im in _energy_pieces(roots):
         x0 = _cauchy_x((lo - re) / im)
         dx = _cauchy_x((hi - re) / im) - x0
@@ -757,9 +778,9 @@ def bending_energy(c: PHQuintic, panels: int | None = None, nodes: int | None = 
     """
     _, _, _, panels, nodes = _settings(c.dtype, None, panels, nodes)
 
-    def one(c):
-        n, s = _curv_polys(c)
-        return _inf_if_invalid(c, _energy(c, n, s, c.dtype, panels, nodes))
+    def one(uv, valid):
+        n, s = _curv_polys_uv(uv)
+        return jnp.where(valid, _energy(n, s, _fixed_w_roots(uv), panels, nodes), jnp.inf)
 
     return _chunked(one, c)
 
@@ -782,15 +803,17 @@ def _quadratic_roots01(n):
     return jnp.minimum(r1, r2), jnp.maximum(r1, r2)
 
 
-def _rotation(c: PHQuintic, n):
+def _rotation(uv, n):
     """Absolute rotation index from the exact tangent turning between inflections."""
+    (a0, a1, a2), (b0, b1, b2) = uv
     ta, tb = _quadratic_roots01(n)
     knots = [jnp.zeros_like(ta), ta, tb, jnp.ones_like(ta)]
     total = jnp.zeros_like(ta)
     for a, b in zip(knots[:-1], knots[1:]):
-        wa, wb = _w_at(c, a), _w_at(c, b)
-        cross = wa[..., 0] * wb[..., 1] - wa[..., 1] * wb[..., 0]
-        dot = wa[..., 0] * wb[..., 0] + wa[..., 1] * wb[..., 1]
+        ua, va = (a2 * a + a1) * a + a0, (b2 * a + b1) * a + b0  # w(a)
+        ub, vb = (a2 * b + a1) * b + a0, (b2 * b + b1) * b + b0  # w(b)
+        cross = ua * vb - va * ub
+        dot = ua * ub + va * vb
         delta = jnp.arctan2(cross, dot)  # increment of arg w, modulo 2 pi
         sgn = jnp.sign(_horner(n, 0.5 * (a + b)))
         # arg w is monotone between inflections, with the sign of n: undo the modulo.
@@ -811,8 +834,9 @@ def rotation_index(c: PHQuintic) -> jax.Array:
     exact change follows from ``w`` at the knots.  Farouki & Neff pick the interpolant that
     minimises this quantity.
     """
-    n, _ = _curv_polys(c)
-    return _inf_if_invalid(c, _rotation(c, n))
+    uv = _uv_power(c)
+    n, _ = _curv_polys_uv(uv)
+    return _inf_if_invalid(c, _rotation(uv, n))
 
 
 @partial(jax.jit, static_argnames=("samples", "panels", "nodes"))
@@ -828,15 +852,16 @@ def metrics(
     """
     samples, peaks, iters, panels, nodes = _settings(c.dtype, samples, panels, nodes)
 
-    def one(c):
-        n, s = _curv_polys(c)
-        length = arc_length(c)
-        kmax = _inf_if_invalid(c, _max_abs_curvature(c, n, s, samples, peaks, iters))
-        energy = _inf_if_invalid(c, _energy(c, n, s, c.dtype, panels, nodes))
-        rot = _inf_if_invalid(c, _rotation(c, n))
-        return CurveMetrics(length, kmax, energy, rot, c.valid)
+    def one(uv, valid):
+        n, s = _curv_polys_uv(uv)
+        roots = _fixed_w_roots(uv)
+        kmax = _max_abs_curvature(uv, n, s, roots, samples, peaks, iters)
+        energy = _energy(n, s, roots, panels, nodes)
+        rot = _rotation(uv, n)
+        return tuple(jnp.where(valid, x, jnp.inf) for x in (kmax, energy, rot))
 
-    return _chunked(one, c)
+    kmax, energy, rot = _chunked(one, c)
+    return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
 
 
 _SELECTORS = {

@@ -240,7 +240,7 @@ def _fast_metrics(c: ph.PHQuintic, samples: int = FIT_SAMPLES, nodes: int = FIT_
     n, s = ph._curv_polys(c)
     length = ph.arc_length(c)
     tu = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
-    roots = ph._fixed_w_roots(c)
+    roots = ph._fixed_w_roots(ph._uv_power(c))
     local = []
     xs = jnp.linspace(-0.95, 0.95, 9, dtype=dtype)
     for re, im in roots:
