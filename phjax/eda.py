@@ -92,6 +92,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -338,8 +339,12 @@ def sample_intervals(key, p, lower, upper, n_pop: int):
     Returns:
       ``(n_pop, D)``.
     """
-    d, n = p.shape
-    u = jax.random.uniform(key, (2, n_pop, d), p.dtype)
+    return _sample_intervals(jax.random.uniform(key, (2, n_pop, p.shape[0]), p.dtype), p, lower, upper)
+
+
+def _sample_intervals(u, p, lower, upper):
+    """:func:`sample_intervals` with its uniforms ``u (2, n_pop, D)`` drawn."""
+    n = p.shape[1]
     cdf = jnp.cumsum(p, axis=-1)  # (D, n)
     # p^j in (0, 1], scaled by the total so rounding in the sum never selects past the last
     # interval of positive probability
@@ -382,9 +387,14 @@ def chaos_substitution(key, x, low_diversity, lower, upper, P_a, p_c, mu):
     """
     key_a, key_c = jax.random.split(key)
     n, d = x.shape
-    chosen = jax.random.uniform(key_a, (n, 1), x.dtype) < P_a
-    gene = jax.random.uniform(key_c, (n, d), x.dtype) < p_c
-    replace = chosen & gene & low_diversity[None, :]
+    u_a = jax.random.uniform(key_a, (n, 1), x.dtype)
+    u_c = jax.random.uniform(key_c, (n, d), x.dtype)
+    return _chaos_substitution(u_a, u_c, x, low_diversity, lower, upper, P_a, p_c, mu)
+
+
+def _chaos_substitution(u_a, u_c, x, low_diversity, lower, upper, P_a, p_c, mu):
+    """:func:`chaos_substitution` with its uniforms ``u_a (N, 1)``, ``u_c (N, D)`` drawn."""
+    replace = (u_a < P_a) & (u_c < p_c) & low_diversity[None, :]
     r = jnp.clip((x - lower) / (upper - lower), 1e-6, 1.0 - 1e-6)
     x_chaos = lower + (upper - lower) * logistic_map(r, mu)
     return jnp.where(replace, x_chaos, x), replace
@@ -397,9 +407,14 @@ def vaccinate(key, x, vaccine: Callable | None, prob):
     """
     if vaccine is None:
         return x
-    proposal = vaccine(x)
-    take = jax.random.uniform(key, (x.shape[0], 1), x.dtype) < prob
-    return jnp.where(take, proposal, x)
+    return _vaccinate(jax.random.uniform(key, (x.shape[0], 1), x.dtype), x, vaccine, prob)
+
+
+def _vaccinate(u, x, vaccine, prob):
+    """:func:`vaccinate` with its uniforms ``u (N, 1)`` drawn."""
+    if vaccine is None:
+        return x
+    return jnp.where(u < prob, vaccine(x), x)
 
 
 def gaussian_perturbation(key, x_best, scale, lower, upper, n: int = 1):
@@ -413,6 +428,11 @@ def gaussian_perturbation(key, x_best, scale, lower, upper, n: int = 1):
       ``(n, D)``.
     """
     z = jax.random.normal(key, (n,) + x_best.shape, x_best.dtype)
+    return _gaussian_perturbation(z, x_best, scale, lower, upper)
+
+
+def _gaussian_perturbation(z, x_best, scale, lower, upper):
+    """:func:`gaussian_perturbation` with its normals ``z (n, D)`` drawn."""
     return jnp.clip(x_best + z * scale * (upper - lower), lower, upper)
 
 
@@ -448,9 +468,12 @@ def gaussian_model_sample(key, center, cov, scale, lower, upper, n: int):
     Returns:
       ``(n, D)``.
     """
-    d = center.shape[0]
-    half = (n + 1) // 2
-    z = jax.random.normal(key, (half, d), center.dtype)
+    z = jax.random.normal(key, ((n + 1) // 2, center.shape[0]), center.dtype)
+    return _gaussian_model_sample(z, center, cov, scale, lower, upper, n)
+
+
+def _gaussian_model_sample(z, center, cov, scale, lower, upper, n: int):
+    """:func:`gaussian_model_sample` with its normals ``z ((n + 1) // 2, D)`` drawn."""
     z = jnp.concatenate([z, -z])[:n]
     chol = jnp.linalg.cholesky(cov)
     return jnp.clip(center + scale * (upper - lower) * (z @ chol.T), lower, upper)
@@ -615,6 +638,43 @@ def _n_local(variant, n_pop, n_local):
 # the loop
 
 
+class Draws(NamedTuple):
+    """The random numbers one generation uses (:func:`draw`), drawn before the generation runs."""
+
+    sample: jax.Array  # (2, n_pop, D) uniforms of the interval sampling
+    chosen: jax.Array  # (n_pop, 1) uniforms: individual chosen for chaos substitution
+    gene: jax.Array  # (n_pop, D) uniforms: gene substituted
+    vacc: jax.Array  # (n_pop, 1) uniforms of the vaccination
+    gauss: jax.Array  # normals of the local candidates (see :func:`draw`)
+
+
+def _n_gauss(variant, n_pop, n_local):
+    n_loc = _n_local(variant, n_pop, n_local)
+    if variant == "paper":
+        return n_loc
+    n_g = n_loc - (1 if n_loc >= 2 else 0) - (1 if n_loc >= 3 else 0)
+    return (n_g + 1) // 2
+
+
+def draw(key, n_pop: int, d: int, dtype, variant: str = "paper", n_local: int | None = None) -> Draws:
+    """All random numbers of one generation from its ``key``, exactly as :func:`step` draws them.
+
+    :func:`minimize` draws the numbers of every generation in one batched call before its loop
+    (``vmap`` over the generation keys): on a CPU each draw is a small loop of its own (the
+    threefry rounds), and drawing per generation inside the loop cost more than the fitness
+    evaluations of a single plan.  The numbers are the same either way, bit for bit.
+    """
+    key_sample, key_chaos, key_vacc, key_gauss = jax.random.split(key, 4)
+    key_a, key_c = jax.random.split(key_chaos)
+    return Draws(
+        jax.random.uniform(key_sample, (2, n_pop, d), dtype),
+        jax.random.uniform(key_a, (n_pop, 1), dtype),
+        jax.random.uniform(key_c, (n_pop, d), dtype),
+        jax.random.uniform(key_vacc, (n_pop, 1), dtype),
+        jax.random.normal(key_gauss, (_n_gauss(variant, n_pop, n_local), d), dtype),
+    )
+
+
 def _cast(params: EDAParams, dtype) -> EDAParams:
     return EDAParams(*(jnp.asarray(p, dtype) for p in params))
 
@@ -693,29 +753,37 @@ def step(
     """
     lower = jnp.asarray(lower)
     upper = jnp.asarray(upper, lower.dtype)
+    rnd = draw(key, state.x.shape[0], lower.shape[0], lower.dtype, variant, n_local)
+    return _step(state, rnd, fitness, lower, upper, params, n_gen=n_gen, n_intervals=n_intervals,
+                 stall=stall, vaccine=vaccine, variant=variant, n_local=n_local)  # fmt: skip
+
+
+def _step(state, rnd: Draws, fitness, lower, upper, params, *, n_gen, n_intervals, stall, vaccine,
+          variant, n_local):
+    """:func:`step` with the generation's random numbers drawn (:func:`draw`)."""
     params = _cast(params, lower.dtype)
     if variant != "paper":
-        return _step_improved(state, key, fitness, lower, upper, params, n_gen=n_gen,
+        return _step_improved(state, rnd, fitness, lower, upper, params, n_gen=n_gen,
                               n_intervals=n_intervals, stall=stall, vaccine=vaccine,
                               n_local=n_local)  # fmt: skip
     dtype = lower.dtype
     n_pop = state.x.shape[0]
-    key_sample, key_chaos, key_vacc, key_gauss = jax.random.split(key, 4)
     t = (state.gen + 1).astype(dtype)
 
     elite = elite_mask(state.f, params.p_e)
     p = interval_probabilities(state.x, elite, lower, upper, n_intervals)
-    x = sample_intervals(key_sample, p, lower, upper, n_pop)
+    x = _sample_intervals(rnd.sample, p, lower, upper)
 
     p_new = interval_probabilities(x, jnp.ones((n_pop,), dtype), lower, upper, n_intervals)
     low = interval_entropy(p_new) < diversity_threshold(t, n_gen, n_intervals, params.A, params.B)
-    x, _ = chaos_substitution(key_chaos, x, low, lower, upper, params.P_a, params.p_c, params.mu)
-    x = vaccinate(key_vacc, x, vaccine, params.P_i)
+    x, _ = _chaos_substitution(rnd.chosen, rnd.gene, x, low, lower, upper, params.P_a, params.p_c,
+                               params.mu)  # fmt: skip
+    x = _vaccinate(rnd.vacc, x, vaccine, params.P_i)
 
     # Gaussian perturbation of the best so far (eq. 25), evaluated in the same fitness call as
     # the new population (one batched call per generation); accepted only when better
     n_loc = _n_local(variant, n_pop, n_local)
-    xp = gaussian_perturbation(key_gauss, state.best_x, params.sigma, lower, upper, n_loc)
+    xp = _gaussian_perturbation(rnd.gauss, state.best_x, params.sigma, lower, upper)
     f_all = _fitness(fitness, jnp.concatenate([x, xp]))
     f, fp = f_all[:n_pop], f_all[n_pop:]
 
@@ -744,12 +812,11 @@ def step(
 
 
 
-def _step_improved(state, key, fitness, lower, upper, params, *, n_gen, n_intervals, stall,
+def _step_improved(state, rnd, fitness, lower, upper, params, *, n_gen, n_intervals, stall,
                    vaccine, n_local):
     """One generation of ``variant="improved"`` (see the module docstring)."""
     dtype = lower.dtype
     n_pop = state.x.shape[0]
-    key_sample, key_chaos, key_vacc, key_gauss = jax.random.split(key, 4)
     t = (state.gen + 1).astype(dtype)
 
     # global part: the paper's interval model, on the elites' bounding box
@@ -760,18 +827,19 @@ def _step_improved(state, key, fitness, lower, upper, params, *, n_gen, n_interv
     known = jnp.isfinite(state.best_f)
     m_lo, m_hi = jnp.where(known, m_lo, lower), jnp.where(known, m_hi, upper)
     p = jnp.where(known, p, 1.0 / n_intervals)
-    x = sample_intervals(key_sample, p, m_lo, m_hi, n_pop)
+    x = _sample_intervals(rnd.sample, p, m_lo, m_hi)
     p_new = interval_probabilities(x, jnp.ones((n_pop,), dtype), lower, upper, n_intervals)
     low = interval_entropy(p_new) < diversity_threshold(t, n_gen, n_intervals, params.A, params.B)
-    x, _ = chaos_substitution(key_chaos, x, low, lower, upper, params.P_a, params.p_c, params.mu)
-    x = vaccinate(key_vacc, x, vaccine, params.P_i)
+    x, _ = _chaos_substitution(rnd.chosen, rnd.gene, x, low, lower, upper, params.P_a, params.p_c,
+                               params.mu)  # fmt: skip
+    x = _vaccinate(rnd.vacc, x, vaccine, params.P_i)
 
     # local part: the Gaussian model around the best (eq. 25 with an elite shape, success rule)
     n_loc = _n_local("improved", n_pop, n_local)
     n_sur = 1 if n_loc >= 2 else 0
     n_pat = 1 if n_loc >= 3 else 0
-    xp = gaussian_model_sample(key_gauss, state.best_x, state.cov, state.scale, lower, upper,
-                               n_loc - n_sur - n_pat)  # fmt: skip
+    xp = _gaussian_model_sample(rnd.gauss, state.best_x, state.cov, state.scale, lower, upper,
+                                n_loc - n_sur - n_pat)  # fmt: skip
     width = upper - lower
     if n_sur:
         xs = surrogate_step(state.archive_x, state.archive_f, state.best_x,
@@ -926,10 +994,14 @@ def minimize(
     key_init, key_loop = jax.random.split(key)
     state = init(key_init, fitness, lower, upper, params, n_pop=n_pop, vaccine=vaccine)
 
-    def body(s, k):
-        s = step(
+    # the random numbers of every generation in one batched draw (see :func:`draw`)
+    rnd = jax.vmap(partial(draw, n_pop=n_pop, d=lower.shape[0], dtype=lower.dtype, variant=variant,
+                           n_local=n_local))(jax.random.split(key_loop, n_gen))  # fmt: skip
+
+    def body(s, r):
+        s = _step(
             s,
-            k,
+            r,
             fitness,
             lower,
             upper,
@@ -943,7 +1015,7 @@ def minimize(
         )
         return s, (s.best_f, s.x)
 
-    final, (hist_f, hist_x) = jax.lax.scan(body, state, jax.random.split(key_loop, n_gen))
+    final, (hist_f, hist_x) = jax.lax.scan(body, state, rnd)
     history_f = jnp.concatenate([state.best_f[None], hist_f])
     history_x = jnp.concatenate([state.x[None], hist_x])
     return EDAResult(

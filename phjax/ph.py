@@ -573,7 +573,7 @@ def _energy_pieces(roots):
     return ((0.0, mid, ra, ia), (mid, 1.0, rb, ib))
 
 
-def _bracketed_newton(fn, t0, lo, hi, iterations: int):
+def _bracketed_newton(fn, t0, lo, hi, iterations: int, unroll: int = 1):
     """Root of an increasing ``f`` in ``[lo, hi]``: ``fn(t) -> (f, f')``.  Each step narrows the
     bracket by the sign of ``f`` and takes the Newton step when it lands inside the bracket with
     ``f' > 0``, else bisects; ``iterations`` steps (static).  Shared by :func:`param_at_length`,
@@ -588,11 +588,11 @@ def _bracketed_newton(fn, t0, lo, hi, iterations: int):
         ok = (df > 0) & (tn >= lo) & (tn <= hi)
         return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
 
-    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi))
+    t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi), unroll=unroll)
     return t
 
 
-def _refine_max(uv, t0, lo, hi, iterations):
+def _refine_max(uv, t0, lo, hi, iterations, unroll: int = 1):
     """Bracketed Newton for a local maximum of ``|kappa| = 2|n|/s^2`` in [lo, hi], started at t0.
 
     Newton runs on the stationarity quintic ``P = n' s - 2 n s'`` (``sign(n) P`` has the sign of
@@ -618,7 +618,7 @@ def _refine_max(uv, t0, lo, hi, iterations):
         sg = jnp.where(n < 0, 1.0, -1.0)  # -sign(n): -sign(n) P increases through a maximum
         return sg * (dn * s - 2.0 * n * ds), sg * (d2n * s - dn * ds - 2.0 * n * d2s)
 
-    return _bracketed_newton(fn, t0, lo, hi, iterations)
+    return _bracketed_newton(fn, t0, lo, hi, iterations, unroll)
 
 
 def _abs_kappa(n, s, t):
@@ -657,7 +657,7 @@ def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
     return jax.tree.map(lambda o: o.reshape(-1)[:size].reshape(shape), out)
 
 
-def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations: int = 8):
+def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations: int = 8, small: bool = False):
     """max_t |2 n / s^2| on [0, 1]; ``uv`` the power basis of u, v (:func:`_uv_power`), n, s
     ascending coefficient tuples and ``roots`` the w-roots (:func:`_fixed_w_roots`), all with a
     common batch shape.
@@ -671,7 +671,8 @@ def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations
         vanishes there and |kappa| has a near-cusp peak of width ~|Im z| that uniform samples
         miss.
     Samples and candidates sit on a trailing axis (measured 1.6x faster on a CPU than stacking
-    them on a leading axis).
+    them on a leading axis).  ``small`` unrolls the Newton loop (for a few curves, where the loop's
+    fixed cost per iteration exceeds its arithmetic).
     """
     dtype = n[0].dtype
     h = 1.0 / samples
@@ -694,7 +695,8 @@ def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations
         cands.append((jnp.clip(re, 0.0, 1.0), jnp.clip(re - 4.0 * im, 0.0, 1.0), jnp.clip(re + 4.0 * im, 0.0, 1.0)))
     # all candidates refined together along a trailing axis: one loop of `iterations` steps
     t0, lo, hi = (jnp.stack(x, axis=-1) for x in zip(*cands))
-    t = _refine_max(tuple(tuple(x[..., None] for x in p) for p in uv), t0, lo, hi, iterations)
+    t = _refine_max(tuple(tuple(x[..., None] for x in p) for p in uv), t0, lo, hi, iterations,
+                    iterations if small else 1)
     return jnp.maximum(best, jnp.max(_abs_kappa(ex(n), ex(s), t), axis=-1))
 
 
@@ -730,11 +732,13 @@ def _gauss_legendre(panels: int, nodes: int):
     return t, wt
 
 
-def _energy(n, s, roots, panels: int, nodes: int):
+def _energy(n, s, roots, panels: int, nodes: int, small: bool = False):
     """int_0^1 4 n^2 / s^3 dt by Gauss-Legendre in the rational Cauchy variable of each w-root.
 
     The node loop is a ``fori_loop`` over batch-shaped accumulators: XLA then fuses each node into
-    one pass instead of materialising ``batch x nodes`` intermediates (6x faster on CPU).
+    one pass instead of materialising ``batch x nodes`` intermediates (6x faster on CPU).  With
+    ``small`` (a few curves) the nodes sit on a trailing axis instead and are summed at once: no
+    loop, whose fixed cost per node would exceed the arithmetic.
     """
     dtype = n[0].dtype
     u, wu = _gauss_legendre(panels, nodes)
@@ -748,6 +752,13 @@ def _energy(n, s, roots, panels: int, nodes: int):
     for lo, hi, re, im in _energy_pieces(roots):
         x0 = _cauchy_x((lo - re) / im)
         dx = _cauchy_x((hi - re) / im) - x0
+        if small:
+            t, dtdx = _cauchy_t(re[..., None], im[..., None], x0[..., None] + dx[..., None] * u)
+            nv = _horner(tuple(k[..., None] for k in n), t)
+            sv = _horner(tuple(k[..., None] for k in s), t)
+            f = jnp.where(sv > 0, nv * nv / (sv * sv * sv), jnp.inf)
+            total = total + jnp.where(dx != 0, jnp.sum(wu * f * dtdx, axis=-1) * dx, 0.0)
+            continue
 
         def body(k, acc, re=re, im=im, x0=x0, dx=dx):
             t, dtdx = _cauchy_t(re, im, x0 + dx * u[k])
@@ -861,6 +872,22 @@ def metrics(
         return tuple(jnp.where(valid, x, jnp.inf) for x in (kmax, energy, rot))
 
     kmax, energy, rot = _chunked(one, c)
+    return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
+
+
+@jax.jit
+def _metrics_small(c: PHQuintic):
+    """:func:`metrics` (default settings) for a few curves: the same measures with the Newton
+    loop unrolled and the Gauss nodes summed at once (see ``small`` in :func:`_energy`); for
+    exact checks inside a re-plan, where each loop iteration's fixed cost dominates."""
+    samples, peaks, iters, panels, nodes = _settings(c.dtype)
+    uv = _uv_power(c)
+    n, s = _curv_polys_uv(uv)
+    roots = _fixed_w_roots(uv)
+    kmax = _max_abs_curvature(uv, n, s, roots, samples, peaks, iters, small=True)
+    energy = _energy(n, s, roots, panels, nodes, small=True)
+    rot = _rotation(uv, n)
+    kmax, energy, rot = (_inf_if_invalid(c, x) for x in (kmax, energy, rot))
     return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
 
 

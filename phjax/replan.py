@@ -213,6 +213,53 @@ def _end_curvature(c: ph.PHQuintic):
     return jnp.where(c.valid & (s1 > 0), -4.0 * im / jnp.where(s1 > 0, s1 * s1, 1.0), jnp.nan)
 
 
+def _csqrt_parts(x, y):
+    """Principal square root of ``x + i y`` as ``(re, im)`` (same arithmetic as :func:`phjax.ph._csqrt`)."""
+    r = jnp.hypot(x, y)
+    re = jnp.sqrt(jnp.maximum((r + x) * 0.5, 0.0))
+    im = jnp.sqrt(jnp.maximum((r - x) * 0.5, 0.0))
+    return re, jnp.where(y < 0, -im, im)
+
+
+def _start_curvature_fn(start, goal, eps1, extra: int):
+    r"""``k0(eps0) = kappa_b(0)`` of branch ``b`` of :func:`_per_branch` as a plain elementwise function.
+
+    The same Hermite arithmetic as ``_start_curvature(_per_branch(start, goal, eps0, eps1))`` on
+    separate real and imaginary parts: no ``(..., 2)`` pairs, stacks or gathers, so XLA fuses a
+    whole root iteration (or an unrolled chain of them) into one kernel.  ``eps0`` has shape
+    ``batch + (K,) * extra + (4,)`` (the trailing axis the branches); NaN where the curve is
+    invalid (non-finite data, coincident end points, ``eps <= 0``).
+    """
+    ex = lambda a: a[(Ellipsis,) + (None,) * (extra + 1)]  # noqa: E731
+    sx, sy, ts = (ex(start[..., k]) for k in range(3))
+    gx, gy, tf = (ex(goal[..., k]) for k in range(3))
+    e1 = ex(eps1)
+    dtype = e1.dtype
+    s2 = jnp.asarray([b[0] for b in ph.BRANCHES], dtype)
+    s1 = jnp.asarray([b[1] for b in ph.BRANCHES], dtype)
+    cs, sn = jnp.cos(ts), jnp.sin(ts)
+    d1x, d1y = 5.0 * e1 * jnp.cos(tf), 5.0 * e1 * jnp.sin(tf)
+    w2x, w2y = _csqrt_parts(d1x, d1y)
+    w2x, w2y = s2 * w2x, s2 * w2y
+    base_ok = (jnp.isfinite(sx) & jnp.isfinite(sy) & jnp.isfinite(gx) & jnp.isfinite(gy) & jnp.isfinite(ts)
+               & jnp.isfinite(tf) & ((sx != gx) | (sy != gy)) & (e1 > 0) & jnp.isfinite(e1))
+    cx = 120.0 * (gx - sx) - 15.0 * d1x
+    cy = 120.0 * (gy - sy) - 15.0 * d1y
+
+    def k0(eps0):
+        d0x, d0y = 5.0 * eps0 * cs, 5.0 * eps0 * sn
+        w0x, w0y = _csqrt_parts(d0x, d0y)
+        qx, qy = _csqrt_parts(cx - 15.0 * d0x + 10.0 * (w0x * w2x - w0y * w2y),
+                              cy - 15.0 * d0y + 10.0 * (w0x * w2y + w0y * w2x))
+        w1x = -0.75 * (w0x + w2x) + (0.25 * s1) * qx
+        w1y = -0.75 * (w0y + w2y) + (0.25 * s1) * qy
+        s0 = w0x * w0x + w0y * w0y
+        ok = base_ok & (eps0 > 0) & jnp.isfinite(eps0) & (s0 > 0)
+        return jnp.where(ok, 4.0 * (w0x * w1y - w0y * w1x) / jnp.where(ok, s0 * s0, 1.0), jnp.nan)
+
+    return k0
+
+
 def _per_branch(start, goal, eps0, eps1) -> ph.PHQuintic:
     """Branch ``b`` of the quintic with tangent lengths ``(eps0[..., b], eps1)``: batch ``(..., 4)``."""
     ts, tf = start[..., 2], goal[..., 2]
@@ -311,7 +358,7 @@ def _fast_clearance(curves, obstacle, speed, time0, statics):
 
 
 def _exact_measures(c: ph.PHQuintic):
-    m = ph.metrics(c)
+    m = ph._metrics_small(c)
     return m.length, m.max_curvature, m.energy
 
 
@@ -352,8 +399,7 @@ def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps):
     """
     dtype = e1.dtype
     grid = lo[..., None] + (hi - lo)[..., None] * jnp.linspace(0.0, 1.0, ROOT_GRID, dtype=dtype)
-    cg = ph._from_poses(start, goal, grid, e1[..., None])  # (..., G, 4)
-    g = _start_curvature(cg) - kappa_join[..., None, None]
+    g = _start_curvature_fn(start, goal, e1, 1)(grid[..., None]) - kappa_join[..., None, None]  # (..., G, 4)
     ga, gb = g[..., :-1, :], g[..., 1:, :]
     sc = (ga * gb <= 0) & jnp.isfinite(ga) & jnp.isfinite(gb)
     mid = 0.5 * (grid[..., :-1] + grid[..., 1:])
@@ -367,12 +413,14 @@ def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps):
     fa = jnp.where(found, fa, -1.0)
     fb = jnp.where(found, fb, 1.0)
 
+    k0 = _start_curvature_fn(start, goal, e1, 0)
+
     def body(_, st):
         a, b, fa, fb, side = st
         den = fb - fa
         x = jnp.where(den != 0, (a * fb - b * fa) / jnp.where(den != 0, den, 1.0), 0.5 * (a + b))
         x = jnp.clip(x, jnp.minimum(a, b), jnp.maximum(a, b))
-        fx = _start_curvature(_per_branch(start, goal, x, e1)) - kappa_join[..., None]
+        fx = k0(x) - kappa_join[..., None]
         fx = jnp.where(jnp.isfinite(fx), fx, fa)
         left = fa * fx > 0  # root in [x, b]
         a_n, fa_n = jnp.where(left, x, a), jnp.where(left, fx, fa)
@@ -384,7 +432,9 @@ def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps):
         return a_n, b_n, fa_n, fb_n, side_n
 
     side0 = jnp.zeros(a.shape, jnp.int32)
-    a, b, fa, fb, _ = jax.lax.fori_loop(0, steps, body, (a, b, fa, fb, side0))
+    # each step is one elementwise chain: unrolled (by 5 for the long final refinement) XLA fuses
+    # the steps into a few kernels instead of running a loop of small ones
+    a, b, fa, fb, _ = jax.lax.fori_loop(0, steps, body, (a, b, fa, fb, side0), unroll=min(steps, 5))
     x = jnp.where(jnp.abs(fa) <= jnp.abs(fb), a, b)
     return x, found
 
@@ -407,8 +457,7 @@ def _decode_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p:
     steps = ROOT_STEPS_FINAL if exact else ROOT_STEPS_FIT
     root, found = _continuity_root(start, goal, e0g, e1, kappa_join, lo, hi, steps)
     tol = (1e-9 if exact else 1e-4) * kmax
-    cr = _per_branch(start, goal, root, e1)
-    gap_r = jnp.abs(_start_curvature(cr) - kappa_join[..., None])
+    gap_r = jnp.abs(_start_curvature_fn(start, goal, e1, 0)(root) - kappa_join[..., None])
     ok_root = found & (gap_r <= tol)
     eps0 = jnp.where(ok_root, root, e0g[..., None])
     curves = _per_branch(start, goal, eps0, e1)
@@ -596,7 +645,7 @@ def replan_at(
         cl_s = ob.clearance(segs_all, statics[0], statics[1])
         cl_s = jnp.where(segments.valid[:, None], cl_s, jnp.inf)
         cl = jnp.minimum(cl, jnp.min(cl_s))
-    kmax_seg = jnp.where(segments.valid, ph.max_curvature(segments), 0.0)
+    kmax_seg = jnp.where(segments.valid, ph._metrics_small(segments).max_curvature, 0.0)
     feasible = jnp.where(avoid, c1.feasible & c2.feasible, cl >= rs)
     status = jnp.where(
         overlap,

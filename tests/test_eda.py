@@ -372,3 +372,24 @@ def test_improved_determinism_vmap_equals_loop_and_exact_evals():
         assert np.all(np.diff(np.asarray(a.history_f)) <= 0)  # the best never worsens
     r = eda.minimize(lambda x: jnp.zeros(x.shape[:1]), lo, hi, KEY, stall=2, **kw)
     assert int(r.n_gen) == 2 and int(r.n_evals) == 4 + 2 * 9  # stall stop counts exactly
+
+
+@pytest.mark.parametrize("variant", ["paper", "improved"])
+def test_predrawn_random_numbers_equal_stepwise_draws(variant):
+    """minimize draws every generation's random numbers before its loop (eda.draw, vmapped over
+    the generation keys); the run equals init + a scan of step(state, key), which draws inside
+    each generation, bit for bit."""
+    lo, hi = jnp.zeros(3), jnp.ones(3)
+    key = jax.random.key(11)
+
+    @jax.jit
+    def stepwise(key):
+        k_init, k_loop = jax.random.split(key)
+        s = eda.init(k_init, sphere, lo, hi, n_pop=8)
+        body = lambda s, k: (eda.step(s, k, sphere, lo, hi, n_gen=6, variant=variant), None)  # noqa: E731
+        return jax.lax.scan(body, s, jax.random.split(k_loop, 6))[0]
+
+    s = stepwise(key)
+    r = jax.jit(lambda k: eda.minimize(sphere, lo, hi, k, n_pop=8, n_gen=6, variant=variant))(key)
+    assert np.array_equal(np.asarray(s.best_x), np.asarray(r.x))
+    assert np.array_equal(np.asarray(s.x), np.asarray(r.history_x[-1]))

@@ -425,3 +425,16 @@ def test_large_batches_are_chunked_without_changing_results():
         want = np.concatenate([np.asarray(p[k]) for p in parts])
         np.testing.assert_allclose(got, want, rtol=1e-7)
         np.testing.assert_allclose(got[moderate], want[moderate], rtol=1e-12)
+
+
+def test_small_batch_metrics_match_metrics():
+    """ph._metrics_small (unrolled Newton, Gauss nodes summed at once; used by the re-plan's exact
+    checks) gives the measures of ph.metrics: same length and rotation, max |kappa| and energy
+    to rounding of the changed summation order."""
+    c = P.hermite(*random_hermite(11, 400))
+    a, b = P.metrics(c), P.ph._metrics_small(c)
+    for name, rtol in (("length", 0.0), ("rotation_index", 0.0), ("max_curvature", 1e-10), ("energy", 1e-8)):
+        x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
+        assert np.array_equal(np.isfinite(x), np.isfinite(y)), name
+        ok = np.isfinite(x)
+        np.testing.assert_allclose(y[ok], x[ok], rtol=rtol, atol=0, err_msg=name)

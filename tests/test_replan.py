@@ -156,3 +156,22 @@ def test_fast_measures_close_to_exact():
     cl = rp._fast_clearance(c, o, 50.0, 0.0, None)
     ref = ob.closest_approach(c, o, 50.0, 0.0).clearance
     np.testing.assert_allclose(np.asarray(cl)[fine], np.asarray(ref)[fine], atol=1e-6)
+
+
+def test_start_curvature_fn_equals_curves():
+    """The elementwise kappa(0) of the continuity root equals kappa(0) of the curves it stands for
+    (grid and per-branch layouts), NaN exactly where a curve is invalid."""
+    rng = np.random.default_rng(3)
+    start = jnp.asarray(np.c_[rng.normal(size=(40, 2)) * 100, rng.uniform(-np.pi, np.pi, 40)])
+    goal = jnp.asarray(np.c_[rng.normal(size=(40, 2)) * 300, rng.uniform(-np.pi, np.pi, 40)])
+    e1 = jnp.asarray(rng.uniform(10, 200, 40)).at[0].set(-1.0)  # one invalid eps1
+    e0 = jnp.asarray(rng.uniform(10, 200, (40, 4))).at[1, 2].set(0.0)  # one invalid eps0
+    ref = np.asarray(rp._start_curvature(rp._per_branch(start, goal, e0, e1)))
+    got = np.asarray(rp._start_curvature_fn(start, goal, e1, 0)(e0))
+    assert np.array_equal(np.isnan(ref), np.isnan(got)) and np.isnan(got[0]).all() and np.isnan(got[1, 2])
+    ok = ~np.isnan(ref)
+    np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12, atol=0)
+    grid = jnp.linspace(10.0, 200.0, 7)
+    cg = rp._start_curvature(ph._from_poses(start[:, None], goal[:, None], grid, e1[:, None]))
+    gg = rp._start_curvature_fn(start, goal, e1, 1)(grid[:, None])
+    np.testing.assert_allclose(np.asarray(gg)[2:], np.asarray(cg)[2:], rtol=1e-12, atol=0)
