@@ -251,8 +251,13 @@ def chaotic_sequence(key, shape, length: int, mu, dtype=None):
       ``(length,) + shape`` array.
     """
     dtype = dtype or jnp.result_type(float)
-    r0 = jax.random.uniform(key, shape, dtype, minval=1e-3, maxval=1.0 - 1e-3)
-    mu = jnp.asarray(mu, dtype)
+    return _chaotic_sequence(jax.random.uniform(key, shape, dtype), length, mu)
+
+
+def _chaotic_sequence(u, length: int, mu):
+    """:func:`chaotic_sequence` from its uniforms ``u`` in ``[0, 1)``: ``r_0 = 1e-3 + (1 - 2e-3) u``."""
+    r0 = 1e-3 + (1.0 - 2e-3) * u
+    mu = jnp.asarray(mu, u.dtype)
 
     def body(r, _):
         r = logistic_map(r, mu)
@@ -656,22 +661,32 @@ def _n_gauss(variant, n_pop, n_local):
     return (n_g + 1) // 2
 
 
-def draw(key, n_pop: int, d: int, dtype, variant: str = "paper", n_local: int | None = None) -> Draws:
-    """All random numbers of one generation from its ``key``, exactly as :func:`step` draws them.
+def _normal_from_uniform(u):
+    """Standard normals from uniforms in ``[0, 1)`` by the inverse CDF (as ``jax.random.normal``)."""
+    lo = jnp.nextafter(jnp.asarray(-1.0, u.dtype), jnp.asarray(0.0, u.dtype))
+    return jnp.sqrt(jnp.asarray(2.0, u.dtype)) * jax.scipy.special.erfinv(jnp.maximum(2.0 * u - 1.0, lo))
 
-    :func:`minimize` draws the numbers of every generation in one batched call before its loop
-    (``vmap`` over the generation keys): on a CPU each draw is a small loop of its own (the
-    threefry rounds), and drawing per generation inside the loop cost more than the fitness
-    evaluations of a single plan.  The numbers are the same either way, bit for bit.
+
+def draw(key, n_pop: int, d: int, dtype, variant: str = "paper", n_local: int | None = None) -> Draws:
+    """All random numbers of one generation from its ``key``, in ONE draw (:func:`step` uses it).
+
+    One ``jax.random.uniform`` call, cut into the fields of :class:`Draws` (the Gaussian ones by
+    the inverse normal CDF), and :func:`minimize` draws every generation's numbers in one batched
+    call before its loop (``vmap`` over the generation keys).  On a CPU each separate draw is a
+    small loop of its own (the threefry rounds, ~90 XLA kernel launches): the seven separate
+    draws per generation of the first version cost more than the fitness evaluations of a
+    single plan.
     """
-    key_sample, key_chaos, key_vacc, key_gauss = jax.random.split(key, 4)
-    key_a, key_c = jax.random.split(key_chaos)
+    n_g = _n_gauss(variant, n_pop, n_local)
+    sizes = (2 * n_pop * d, n_pop, n_pop * d, n_pop, n_g * d)
+    u = jax.random.uniform(key, (sum(sizes),), dtype)
+    parts = jnp.split(u, np.cumsum(sizes)[:-1])
     return Draws(
-        jax.random.uniform(key_sample, (2, n_pop, d), dtype),
-        jax.random.uniform(key_a, (n_pop, 1), dtype),
-        jax.random.uniform(key_c, (n_pop, d), dtype),
-        jax.random.uniform(key_vacc, (n_pop, 1), dtype),
-        jax.random.normal(key_gauss, (_n_gauss(variant, n_pop, n_local), d), dtype),
+        parts[0].reshape(2, n_pop, d),
+        parts[1].reshape(n_pop, 1),
+        parts[2].reshape(n_pop, d),
+        parts[3].reshape(n_pop, 1),
+        _normal_from_uniform(parts[4]).reshape(n_g, d),
     )
 
 
@@ -693,18 +708,18 @@ def init(
 
     Also the ``"improved"`` fields: identity shape, step size ``sigma``, the archive (the
     population sorted, ``inf``-padded to :func:`archive_size`), a zero path.  Pure and
-    traceable; ``key`` is consumed here.
+    traceable; ``key`` is consumed here, by one draw (the chaotic seeds and the vaccination).
     """
     lower = jnp.asarray(lower)
     upper = jnp.asarray(upper, lower.dtype)
     params = _cast(params, lower.dtype)
-    key_chaos, key_vacc = jax.random.split(key)
-    x = chaotic_init(key_chaos, lower, upper, n_pop, params.mu)
-    x = vaccinate(key_vacc, x, vaccine, params.p_u)
+    d = lower.shape[0]
+    u = jax.random.uniform(key, (d + n_pop,), lower.dtype)
+    x = lower + (upper - lower) * _chaotic_sequence(u[:d], n_pop, params.mu)
+    x = _vaccinate(u[d:, None], x, vaccine, params.p_u)
     f = _fitness(fitness, x)
     i = jnp.argmin(f)
     zero = jnp.zeros((), jnp.int32)
-    d = lower.shape[0]
     k = archive_size(d, n_pop)
     order = jnp.argsort(f, stable=True)
     pad = k - n_pop
@@ -958,10 +973,11 @@ def minimize(
 ) -> EDAResult:
     """Minimise ``fitness`` over the box ``[lower, upper]`` with the improved EDA (Sec. 2.3).
 
-    The whole run is :func:`init` followed by one ``lax.scan`` of :func:`step` over ``n_gen``
-    keys split from ``key``; it is traceable, so ``jit(minimize)`` is one compiled call and
-    ``vmap`` over problems, keys or ``params`` works.  The same key gives the same result bit
-    for bit.  See the module docstring for the operators and the choices made.
+    The whole run is :func:`init` (key ``split(key, n_gen + 1)[0]``) followed by one
+    ``lax.scan`` of :func:`step` over the other ``n_gen`` keys; it is traceable, so
+    ``jit(minimize)`` is one compiled call and ``vmap`` over problems, keys or ``params``
+    works.  The same key gives the same result bit for bit.  See the module docstring for the
+    operators and the choices made.
 
     Args:
       fitness: pure JAX callable ``(n_pop, D) -> (n_pop,)``; ``+inf`` = infeasible (NaN is
@@ -991,12 +1007,12 @@ def minimize(
     lower = V.as_float_array("lower", lower)
     upper = V.as_float_array("upper", upper, lower.dtype)
     _check(lower, upper, params, n_pop, n_gen, n_intervals, stall, variant, n_local)
-    key_init, key_loop = jax.random.split(key)
-    state = init(key_init, fitness, lower, upper, params, n_pop=n_pop, vaccine=vaccine)
+    keys = jax.random.split(key, n_gen + 1)  # initialisation, then one key per generation
+    state = init(keys[0], fitness, lower, upper, params, n_pop=n_pop, vaccine=vaccine)
 
     # the random numbers of every generation in one batched draw (see :func:`draw`)
     rnd = jax.vmap(partial(draw, n_pop=n_pop, d=lower.shape[0], dtype=lower.dtype, variant=variant,
-                           n_local=n_local))(jax.random.split(key_loop, n_gen))  # fmt: skip
+                           n_local=n_local))(keys[1:])  # fmt: skip
 
     def body(s, r):
         s = _step(

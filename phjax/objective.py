@@ -81,7 +81,7 @@ class _Eval(NamedTuple):
     curves: ph.PHQuintic  # (..., 4)
 
 
-def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None) -> _Eval:
+def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None, small: bool = False) -> _Eval:
     """Objective and feasibility of all four branches (unchecked, traceable).
 
     Args:
@@ -89,6 +89,8 @@ def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None)
       eps: ``(..., 2)`` tangent lengths ``(eps0, eps1)``.
       params: :class:`ObjectiveParams` (leaves broadcast against the batch).
       constraint: optional ``curves -> bool (..., 4)`` mask, ANDed with the curvature bound.
+      small: evaluate with :func:`phjax.ph._metrics_small` (same measures, unrolled loops: faster
+        for a few curves per call, see :data:`phjax.ph.SMALL_BATCH`).
 
     Returns:
       ``_Eval(J, raw, feasible, metrics, curves)``, each with batch shape ``(..., 4)``.
@@ -97,7 +99,7 @@ def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None)
     start = jnp.asarray(start, eps.dtype)
     goal = jnp.asarray(goal, eps.dtype)
     curves = ph._from_poses(start, goal, eps[..., 0], eps[..., 1])
-    m = ph.metrics(curves)
+    m = ph._metrics_small(curves) if small else ph.metrics(curves)
     lam1 = jnp.asarray(params.lam1, eps.dtype)[..., None]
     lam2 = jnp.asarray(params.lam2, eps.dtype)[..., None]
     kmax = jnp.asarray(params.kappa_max, eps.dtype)[..., None]
@@ -111,7 +113,8 @@ def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None)
     return _Eval(J, raw, feas, m, curves)
 
 
-def candidate_fitness(start, goal, eps, params: ObjectiveParams = _DEFAULT_PARAMS, constraint=None):
+def candidate_fitness(start, goal, eps, params: ObjectiveParams = _DEFAULT_PARAMS, constraint=None,
+                      small: bool = False):
     r"""Fitness of candidates ``eps``: the best feasible branch's ``J = lam1 s + lam2 E`` (eq. 19).
 
     Traceable (jit/vmap) and batch-agnostic: one call evaluates a population ``(n_pop, 2)``
@@ -125,6 +128,7 @@ def candidate_fitness(start, goal, eps, params: ObjectiveParams = _DEFAULT_PARAM
       eps: ``(..., 2)`` tangent lengths (control-polygon legs).
       params: :class:`ObjectiveParams`.
       constraint: optional callable ``curves (..., 4) -> bool (..., 4)`` (e.g. obstacle clearance).
+      small: see :func:`branch_objective`.
 
     Returns:
       ``(J, feasible, branch, metrics)``: ``J`` ``(...)`` float, ``feasible`` ``(...)`` bool,
@@ -134,7 +138,7 @@ def candidate_fitness(start, goal, eps, params: ObjectiveParams = _DEFAULT_PARAM
     Example:
       >>> J, ok, b, m = candidate_fitness([0., 0., 0.5236], [200., 500., 3.927], [97.3, 98.2])
     """
-    return best_branch(branch_objective(start, goal, eps, params, constraint))[:4]
+    return best_branch(branch_objective(start, goal, eps, params, constraint, small))[:4]
 
 
 def best_branch(ev):
@@ -168,11 +172,11 @@ def eps_bounds(start, goal, low: float = EPS_LOW, high: float = EPS_HIGH):
     return lower, upper
 
 
-def fitness_function(start, goal, params: ObjectiveParams, constraint=None) -> Callable:
+def fitness_function(start, goal, params: ObjectiveParams, constraint=None, small: bool = False) -> Callable:
     """``eps (n_pop, 2) -> J (n_pop,)`` for one problem (what :func:`phjax.eda.minimize` takes)."""
 
     def fitness(eps):
-        return candidate_fitness(start, goal, eps, params, constraint)[0]
+        return candidate_fitness(start, goal, eps, params, constraint, small)[0]
 
     return fitness
 

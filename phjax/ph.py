@@ -76,6 +76,11 @@ _SETTINGS = {
 #: per-curve work stays in cache while each op is still big enough to use every core (measured on
 #: 2 cores at 10^5 problems x 4: 32768 -> 4.4-4.6 M/s, 2048 -> 3.4, unchunked 3.7) and memory stays bounded.
 CHUNK = 32768
+#: Callers that evaluate at most this many curves per call (a single plan's population, a
+#: re-plan's exact checks) use :func:`_metrics_small`: unrolled loops, whose per-iteration fixed
+#: cost on a CPU exceeds the arithmetic at such sizes.  Larger (and vmapped) batches keep
+#: :func:`metrics`.
+SMALL_BATCH = 4096
 
 
 class PHQuintic(NamedTuple):

@@ -72,19 +72,22 @@ def plan_one(
     vaccine: bool = True,
     constraint=None,
     bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH),
+    small: bool = False,
 ) -> PlanResult:
     """Plan one problem (``start``, ``goal`` of shape ``(3,)``); unchecked and traceable.
 
-    :func:`plan` validates its input and vmaps this over the batch.
+    :func:`plan` validates its input and vmaps this over the batch.  ``small`` evaluates the
+    curves with unrolled loops (:func:`phjax.objective.branch_objective`); :func:`plan` sets it
+    when the whole batch is a few problems.
     """
     lower, upper = obj.eps_bounds(start, goal, *bounds)
-    fitness = obj.fitness_function(start, goal, objective, constraint)
+    fitness = obj.fitness_function(start, goal, objective, constraint, small)
     vac = obj.boundary_vaccine(start, goal, objective, lower, upper) if vaccine else None
     res = eda.minimize(
         fitness, lower, upper, key, params, n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals,
         stall=stall, vaccine=vac, variant=variant, n_local=n_local,
     )  # fmt: skip
-    ev = obj.branch_objective(start, goal, res.x, objective, constraint)
+    ev = obj.branch_objective(start, goal, res.x, objective, constraint, small)
     J, feasible, branch, m, curve = obj.best_branch(ev)
     feasible = feasible & res.feasible & (m.max_curvature <= objective.kappa_max)
     return PlanResult(
@@ -111,8 +114,11 @@ def _plan_batch(start, goal, kappa_max, lam1, lam2, key, params, *, batch, split
     objective = obj.ObjectiveParams(flat(lam1, ()), flat(lam2, ()), flat(kappa_max, ()))
     params = eda.EDAParams(*(jnp.asarray(p, dtype) for p in params))
 
+    # a few problems: unrolled curve measures (same values; the loops' fixed cost dominates there)
+    small = size * 2 * kw["n_pop"] * 4 <= ph.SMALL_BATCH
+
     def one(s, g, k, o):
-        return plan_one(s, g, k, o, params, **kw)
+        return plan_one(s, g, k, o, params, small=small, **kw)
 
     out = jax.vmap(one)(flat(start, (3,)), flat(goal, (3,)), keys, objective)
     return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)

@@ -224,14 +224,14 @@ def test_bad_parameters_name_the_field(kwargs, field):
 
 
 def test_paper_variant_regression_values():
-    # recorded with the faithful operators after sample_intervals became the printed cumulative rule
-    # (one random number per gene); the improved redesign left these values unchanged
+    # recorded when eda.draw became one uniform draw per generation (session 3; the random stream
+    # changed, the operators did not): a change of any operator's arithmetic shows here
     f = lambda x: jnp.sum((x - 0.3) ** 2, axis=-1) + jnp.where(x[:, 0] + x[:, 1] < 0.5, jnp.inf, 0.0)  # noqa: E731, E501
     r = eda.minimize(f, jnp.zeros(2), jnp.ones(2), jax.random.key(3), n_pop=10, n_gen=10)
-    np.testing.assert_allclose(float(r.f), 0.00021942611234403462, rtol=1e-12)
-    np.testing.assert_allclose(np.asarray(r.x), [0.3142970589225369, 0.2961244073344142],
+    np.testing.assert_allclose(float(r.f), 1.2061080085507653e-05, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(r.x), [0.30103516704981975, 0.30331504287520916],
                                rtol=1e-12)  # fmt: skip
-    np.testing.assert_allclose(float(np.sum(np.asarray(r.history_x))), float.fromhex("0x1.8fb9268234ed0p+6"),
+    np.testing.assert_allclose(float(np.sum(np.asarray(r.history_x))), float.fromhex("0x1.be3ece94c8995p+6"),
                                rtol=1e-12)  # fmt: skip
 
 
@@ -336,13 +336,15 @@ def _half_plane(x):
 
 def test_improved_beats_paper_on_a_constrained_optimum():
     lo, hi = jnp.zeros(2), jnp.ones(2)
-    keys = jax.random.split(KEY, 32)  # medians over 32 keys (4 were too few to be stable)
+    # medians over 128 keys: over 32 keys the improved median ranged 0.07-0.20 between key sets
+    # (256 keys: improved 0.116, paper 0.256)
+    keys = jax.random.split(KEY, 128)
     imp = jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, n_pop=4, n_gen=8, n_local=8,
                                           variant="improved").f)(keys)  # fmt: skip
     pap = jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, n_pop=10, n_gen=8).f)(keys)
     gap_imp, gap_pap = np.asarray(imp) / 0.02 - 1, np.asarray(pap) / 0.02 - 1  # both 100 evals
     assert np.all(np.isfinite(gap_imp)) and np.all(gap_imp >= -1e-12)
-    assert np.median(gap_imp) < 0.1 and np.median(gap_imp) < 0.75 * np.median(gap_pap)
+    assert np.median(gap_imp) < 0.15 and np.median(gap_imp) < 0.6 * np.median(gap_pap)
 
 
 def test_improved_scale_widens_while_nothing_is_feasible():
@@ -384,12 +386,31 @@ def test_predrawn_random_numbers_equal_stepwise_draws(variant):
 
     @jax.jit
     def stepwise(key):
-        k_init, k_loop = jax.random.split(key)
-        s = eda.init(k_init, sphere, lo, hi, n_pop=8)
+        keys = jax.random.split(key, 7)
+        s = eda.init(keys[0], sphere, lo, hi, n_pop=8)
         body = lambda s, k: (eda.step(s, k, sphere, lo, hi, n_gen=6, variant=variant), None)  # noqa: E731
-        return jax.lax.scan(body, s, jax.random.split(k_loop, 6))[0]
+        return jax.lax.scan(body, s, keys[1:])[0]
 
     s = stepwise(key)
     r = jax.jit(lambda k: eda.minimize(sphere, lo, hi, k, n_pop=8, n_gen=6, variant=variant))(key)
     assert np.array_equal(np.asarray(s.best_x), np.asarray(r.x))
     assert np.array_equal(np.asarray(s.x), np.asarray(r.history_x[-1]))
+
+
+def test_draw_fields_have_their_distributions():
+    """eda.draw cuts one uniform draw into the generation's numbers: the uniform fields lie in
+    [0, 1) with mean 1/2 and variance 1/12, the Gaussian field (inverse normal CDF) is N(0, 1)
+    (moments and a Kolmogorov-Smirnov test), and different keys give different numbers."""
+    from scipy import stats
+
+    keys = jax.random.split(jax.random.key(5), 400)
+    r = jax.vmap(lambda k: eda.draw(k, 10, 2, jnp.float64, "improved"))(keys)
+    for u in (r.sample, r.chosen, r.gene, r.vacc):
+        u = np.asarray(u).ravel()
+        assert u.min() >= 0.0 and u.max() < 1.0
+        assert abs(u.mean() - 0.5) < 0.01 and abs(u.var() - 1 / 12) < 0.005
+    z = np.asarray(r.gauss).ravel()
+    assert z.size == 400 * 2 * 2 and np.all(np.isfinite(z))  # improved, n_pop 10: 2 pairs of D = 2
+    assert abs(z.mean()) < 0.06 and abs(z.std() - 1.0) < 0.05
+    assert stats.kstest(z, "norm").pvalue > 1e-3
+    assert not np.array_equal(np.asarray(r.sample[0]), np.asarray(r.sample[1]))
