@@ -970,6 +970,7 @@ def minimize(
     vaccine: Callable | None = None,
     variant: str = "paper",
     n_local: int | None = None,
+    predraw: bool = True,
 ) -> EDAResult:
     """Minimise ``fitness`` over the box ``[lower, upper]`` with the improved EDA (Sec. 2.3).
 
@@ -993,6 +994,10 @@ def minimize(
         ``"paper"`` (default 1); for ``"improved"`` (default ``max(1, n_pop // 2)``) the
         Gaussian-model samples, the surrogate step (``n_local >= 2``) and the pattern move
         (``n_local >= 3``).
+      predraw: draw every generation's random numbers before the loop (one batched draw; best
+        for a few problems, where each draw's fixed cost counts) or inside each generation (best
+        for large ``vmap`` batches, where the up-front array is large).  The same numbers either
+        way, so the same result bit for bit (tested).
 
     Returns:
       :class:`EDAResult`.
@@ -1011,13 +1016,13 @@ def minimize(
     state = init(keys[0], fitness, lower, upper, params, n_pop=n_pop, vaccine=vaccine)
 
     # the random numbers of every generation in one batched draw (see :func:`draw`)
-    rnd = jax.vmap(partial(draw, n_pop=n_pop, d=lower.shape[0], dtype=lower.dtype, variant=variant,
-                           n_local=n_local))(keys[1:])  # fmt: skip
+    drawer = partial(draw, n_pop=n_pop, d=lower.shape[0], dtype=lower.dtype, variant=variant, n_local=n_local)
+    rnd = jax.vmap(drawer)(keys[1:]) if predraw else keys[1:]
 
     def body(s, r):
         s = _step(
             s,
-            r,
+            r if predraw else drawer(r),
             fitness,
             lower,
             upper,

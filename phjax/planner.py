@@ -85,7 +85,7 @@ def plan_one(
     vac = obj.boundary_vaccine(start, goal, objective, lower, upper) if vaccine else None
     res = eda.minimize(
         fitness, lower, upper, key, params, n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals,
-        stall=stall, vaccine=vac, variant=variant, n_local=n_local,
+        stall=stall, vaccine=vac, variant=variant, n_local=n_local, predraw=small,
     )  # fmt: skip
     ev = obj.branch_objective(start, goal, res.x, objective, constraint, small)
     J, feasible, branch, m, curve = obj.best_branch(ev)

@@ -392,9 +392,11 @@ def test_predrawn_random_numbers_equal_stepwise_draws(variant):
         return jax.lax.scan(body, s, keys[1:])[0]
 
     s = stepwise(key)
-    r = jax.jit(lambda k: eda.minimize(sphere, lo, hi, k, n_pop=8, n_gen=6, variant=variant))(key)
-    assert np.array_equal(np.asarray(s.best_x), np.asarray(r.x))
-    assert np.array_equal(np.asarray(s.x), np.asarray(r.history_x[-1]))
+    for predraw in (True, False):
+        r = jax.jit(lambda k, p=predraw: eda.minimize(sphere, lo, hi, k, n_pop=8, n_gen=6, variant=variant,
+                                                     predraw=p))(key)  # fmt: skip
+        assert np.array_equal(np.asarray(s.best_x), np.asarray(r.x))
+        assert np.array_equal(np.asarray(s.x), np.asarray(r.history_x[-1]))
 
 
 def test_draw_fields_have_their_distributions():
