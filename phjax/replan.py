@@ -386,7 +386,7 @@ class _Seg(NamedTuple):
     length: jax.Array
 
 
-def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps):
+def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps, stop=None):
     r"""Solve ``kappa_b(0)(eps0; eps1) = kappa_join`` for ``eps0`` in ``[lo, hi]``, per branch ``b``.
 
     ``kappa(0) = 4 Im(conj(w0) w1)/|w0|^4`` with ``|w0|^2 = 5 eps0`` and ``w1`` from the Hermite
@@ -394,6 +394,9 @@ def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps):
     brackets the sign changes; the bracket nearest the gene ``e0_gene`` is taken (so the EDA can
     select among several roots) and refined by ``steps`` Illinois (regula falsi) steps.  A root
     is accepted where the residual is below ``1e-9 kappa_max``-scale (checked by the caller).
+    With ``stop`` (a residual tolerance) the iteration ends as soon as the newest point of every
+    bracketed branch has ``|residual| <= stop`` (at most ``steps`` steps), and that point is
+    returned: the final check's 30 steps typically need 6-10.
 
     Returns ``(eps0 (..., 4), found (..., 4))``.
     """
@@ -432,11 +435,27 @@ def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps):
         return a_n, b_n, fa_n, fb_n, side_n
 
     side0 = jnp.zeros(a.shape, jnp.int32)
-    # each step is one elementwise chain: unrolled (by 5 for the long final refinement) XLA fuses
-    # the steps into a few kernels instead of running a loop of small ones
-    a, b, fa, fb, _ = jax.lax.fori_loop(0, steps, body, (a, b, fa, fb, side0), unroll=min(steps, 5))
-    x = jnp.where(jnp.abs(fa) <= jnp.abs(fb), a, b)
-    return x, found
+    if stop is None:
+        # each step is one elementwise chain: unrolled, XLA fuses the steps into a few kernels
+        a, b, fa, fb, _ = jax.lax.fori_loop(0, steps, body, (a, b, fa, fb, side0), unroll=min(steps, 5))
+        return jnp.where(jnp.abs(fa) <= jnp.abs(fb), a, b), found
+
+    def step2(st):
+        # two steps per loop iteration; the newest point and its true residual are tracked (the
+        # Illinois halving makes a stale end's stored value smaller than its residual)
+        i, a, b, fa, fb, side, _, _ = st
+        for _ in range(2):
+            a, b, fa, fb, side_n = body(0, (a, b, fa, fb, side))
+            xl = jnp.where(side_n == 1, a, b)  # the point just evaluated
+            rl = jnp.where(found, jnp.abs(jnp.where(side_n == 1, fa, fb)), 0.0)
+            side = side_n
+        return i + 2, a, b, fa, fb, side, xl, rl
+
+    big = jnp.full(a.shape, jnp.inf, dtype)
+    st = (jnp.zeros((), jnp.int32), a, b, fa, fb, side0, a, big)
+    _, a, b, fa, fb, _, xl, rl = jax.lax.while_loop(
+        lambda st: (st[0] < steps) & jnp.any(st[7] > stop), step2, st)
+    return jnp.where(rl <= stop, xl, jnp.where(jnp.abs(fa) <= jnp.abs(fb), a, b)), found
 
 
 def _decode_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: ReplanParams, exact: bool):
@@ -455,8 +474,8 @@ def _decode_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p:
     lo = jnp.broadcast_to(lower[0], e1.shape)
     hi = jnp.broadcast_to(upper[0], e1.shape)
     steps = ROOT_STEPS_FINAL if exact else ROOT_STEPS_FIT
-    root, found = _continuity_root(start, goal, e0g, e1, kappa_join, lo, hi, steps)
     tol = (1e-9 if exact else 1e-4) * kmax
+    root, found = _continuity_root(start, goal, e0g, e1, kappa_join, lo, hi, steps, 1e-3 * tol if exact else None)
     gap_r = jnp.abs(_start_curvature_fn(start, goal, e1, 0)(root) - kappa_join[..., None])
     ok_root = found & (gap_r <= tol)
     eps0 = jnp.where(ok_root, root, e0g[..., None])

@@ -139,6 +139,13 @@ def test_continuity_root_matches_curvature():
     assert gap.max() <= 1e-9 * 0.02
     np.testing.assert_allclose(rp._start_curvature(c)[ok], k0[ok], rtol=1e-10)
     np.testing.assert_allclose(rp._end_curvature(c)[ok], ph.curvature(c, 1.0)[ok], rtol=1e-10)
+    # the final check's early exit (stop = 1e-3 of the acceptance tolerance) finds the same roots
+    root2, found2 = rp._continuity_root(start, goal, jnp.full(3, 50.0), e1, kj, lo, hi, rp.ROOT_STEPS_FINAL,
+                                        1e-12 * 0.02)  # fmt: skip
+    assert np.array_equal(np.asarray(found2), ok)
+    gap2 = np.abs(np.asarray(ph.curvature(rp._per_branch(start, goal, root2, e1), 0.0)) - np.asarray(kj)[:, None])
+    assert gap2[ok].max() <= 1e-12 * 0.02 * 1.01
+    np.testing.assert_allclose(np.asarray(root2)[ok], np.asarray(root)[ok], rtol=1e-9)
 
 
 def test_fast_measures_close_to_exact():
