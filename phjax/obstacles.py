@@ -160,8 +160,9 @@ def _bezier(q, t):
     return jnp.einsum("...kj,...jd->...kd", basis, q)
 
 
-def _min_norm(q, samples: int, minima: int = 3, iterations: int = 12):
+def _min_norm(q, samples: int, minima: int = 3, iterations: int = 12, small: bool = False):
     """min over t in [0, 1] of |q(t)| for a planar quintic given by Bezier points q (..., 6, 2).
+    ``small`` unrolls the Newton loop (a few curves: each iteration's fixed cost exceeds its work).
 
     Returns (distance, t).
     """
@@ -191,7 +192,7 @@ def _min_norm(q, samples: int, minima: int = 3, iterations: int = 12):
         qv, q1, q2 = poly(a, t, 6), poly(da, t, 5), poly(d2a, t, 4)
         return jnp.sum(qv * q1, axis=-1), jnp.sum(q1 * q1 + qv * q2, axis=-1)  # D'/2, D''/2
 
-    t = ph._bracketed_newton(fn, t, lo, hi, iterations)
+    t = ph._bracketed_newton(fn, t, lo, hi, iterations, iterations if small else 1)
     cand_t = jnp.concatenate([t, tk[..., :1], tk[..., -1:]], axis=-1)
     cand_d = jnp.sum(_bezier(q, cand_t) ** 2, axis=-1)
     cand_d = jnp.where(jnp.isnan(cand_d), jnp.inf, cand_d)
@@ -241,6 +242,12 @@ def closest_approach(
     Returns:
       :class:`Approach` with the broadcast batch shape.
     """
+    return _closest_approach(curves, obs, speed, time0, samples)
+
+
+def _closest_approach(curves, obs, speed=1.0, time0=0.0, samples: int = DEFAULT_CLEARANCE_SAMPLES,
+                      small: bool = False) -> Approach:
+    """:func:`closest_approach`, unjitted; ``small`` unrolls the Newton loop (re-plan checks)."""
     dtype = curves.dtype
     shape = jnp.broadcast_shapes(
         curves.batch_shape, obs.center.shape[:-1], obs.radius.shape, obs.velocity.shape[:-1],
@@ -253,7 +260,7 @@ def closest_approach(
     speed = jnp.broadcast_to(jnp.asarray(speed, dtype), shape)
     time0 = jnp.broadcast_to(jnp.asarray(time0, dtype), shape)
     q = _offset_control_points(c, center, velocity, speed, time0)
-    dist, t = _min_norm(q, samples)
+    dist, t = _min_norm(q, samples, small=small)
     time = time0 + _s_at(c, t) / speed
     bad = ~c.valid
     return Approach(

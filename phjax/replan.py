@@ -193,6 +193,9 @@ def _end_curvatures(curves: ph.PHQuintic):
 FIT_SAMPLES = 32
 #: Gauss-Legendre nodes per piece of the bending-energy quadrature inside the fitness.
 FIT_ENERGY_NODES = 8
+#: Largest sampled local maxima of |kappa| and (unrolled) Newton steps refining them in the fitness.
+FIT_PEAKS = 2
+FIT_NEWTON = 3
 #: Grid points bracketing the roots of the curvature-continuity equation; refinement steps.
 ROOT_GRID = 12
 ROOT_STEPS_FIT = 4
@@ -221,14 +224,15 @@ def _csqrt_parts(x, y):
     return re, jnp.where(y < 0, -im, im)
 
 
-def _start_curvature_fn(start, goal, eps1, extra: int):
-    r"""``k0(eps0) = kappa_b(0)`` of branch ``b`` of :func:`_per_branch` as a plain elementwise function.
+def _branch_w(start, goal, eps1, extra: int):
+    r"""``eps0 -> (w0x, w0y, w1x, w1y, w2x, w2y, ok)``: the Hermite coefficients of branch ``b`` of
+    :func:`_per_branch` on separate real and imaginary parts, as a plain elementwise function.
 
-    The same Hermite arithmetic as ``_start_curvature(_per_branch(start, goal, eps0, eps1))`` on
-    separate real and imaginary parts: no ``(..., 2)`` pairs, stacks or gathers, so XLA fuses a
-    whole root iteration (or an unrolled chain of them) into one kernel.  ``eps0`` has shape
-    ``batch + (K,) * extra + (4,)`` (the trailing axis the branches); NaN where the curve is
-    invalid (non-finite data, coincident end points, ``eps <= 0``).
+    The same arithmetic as :func:`phjax.ph._hermite_branchwise`, with no ``(..., 2)`` pairs, stacks
+    or gathers, so XLA fuses a whole chain of evaluations into a few kernels.  ``eps0`` has shape
+    ``batch + (K,) * extra + (4,)`` (the trailing axis the branches); ``ok`` is False where the
+    curve is invalid (non-finite data, coincident end points, ``eps <= 0``); the coefficients are
+    then meaningless (possibly NaN) and every caller masks them.
     """
     ex = lambda a: a[(Ellipsis,) + (None,) * (extra + 1)]  # noqa: E731
     sx, sy, ts = (ex(start[..., k]) for k in range(3))
@@ -246,15 +250,32 @@ def _start_curvature_fn(start, goal, eps1, extra: int):
     cx = 120.0 * (gx - sx) - 15.0 * d1x
     cy = 120.0 * (gy - sy) - 15.0 * d1y
 
-    def k0(eps0):
+    def w(eps0):
         d0x, d0y = 5.0 * eps0 * cs, 5.0 * eps0 * sn
         w0x, w0y = _csqrt_parts(d0x, d0y)
         qx, qy = _csqrt_parts(cx - 15.0 * d0x + 10.0 * (w0x * w2x - w0y * w2y),
                               cy - 15.0 * d0y + 10.0 * (w0x * w2y + w0y * w2x))
         w1x = -0.75 * (w0x + w2x) + (0.25 * s1) * qx
         w1y = -0.75 * (w0y + w2y) + (0.25 * s1) * qy
+        ok = base_ok & (eps0 > 0) & jnp.isfinite(eps0)
+        return w0x, w0y, w1x, w1y, w2x, w2y, ok
+
+    return w
+
+
+def _start_curvature_fn(start, goal, eps1, extra: int):
+    r"""``k0(eps0) = kappa_b(0)`` of branch ``b`` of :func:`_per_branch` as a plain elementwise function.
+
+    ``kappa(0) = 4 Im(conj(w0) w1)/|w0|^4`` from :func:`_branch_w` (separate real and imaginary
+    parts), so XLA fuses a whole root iteration (or an unrolled chain of them) into one kernel.
+    ``eps0`` has shape ``batch + (K,) * extra + (4,)``; NaN where the curve is invalid.
+    """
+    wf = _branch_w(start, goal, eps1, extra)
+
+    def k0(eps0):
+        w0x, w0y, w1x, w1y, _, _, ok = wf(eps0)
         s0 = w0x * w0x + w0y * w0y
-        ok = base_ok & (eps0 > 0) & jnp.isfinite(eps0) & (s0 > 0)
+        ok = ok & (s0 > 0)
         return jnp.where(ok, 4.0 * (w0x * w1y - w0y * w1x) / jnp.where(ok, s0 * s0, 1.0), jnp.nan)
 
     return k0
@@ -363,7 +384,7 @@ def _exact_measures(c: ph.PHQuintic):
 
 
 def _exact_clearance(curves, obstacle, speed, time0, statics):
-    cl = ob.closest_approach(curves, obstacle, speed, time0).clearance
+    cl = ob._closest_approach(curves, obstacle, speed, time0, small=True).clearance
     if statics is not None:
         cs = ob.clearance(jax.tree.map(lambda a: a[..., None, :] if a.ndim > curves.valid.ndim else a[..., None],
                                        curves), statics[0], statics[1])
@@ -495,6 +516,144 @@ def _decode_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p:
     return _Seg(curve, jnp.stack([tk(eps0), e1], -1), tk(score), tk(raw), tk(feas), tk(ok_root), tk(gap), tk(length))
 
 
+class _FastSeg(NamedTuple):
+    J: jax.Array  # score of the chosen branch (inf if infeasible)
+    raw: jax.Array  # objective of the chosen branch ignoring feasibility
+    feasible: jax.Array
+    end_curvature: jax.Array  # kappa(1) of the chosen branch (0 if undefined)
+    length: jax.Array
+
+
+def _pack(xs):
+    """Arrays (broadcast to one shape) -> one stacked array -> its rows (see :func:`_fast_segment`)."""
+    st = jnp.stack(jnp.broadcast_arrays(*xs))
+    return tuple(st[i] for i in range(len(xs)))
+
+
+def _pmul(a, b):
+    """Product of two ascending power-coefficient tuples."""
+    out = [0.0] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] = out[i + j] + x * y
+    return tuple(out)
+
+
+def _min_dist2(qx, qy, samples: int = FIT_SAMPLES, steps: int = 2):
+    """min over t in [0, 1] of ``qx(t)^2 + qy(t)^2`` for power-coefficient tuples (degree 5) of
+    any common batch shape: uniform samples on a trailing axis, then ``steps`` Newton steps on
+    ``q.q' = 0`` from the best sample (as :func:`_fast_distance`, on separate x and y arrays)."""
+    dtype = qx[0].dtype
+    tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
+    ex = lambda p: tuple(c[..., None] for c in p)  # noqa: E731
+    xs, ys = ph._horner(ex(qx), tk), ph._horner(ex(qy), tk)
+    dk = xs * xs + ys * ys
+    j = jnp.argmin(jnp.where(jnp.isnan(dk), jnp.inf, dk), axis=-1)
+    dmin = jnp.min(jnp.where(jnp.isnan(dk), jnp.inf, dk), axis=-1)
+    dqx, dqy = ph._deriv(qx), ph._deriv(qy)
+    d2qx, d2qy = ph._deriv(dqx), ph._deriv(dqy)
+    t = j.astype(dtype) / samples
+    for _ in range(steps):
+        x, y = ph._horner(qx, t), ph._horner(qy, t)
+        x1, y1 = ph._horner(dqx, t), ph._horner(dqy, t)
+        x2, y2 = ph._horner(d2qx, t), ph._horner(d2qy, t)
+        g = x * x1 + y * y1
+        dg = x1 * x1 + y1 * y1 + x * x2 + y * y2
+        t = jnp.clip(t - jnp.where(dg > 0, g / jnp.where(dg > 0, dg, 1.0), 0.0), 0.0, 1.0)
+        x, y = ph._horner(qx, t), ph._horner(qy, t)
+        dmin = jnp.minimum(dmin, x * x + y * y)
+    return dmin
+
+
+def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: ReplanParams, lo0, hi0) -> _FastSeg:
+    """The fitness decoder of one segment (``_decode_segment(..., exact=False)``'s ranking) on
+    separate real and imaginary parts (structure of arrays).
+
+    The same continuity root, branch choice and penalty; the measures from the power-basis
+    coefficients of ``u, v``: exact length, max |kappa| by :func:`phjax.ph._max_abs_curvature`
+    (:data:`FIT_SAMPLES` samples, the :data:`FIT_PEAKS` largest local maxima and the two near-cusp
+    candidates, :data:`FIT_NEWTON` unrolled Newton steps), energy by :func:`phjax.ph._energy`
+    (1 x :data:`FIT_ENERGY_NODES` Gauss nodes per piece in the Cauchy variable), clearance from the
+    power basis of ``q(t) = r(t) - c - v (tau0 + s(t)/V)`` (:func:`_min_dist2`).  No ``(..., 2)``
+    pairs, stacks or gathers: the avoided re-plan runs ~40 % fewer XLA kernels than with the
+    :class:`phjax.ph.PHQuintic`-based decoder (whose fast measures it equals to ~1e-6, tested).
+    """
+    dtype = genes.dtype
+    kmax = jnp.asarray(p.objective.kappa_max, dtype)
+    rs = jnp.asarray(p.safety_radius, dtype)
+    speed = jnp.asarray(p.speed, dtype)
+    e0g, e1 = genes[..., 0], genes[..., 1]
+    lo = jnp.broadcast_to(lo0, e1.shape)  # the eps0 box (hoisted out of the fitness)
+    hi = jnp.broadcast_to(hi0, e1.shape)
+    tol = 1e-4 * kmax
+    root, found = _continuity_root(start, goal, e0g, e1, kappa_join, lo, hi, ROOT_STEPS_FIT)
+    wf = _branch_w(start, goal, e1, 0)
+    k0f = _start_curvature_fn(start, goal, e1, 0)
+    ok_root = found & (jnp.abs(k0f(root) - kappa_join[..., None]) <= tol)
+    eps0 = jnp.where(ok_root, root, e0g[..., None])
+    *w, ok = wf(eps0)
+    # packed into one array: XLA computes the six in one kernel (the slices fuse into their
+    # consumers); unpacked, each shared intermediate became a kernel of its own
+    w0x, w0y, w1x, w1y, w2x, w2y = _pack(w)
+    s0 = w0x * w0x + w0y * w0y
+    k0 = jnp.where(ok & (s0 > 0), 4.0 * (w0x * w1y - w0y * w1x) / jnp.where(s0 > 0, s0 * s0, 1.0), jnp.inf)
+    gap = jnp.abs(k0 - kappa_join[..., None])
+    gap = jnp.where(jnp.isfinite(gap), gap, jnp.inf)
+    s1e = w2x * w2x + w2y * w2y
+    k1 = jnp.where(ok & (s1e > 0), -4.0 * (w2x * w1y - w2y * w1x) / jnp.where(s1e > 0, s1e * s1e, 1.0), 0.0)
+    a = (w0x, 2.0 * (w1x - w0x), w0x - 2.0 * w1x + w2x)
+    b = (w0y, 2.0 * (w1y - w0y), w0y - 2.0 * w1y + w2y)
+    n, sig = ph._curv_polys_uv((a, b))
+    roots = ph._fixed_w_roots((a, b))
+    kap = ph._max_abs_curvature((a, b), n, sig, roots, FIT_SAMPLES, FIT_PEAKS, FIT_NEWTON, small=True)
+    energy = ph._energy(n, sig, roots, 1, FIT_ENERGY_NODES, small=True)
+    # s(t) = int sigma, r(t) = p0 + int w^2 (x' = u^2 - v^2, y' = 2 u v): power coefficients
+    arc = (0.0,) + tuple(c / (k + 1) for k, c in enumerate(sig))
+    length = sum(arc[1:])
+    uu, vv, uv = _pmul(a, a), _pmul(b, b), _pmul(a, b)
+    rx = tuple((x - y) / (k + 1) for k, (x, y) in enumerate(zip(uu, vv)))
+    ry = tuple(2.0 * c / (k + 1) for k, c in enumerate(uv))
+    sx, sy = start[..., 0, None], start[..., 1, None]
+    t0 = time0[..., None]
+    cen, vel = obstacle.center, obstacle.velocity
+    vx, vy = vel[..., 0, None] / speed, vel[..., 1, None] / speed
+    qx = (sx - cen[..., 0, None] - vel[..., 0, None] * t0,) + tuple(x - vx * c for x, c in zip(rx, arc[1:]))
+    qy = (sy - cen[..., 1, None] - vel[..., 1, None] * t0,) + tuple(y - vy * c for y, c in zip(ry, arc[1:]))
+    q = _pack(qx + qy)
+    cl = jnp.sqrt(_min_dist2(q[:6], q[6:])) - obstacle.radius[..., None]
+    if statics is not None:
+        cxs, cys, rad = statics[0][:, 0], statics[0][:, 1], statics[1]
+        ex = lambda c: c[..., None]  # noqa: E731
+        px = (ex(sx) - cxs,) + tuple(ex(x) for x in rx)
+        py = (ex(sy) - cys,) + tuple(ex(y) for y in ry)
+        cl = jnp.minimum(cl, jnp.min(jnp.sqrt(_min_dist2(px, py)) - rad, axis=-1))
+    bad = ~ok
+    length, kap, energy = (jnp.where(bad, jnp.inf, x) for x in (length, kap, energy))
+    cl = jnp.where(bad, -jnp.inf, cl)
+    raw = p.objective.lam1 * length + p.objective.lam2 * energy
+    raw = jnp.where(jnp.isfinite(raw), raw, jnp.inf)
+    pen = jnp.where(ok_root, 0.0, p.curvature_weight * jnp.minimum(gap / kmax, 1e3))
+    feas = ok & (kap <= kmax) & (cl >= rs) & jnp.isfinite(raw)
+    score = jnp.where(feas, raw + pen, jnp.inf)
+    bi = jnp.argmin(jnp.where(feas, score, jnp.where(jnp.isfinite(raw), raw + 1e30, jnp.inf)), axis=-1)
+    pick = jnp.arange(4) == bi[..., None]  # one-hot select: no gathers
+    tk = lambda x: jnp.sum(jnp.where(pick, x, jnp.zeros((), x.dtype)), axis=-1)  # noqa: E731
+    return _FastSeg(tk(score), tk(raw), jnp.any(pick & feas, axis=-1), tk(k1), tk(length))
+
+
+def _decode_fast(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanParams, lower, upper):
+    """The fitness of genes ``(..., 4)`` in the box ``[lower, upper]`` (``(4,)``): both segments by
+    :func:`_fast_segment`, one after the other (straight-line code: a ``lax.scan`` of length 2
+    would compile the decoder once but cost ~10 extra kernels per segment at every call)
+    -> ``(J, raw)``, ``J = inf`` if infeasible."""
+    speed = jnp.asarray(p.speed, genes.dtype)
+    zero = jnp.zeros(genes.shape[:-1], genes.dtype)
+    s1 = _fast_segment(start_d, pose_i, genes[..., :2], kap_d + zero, zero, obstacle, statics, p, lower[0], upper[0])
+    s2 = _fast_segment(pose_i, goal, genes[..., 2:], s1.end_curvature, s1.length / speed, obstacle, statics, p,
+                       lower[2], upper[2])  # fmt: skip
+    return jnp.where(s1.feasible & s2.feasible, s1.J + s2.J, jnp.inf), s1.raw + s2.raw
+
+
 def _fast_measures_alias(c):
     return _fast_metrics(c)
 
@@ -570,7 +729,7 @@ def replan_at(
     v_u = speed * _unit(head_d)
     t_star, d_min = ob.cpa(p_d, v_u, obstacle.center, obstacle.velocity)
     cpa_conflict = (t_star > 0) & (d_min < R)
-    nominal_clear = ob.closest_approach(rest, obstacle, speed, 0.0).clearance
+    nominal_clear = ob._closest_approach(rest, obstacle, speed, 0.0, small=True).clearance
     path_conflict = nominal_clear < rs
     needed = cpa_conflict | path_conflict
     overlap = jnp.linalg.norm(obstacle.center - p_d) <= obstacle.radius
@@ -594,8 +753,7 @@ def replan_at(
         lower, upper = jnp.concatenate([lo1, lo2]), jnp.concatenate([hi1, hi2])
 
         def fitness(genes):
-            s1, s2 = _decode(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p, False)
-            return jnp.where(s1.feasible & s2.feasible, s1.J + s2.J, jnp.inf)
+            return _decode_fast(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p, lower, upper)[0]
 
         res = eda.minimize(fitness, lower, upper, k, n_pop=n_pop, n_gen=n_gen)
         return jnp.concatenate([res.x[None], res.history_x[-1]]), pose_i, p_i
@@ -656,7 +814,7 @@ def replan_at(
     # exact verification of the flown path after detection
     t_off = jnp.stack([jnp.zeros((), dtype), durations[1]])
     flown = jax.tree.map(lambda a: a[1:], segments)
-    cl_move = ob.closest_approach(flown, obstacle, speed, t_off).clearance
+    cl_move = ob._closest_approach(flown, obstacle, speed, t_off, small=True).clearance
     cl_move = jnp.where(jnp.array([True, False]) & ~avoid, jnp.inf, cl_move)
     cl = jnp.min(cl_move)
     if statics is not None:

@@ -182,3 +182,36 @@ def test_start_curvature_fn_equals_curves():
     cg = rp._start_curvature(ph._from_poses(start[:, None], goal[:, None], grid, e1[:, None]))
     gg = rp._start_curvature_fn(start, goal, e1, 1)(grid[:, None])
     np.testing.assert_allclose(np.asarray(gg)[2:], np.asarray(cg)[2:], rtol=1e-12, atol=0)
+
+
+def test_fast_decoder_equals_reference_decoder():
+    """The structure-of-arrays fitness decoder (_decode_fast) ranks exactly as the PHQuintic-based
+    reference decoder (_decode(..., exact=False)): same feasibility, J to 1e-12 relative, with and
+    without static obstacles."""
+    from phjax import objective as obj
+
+    rng = np.random.default_rng(1)
+    p = rp.ReplanParams(jnp.asarray(50.0), jnp.asarray(5.0))
+    n_feasible = 0
+    for trial in range(6):
+        start_d = jnp.array([rng.uniform(0, 100), rng.uniform(-20, 20), rng.uniform(-0.3, 0.3)])
+        pose_i = jnp.array([start_d[0] + rng.uniform(80, 200), rng.uniform(-100, 100), rng.uniform(-1, 1)])
+        goal = jnp.array([600.0, 0.0, 0.0])
+        kap_d = jnp.asarray(rng.uniform(-0.005, 0.005))
+        obs = ob.Obstacle(jnp.array([start_d[0] + 100, rng.uniform(-40, 40)]), jnp.asarray(rng.uniform(5, 25)),
+                          jnp.asarray(rng.uniform(-40, 40, 2)))  # fmt: skip
+        statics = (jnp.array([[300.0, 50.0], [400.0, -30.0]]), jnp.array([10.0, 20.0])) if trial % 2 else None
+        lo1, hi1 = obj.eps_bounds(start_d, pose_i)
+        lo2, hi2 = obj.eps_bounds(pose_i, goal)
+        lo, hi = jnp.concatenate([lo1, lo2]), jnp.concatenate([hi1, hi2])
+        genes = lo + (hi - lo) * jax.random.uniform(jax.random.key(trial), (200, 4), jnp.float64)
+        s1, s2 = rp._decode(genes, start_d, pose_i, goal, kap_d, obs, statics, p, False)
+        ref = np.asarray(jnp.where(s1.feasible & s2.feasible, s1.J + s2.J, jnp.inf))
+        got, raw = rp._decode_fast(genes, start_d, pose_i, goal, kap_d, obs, statics, p, lo, hi)
+        got = np.asarray(got)
+        assert np.array_equal(np.isfinite(got), np.isfinite(ref))
+        ok = np.isfinite(ref)
+        n_feasible += ok.sum()
+        np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12)
+        np.testing.assert_allclose(np.asarray(raw), np.asarray(s1.raw + s2.raw), rtol=1e-12)
+    assert n_feasible > 100  # the comparison is not vacuous
