@@ -83,9 +83,10 @@ Selection is elitist ``(mu + lambda)``: the new population is the ``n_pop`` best
 population and all new individuals, so the best never worsens.  With ``n_local = 1`` only the
 Gaussian model runs, with ``n_local = 2`` the surrogate joins.  The constants (radius 2,
 pattern factor 2, rank-one weight 0.5, ridge 0.2) are module constants; they and the benchmark
-sizes ``(N, G, n_local) = (4, 8, 8)`` for 100 evaluations and ``(10, 49, 10)`` for 1000 were
-chosen on the ``--seed 1`` problems of ``benchmarks/baselines.py``; ``docs/eda.md`` reports the
-``--seed 0`` table against CMA-ES, differential evolution, grid and random search.
+size ``(N, G, n_local) = (10, 49, 10)`` for 1000 evaluations were chosen on the ``--seed 1``
+problems of ``benchmarks/baselines.py``, the size ``(2, 12, 6)`` for 100 evaluations (98) on the
+``--seeds 1 2`` problems; ``docs/eda.md`` reports the held-out ``--seeds 0 3`` table against
+CMA-ES, differential evolution, grid and random search.
 """
 
 from __future__ import annotations
@@ -774,13 +775,15 @@ def step(
 
 
 def _step(state, rnd: Draws, fitness, lower, upper, params, *, n_gen, n_intervals, stall, vaccine,
-          variant, n_local):
-    """:func:`step` with the generation's random numbers drawn (:func:`draw`)."""
+          variant, n_local, masked: bool = True):
+    """:func:`step` with the generation's random numbers drawn (:func:`draw`).  ``masked=False``
+    skips the hold of a finished state (``done``): :func:`minimize` without ``stall`` runs exactly
+    ``n_gen`` steps, so no step starts from a finished state and the hold is a no-op."""
     params = _cast(params, lower.dtype)
     if variant != "paper":
         return _step_improved(state, rnd, fitness, lower, upper, params, n_gen=n_gen,
                               n_intervals=n_intervals, stall=stall, vaccine=vaccine,
-                              n_local=n_local)  # fmt: skip
+                              n_local=n_local, masked=masked)  # fmt: skip
     dtype = lower.dtype
     n_pop = state.x.shape[0]
     t = (state.gen + 1).astype(dtype)
@@ -823,12 +826,14 @@ def _step(state, rnd: Draws, fitness, lower, upper, params, *, n_gen, n_interval
         done = done | (stall_count >= stall)
     new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done,
                    state.cov, state.scale, state.archive_x, state.archive_f, state.path)
+    if not masked:
+        return new
     return jax.tree.map(lambda a, b: jnp.where(state.done, a, b), state, new)
 
 
 
 def _step_improved(state, rnd, fitness, lower, upper, params, *, n_gen, n_intervals, stall,
-                   vaccine, n_local):
+                   vaccine, n_local, masked: bool = True):
     """One generation of ``variant="improved"`` (see the module docstring)."""
     dtype = lower.dtype
     n_pop = state.x.shape[0]
@@ -899,6 +904,8 @@ def _step_improved(state, rnd, fitness, lower, upper, params, *, n_gen, n_interv
         done = done | (stall_count >= stall)
     new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done,
                    cov, scale, archive_x, archive_f, path)
+    if not masked:
+        return new
     return jax.tree.map(lambda a, b: jnp.where(state.done, a, b), state, new)
 
 
@@ -1033,6 +1040,7 @@ def minimize(
             vaccine=vaccine,
             variant=variant,
             n_local=n_local,
+            masked=stall is not None,  # without stall no step starts from a finished state
         )
         return s, (s.best_f, s.x)
 

@@ -219,8 +219,12 @@ def _end_curvature(c: ph.PHQuintic):
 def _csqrt_parts(x, y):
     """Principal square root of ``x + i y`` as ``(re, im)`` (same arithmetic as :func:`phjax.ph._csqrt`)."""
     r = jnp.hypot(x, y)
-    re = jnp.sqrt(jnp.maximum((r + x) * 0.5, 0.0))
-    im = jnp.sqrt(jnp.maximum((r - x) * 0.5, 0.0))
+    # both parts from one stacked sqrt: on a CPU XLA runs an expensive op with several consumers
+    # as a kernel of its own; stacked, the two square roots share one (measured: the fitness call
+    # of an avoided re-plan runs ~110-120 kernels instead of 188, 10-25 % less time)
+    sg = jnp.asarray([1.0, -1.0], x.dtype).reshape((2,) + (1,) * x.ndim)
+    both = jnp.sqrt(jnp.maximum((r + sg * x) * 0.5, 0.0))
+    re, im = both[0], both[1]
     return re, jnp.where(y < 0, -im, im)
 
 
