@@ -647,15 +647,23 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
 
 def _decode_fast(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanParams, lower, upper):
     """The fitness of genes ``(..., 4)`` in the box ``[lower, upper]`` (``(4,)``): both segments by
-    :func:`_fast_segment`, one after the other (straight-line code: a ``lax.scan`` of length 2
-    would compile the decoder once but cost ~10 extra kernels per segment at every call)
+    :func:`_fast_segment` in a ``lax.scan`` of length 2 (segment 2's join curvature and start time
+    come from segment 1), so the decoder is compiled once (straight-line code was measured: the
+    same warm time within this machine's noise, single re-plan compile 55-58 s instead of 43 s)
     -> ``(J, raw)``, ``J = inf`` if infeasible."""
     speed = jnp.asarray(p.speed, genes.dtype)
     zero = jnp.zeros(genes.shape[:-1], genes.dtype)
-    s1 = _fast_segment(start_d, pose_i, genes[..., :2], kap_d + zero, zero, obstacle, statics, p, lower[0], upper[0])
-    s2 = _fast_segment(pose_i, goal, genes[..., 2:], s1.end_curvature, s1.length / speed, obstacle, statics, p,
-                       lower[2], upper[2])  # fmt: skip
-    return jnp.where(s1.feasible & s2.feasible, s1.J + s2.J, jnp.inf), s1.raw + s2.raw
+
+    def leg(carry, x):
+        kappa_join, time0 = carry
+        st, gl, gn, lo0, hi0 = x
+        seg = _fast_segment(st, gl, gn, kappa_join, time0, obstacle, statics, p, lo0, hi0)
+        return (seg.end_curvature, time0 + seg.length / speed), (seg.J, seg.raw, seg.feasible)
+
+    xs = (jnp.stack([start_d, pose_i]), jnp.stack([pose_i, goal]),
+          jnp.stack([genes[..., :2], genes[..., 2:]]), jnp.stack([lower[0], lower[2]]), jnp.stack([upper[0], upper[2]]))
+    _, (J, raw, feas) = jax.lax.scan(leg, (kap_d + zero, zero), xs)
+    return jnp.where(feas[0] & feas[1], J[0] + J[1], jnp.inf), raw[0] + raw[1]
 
 
 def _fast_measures_alias(c):
