@@ -24,9 +24,12 @@ sensor sees the obstacle centre within the detect distance ``S_t``
    ``max|kappa| <= kappa_max`` and the moving- and static-obstacle clearance ``>= R_s`` (paper
    constraint 3, on the whole curve).  The tangent direction is continuous at each join by
    construction (the paper's requirement).  Inside the fitness the measures are vectorised
-   (no loops over samples): exact length, |kappa| on uniform + near-cusp samples refined by two
-   Newton steps, energy by 2 x 8 Gauss-Legendre nodes, clearance by uniform samples of the
-   distance quintic + two Newton steps (:func:`_fast_metrics`, :func:`_fast_clearance`).  Each
+   (no loops over samples) on separate real/imaginary power-basis arrays (:func:`_fast_segment`):
+   exact length, |kappa| on uniform samples (two largest local maxima) and the two near-cusp
+   candidates refined by three Newton steps, energy by 2 x 8 Gauss-Legendre nodes, clearance by
+   uniform samples of the distance quintic + two Newton steps.  (:func:`_fast_metrics` and
+   :func:`_fast_clearance` are the same measures on :class:`phjax.ph.PHQuintic` curves, kept as
+   the tests' reference decoder, ``_decode(..., exact=False)``.)  Each
    candidate turn's best is then re-decoded with the **exact** measures
    (:func:`phjax.ph.metrics`, :func:`phjax.obstacles.closest_approach`); only when one of them
    fails are the final populations re-decoded too and the best exactly feasible individual kept,
