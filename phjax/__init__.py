@@ -53,6 +53,7 @@ _LAZY = {
     "fleet_states": "phjax.fleet",
     "FleetResult": "phjax.fleet",
     "write_mission": "phjax.export",
+    "limit_cpu_threads": "phjax.runtime",
     # submodules
     "plot": "phjax.plot",
     "config": "phjax.config",

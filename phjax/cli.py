@@ -25,6 +25,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--x64", action="store_true", help="compute in float64 (default float32)"
     )
+    parser.add_argument(
+        "--cpu-threads", type=int, default=None, metavar="N",
+        help="pin the process to N CPU cores before JAX starts (XLA's CPU thread pool gets N "
+        "threads; 1 is faster for single plans on small machines, slower for big batches)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
@@ -43,6 +48,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    if args.cpu_threads is not None:
+        from phjax.runtime import limit_cpu_threads
+
+        try:
+            limit_cpu_threads(args.cpu_threads)
+        except (ValueError, RuntimeError) as exc:
+            print(f"phjax: error: {exc}", file=sys.stderr)
+            return 2
     if args.x64:
         import jax
 
