@@ -65,7 +65,12 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--baseline-plans", type=int, default=5)
     ap.add_argument("--x64", action="store_true")
+    ap.add_argument("--cpu-threads", type=int, default=None, help="pin to N cores first (phjax.limit_cpu_threads)")
     args = ap.parse_args(argv)
+    if args.cpu_threads is not None:
+        from phjax.runtime import limit_cpu_threads
+
+        limit_cpu_threads(args.cpu_threads)
 
     import jax
 

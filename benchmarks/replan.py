@@ -29,7 +29,12 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-pop", type=int, default=10, help="EDA population per candidate turn")
     ap.add_argument("--n-gen", type=int, default=10, help="EDA generations per candidate turn")
+    ap.add_argument("--cpu-threads", type=int, default=None, help="pin to N cores first (phjax.limit_cpu_threads)")
     a = ap.parse_args()
+    if a.cpu_threads is not None:
+        from phjax.runtime import limit_cpu_threads
+
+        limit_cpu_threads(a.cpu_threads)
     if a.x64:
         jax.config.update("jax_enable_x64", True)
     from phjax import obstacles as ob
