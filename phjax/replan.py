@@ -222,9 +222,9 @@ def _end_curvature(c: ph.PHQuintic):
 def _csqrt_parts(x, y):
     """Principal square root of ``x + i y`` as ``(re, im)`` (same arithmetic as :func:`phjax.ph._csqrt`)."""
     r = jnp.hypot(x, y)
-    # both parts from one stacked sqrt: on a CPU XLA runs an expensive op with several consumers
-    # as a kernel of its own; stacked, the two square roots share one (measured: the fitness call
-    # of an avoided re-plan runs ~110-120 kernels instead of 188, 10-25 % less time)
+    # both parts from one stacked sqrt: XLA runs an expensive op with several consumers as a
+    # kernel of its own, and stacked the two roots share one (the re-plan fitness call executes
+    # ~115 kernels instead of 188; no wall-time change measurable on a 2-core CPU, docs/replan.md)
     sg = jnp.asarray([1.0, -1.0], x.dtype).reshape((2,) + (1,) * x.ndim)
     both = jnp.sqrt(jnp.maximum((r + sg * x) * 0.5, 0.0))
     re, im = both[0], both[1]
@@ -270,6 +270,15 @@ def _branch_w(start, goal, eps1, extra: int):
     return w
 
 
+def _kappa_end_parts(ax, ay, bx, by, ok):
+    r"""``4 Im(conj(a) b)/|a|^4`` on real/imaginary parts, NaN where not ``ok`` or ``a = 0``:
+    ``kappa(0)`` with ``(a, b) = (w0, w1)`` and ``-kappa(1)`` with ``(a, b) = (w2, w1)`` (see
+    :func:`_start_curvature`, :func:`_end_curvature`)."""
+    sa = ax * ax + ay * ay
+    ok = ok & (sa > 0)
+    return jnp.where(ok, 4.0 * (ax * by - ay * bx) / jnp.where(ok, sa * sa, 1.0), jnp.nan)
+
+
 def _start_curvature_fn(start, goal, eps1, extra: int):
     r"""``k0(eps0) = kappa_b(0)`` of branch ``b`` of :func:`_per_branch` as a plain elementwise function.
 
@@ -281,9 +290,7 @@ def _start_curvature_fn(start, goal, eps1, extra: int):
 
     def k0(eps0):
         w0x, w0y, w1x, w1y, _, _, ok = wf(eps0)
-        s0 = w0x * w0x + w0y * w0y
-        ok = ok & (s0 > 0)
-        return jnp.where(ok, 4.0 * (w0x * w1y - w0y * w1x) / jnp.where(ok, s0 * s0, 1.0), jnp.nan)
+        return _kappa_end_parts(w0x, w0y, w1x, w1y, ok)
 
     return k0
 
@@ -531,12 +538,6 @@ class _FastSeg(NamedTuple):
     length: jax.Array
 
 
-def _pack(xs):
-    """Arrays (broadcast to one shape) -> one stacked array -> its rows (see :func:`_fast_segment`)."""
-    st = jnp.stack(jnp.broadcast_arrays(*xs))
-    return tuple(st[i] for i in range(len(xs)))
-
-
 def _pmul(a, b):
     """Product of two ascending power-coefficient tuples."""
     out = [0.0] * (len(a) + len(b) - 1)
@@ -582,8 +583,9 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     candidates, :data:`FIT_NEWTON` unrolled Newton steps), energy by :func:`phjax.ph._energy`
     (1 x :data:`FIT_ENERGY_NODES` Gauss nodes per piece in the Cauchy variable), clearance from the
     power basis of ``q(t) = r(t) - c - v (tau0 + s(t)/V)`` (:func:`_min_dist2`).  No ``(..., 2)``
-    pairs, stacks or gathers: the avoided re-plan runs ~40 % fewer XLA kernels than with the
-    :class:`phjax.ph.PHQuintic`-based decoder (whose fast measures it equals to ~1e-6, tested).
+    pairs, stacks or gathers: one fitness call executes ~115 XLA kernels instead of ~280 with the
+    :class:`phjax.ph.PHQuintic`-based reference decoder ``_decode(..., exact=False)``, which it
+    equals (J to 1e-12, same feasibility; tested); on a 2-core CPU the wall time is the same.
     """
     dtype = genes.dtype
     kmax = jnp.asarray(p.objective.kappa_max, dtype)
@@ -598,16 +600,11 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     k0f = _start_curvature_fn(start, goal, e1, 0)
     ok_root = found & (jnp.abs(k0f(root) - kappa_join[..., None]) <= tol)
     eps0 = jnp.where(ok_root, root, e0g[..., None])
-    *w, ok = wf(eps0)
-    # packed into one array: XLA computes the six in one kernel (the slices fuse into their
-    # consumers); unpacked, each shared intermediate became a kernel of its own
-    w0x, w0y, w1x, w1y, w2x, w2y = _pack(w)
-    s0 = w0x * w0x + w0y * w0y
-    k0 = jnp.where(ok & (s0 > 0), 4.0 * (w0x * w1y - w0y * w1x) / jnp.where(s0 > 0, s0 * s0, 1.0), jnp.inf)
-    gap = jnp.abs(k0 - kappa_join[..., None])
+    w0x, w0y, w1x, w1y, w2x, w2y, ok = wf(eps0)
+    gap = jnp.abs(_kappa_end_parts(w0x, w0y, w1x, w1y, ok) - kappa_join[..., None])
     gap = jnp.where(jnp.isfinite(gap), gap, jnp.inf)
-    s1e = w2x * w2x + w2y * w2y
-    k1 = jnp.where(ok & (s1e > 0), -4.0 * (w2x * w1y - w2y * w1x) / jnp.where(s1e > 0, s1e * s1e, 1.0), 0.0)
+    k1 = -_kappa_end_parts(w2x, w2y, w1x, w1y, ok)
+    k1 = jnp.where(jnp.isfinite(k1), k1, 0.0)  # as _decode: an undefined join curvature is 0
     a = (w0x, 2.0 * (w1x - w0x), w0x - 2.0 * w1x + w2x)
     b = (w0y, 2.0 * (w1y - w0y), w0y - 2.0 * w1y + w2y)
     n, sig = ph._curv_polys_uv((a, b))
@@ -626,8 +623,7 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     vx, vy = vel[..., 0, None] / speed, vel[..., 1, None] / speed
     qx = (sx - cen[..., 0, None] - vel[..., 0, None] * t0,) + tuple(x - vx * c for x, c in zip(rx, arc[1:]))
     qy = (sy - cen[..., 1, None] - vel[..., 1, None] * t0,) + tuple(y - vy * c for y, c in zip(ry, arc[1:]))
-    q = _pack(qx + qy)
-    cl = jnp.sqrt(_min_dist2(q[:6], q[6:])) - obstacle.radius[..., None]
+    cl = jnp.sqrt(_min_dist2(qx, qy)) - obstacle.radius[..., None]
     if statics is not None:
         cxs, cys, rad = statics[0][:, 0], statics[0][:, 1], statics[1]
         ex = lambda c: c[..., None]  # noqa: E731
