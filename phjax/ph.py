@@ -30,6 +30,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import custom_batching
 
 from phjax import _validate as V
 
@@ -648,18 +649,50 @@ def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
     flat arrays (structure of arrays): the batch is the minor, vectorised axis of every array, with
     no ``(..., 2)`` pairs to de-interleave inside the loops (measured 1.4x the throughput of the
     pair layout for the fused metrics on a 2-core CPU).  Outputs get the curves' batch shape.
+
+    Under ``vmap`` the mapped axes are folded into the same flat batch (see :func:`_flat_map`),
+    so a vmapped caller (e.g. a planner vmapped over problems) gets the chunked layout too.
     """
     shape = c.batch_shape
     size = math.prod(shape)
     tree = (jax.tree.map(lambda a: a.reshape(size), _uv_power(c)), c.valid.reshape(size))
-    if size <= 2 * chunk:
-        return jax.tree.map(lambda o: o.reshape(shape), fn(*tree))
-    pad = (-size) % chunk
-    if pad:
-        tree = jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad)]), tree)
-    blocks = jax.tree.map(lambda a: a.reshape(-1, chunk), tree)
-    out = jax.lax.map(lambda b: fn(*b), blocks)
-    return jax.tree.map(lambda o: o.reshape(-1)[:size].reshape(shape), out)
+    out = _flat_map(fn, chunk)(tree)
+    return jax.tree.map(lambda o: o.reshape(shape), out)
+
+
+def _flat_map(fn, chunk: int):
+    """``tree -> fn(*tree)`` on flat ``(size,)`` leaves, chunk by chunk when ``size > 2 chunk``,
+    with a batching rule that folds a ``vmap`` axis into ``size`` instead of adding a leading one.
+
+    Plain ``vmap`` would evaluate ``fn`` on ``(B, size)`` arrays whose minor axis is the caller's
+    few curves (e.g. 40 = a population x 4 branches) and never chunk; folding gives one flat
+    ``(B * size,)`` batch.  Measured on 2 cores, 10^4 problems x 10 candidates x 4 branches,
+    float32: the objective of a vmapped population 98-117 ms -> 45-57 ms, bit-identical to the
+    unvmapped call.
+    """
+
+    @custom_batching.custom_vmap
+    def run(tree):
+        size = jax.tree.leaves(tree)[0].shape[0]
+        if size <= 2 * chunk:
+            return fn(*tree)
+        pad = (-size) % chunk
+        if pad:
+            tree = jax.tree.map(lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad)]), tree)
+        blocks = jax.tree.map(lambda a: a.reshape(-1, chunk), tree)
+        out = jax.lax.map(lambda b: fn(*b), blocks)
+        return jax.tree.map(lambda o: o.reshape(-1)[:size], out)
+
+    @run.def_vmap
+    def _fold(axis_size, in_batched, tree):
+        tree = jax.tree.map(
+            lambda a, b: a if b else jnp.broadcast_to(a, (axis_size,) + a.shape), tree, in_batched[0]
+        )
+        out = run(jax.tree.map(lambda a: a.reshape(-1), tree))
+        out = jax.tree.map(lambda o: o.reshape(axis_size, -1), out)
+        return out, jax.tree.map(lambda _: True, out)
+
+    return run
 
 
 def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations: int = 8, small: bool = False):
