@@ -427,6 +427,36 @@ def test_large_batches_are_chunked_without_changing_results():
         np.testing.assert_allclose(got[moderate], want[moderate], rtol=1e-12)
 
 
+def test_vmap_folds_into_the_flat_chunked_batch():
+    """Under vmap the mapped axes join the flat batch (ph._flat_map's rule): nested vmaps and
+    unbatched leaves give the unvmapped values bit for bit, and a vmapped batch that is large only
+    in total is still chunked (lax.map appears in the program)."""
+    from phjax import ph
+
+    n = (2 * ph.CHUNK) // (3 * 4) + 7  # 3 x n x 4 branches > 2 * CHUNK, each slice below it
+    c = P.hermite(*random_hermite(21, 3 * n))
+    c = jax.tree.map(lambda a: a.reshape((3, n) + a.shape[1:]), c)
+    assert math.prod(c.batch_shape[1:]) <= 2 * ph.CHUNK < math.prod(c.batch_shape)
+    full = P.metrics(c)
+    nested = jax.jit(jax.vmap(jax.vmap(P.metrics)))(c)
+    for a, b in zip(full, nested):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    block = f"tensor<{ph.CHUNK}xf64>"  # the loop body's chunk of curves
+    assert block in jax.jit(jax.vmap(P.metrics)).lower(c).as_text()
+    assert block not in jax.jit(P.metrics).lower(one(c, 0)).as_text()
+    # an unbatched leaf (the start point) is broadcast, not dropped
+    first = one(c, 0, slice(0, 5))
+    axes = P.PHQuintic(None, 0, 0, 0, 0)
+    moved = first._replace(p0=first.p0[0, 0])
+    got = jax.vmap(P.metrics, in_axes=(axes,))(moved)
+    want = P.metrics(first._replace(p0=jnp.broadcast_to(first.p0[0, 0], first.p0.shape)))
+    for a, b in zip(want, got):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # max_curvature and bending_energy share the rule
+    np.testing.assert_array_equal(np.asarray(jax.vmap(P.max_curvature)(c)), np.asarray(full.max_curvature))
+    np.testing.assert_array_equal(np.asarray(jax.vmap(P.bending_energy)(c)), np.asarray(full.energy))
+
+
 def test_small_batch_metrics_match_metrics():
     """ph._metrics_small (unrolled Newton, Gauss nodes summed at once; used by the re-plan's exact
     checks) gives the measures of ph.metrics: same length and rotation, max |kappa| and energy
