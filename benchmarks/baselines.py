@@ -147,9 +147,10 @@ class Suite:
             def one(s, g, k, kk):
                 p = O.ObjectiveParams(0.008, 40.0, k)
                 lo1, hi1 = O.eps_bounds(s, g)
+                proj = O.end_curvature_projection(s, g, p, lo1, hi1) if variant == "improved" else None
                 r = eda.minimize(O.fitness_function(s, g, p), lo1, hi1, kk, n_pop=n_pop,
                                  n_gen=n_gen, vaccine=O.boundary_vaccine(s, g, p, lo1, hi1),
-                                 variant=variant, n_local=n_local)
+                                 variant=variant, n_local=n_local, projection=proj)
                 return r.f, r.n_evals
 
             J, ev = jax.jit(jax.vmap(one))(S, Gl, K, jax.random.split(key, n))

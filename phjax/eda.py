@@ -78,7 +78,13 @@ batched fitness call:
    improvement), which doubles the step while the best keeps moving the same way -- the walk
    along a curvature constraint towards a vertex of the feasible set.
 
-Every local candidate goes through the vaccine (it only moves certainly infeasible ones).
+With a :class:`Projection` (system information, like the vaccine; the planner's projects onto
+the closed-form end-curvature bounds, :func:`phjax.objective.end_curvature_projection`) the
+surrogate step and the pattern move are moved onto the constraints they violate, and after a
+generation that improved the best the last Gaussian sample is replaced by the vertex where
+the constraints all bind: a constrained optimum is where these steps, unprojected, leave the
+feasible set.  Every local candidate goes through the vaccine (it only moves certainly
+infeasible ones).
 Selection is elitist ``(mu + lambda)``: the new population is the ``n_pop`` best of the old
 population and all new individuals, so the best never worsens.  With ``n_local = 1`` only the
 Gaussian model runs, with ``n_local = 2`` the surrogate joins.  The constants (radius 2,
@@ -106,6 +112,7 @@ __all__ = [
     "EDAParams",
     "EDAState",
     "EDAResult",
+    "Projection",
     "VARIANTS",
     "minimize",
     "init",
@@ -228,6 +235,22 @@ class EDAResult(NamedTuple):
     n_evals: jax.Array
     feasible: jax.Array
     n_gen: jax.Array
+
+
+class Projection(NamedTuple):
+    """System information for the local candidates of ``variant="improved"`` (problem-specific,
+    e.g. :func:`phjax.objective.end_curvature_projection`); pure JAX callables on one point.
+
+    Attributes:
+      onto: ``(x_best (D,), x (D,)) -> x' (D,)``: moves a model step ``x`` (the surrogate step
+        and the pattern move) onto the constraints it is known to violate, as seen from the best.
+      vertex: ``x_best (D,) -> x' (D,)`` or None: a candidate where all those constraints bind
+        at once; it takes the place of the last Gaussian sample after a generation in which the
+        best improved (or the first), since from an unchanged best it would repeat a known point.
+    """
+
+    onto: Callable
+    vertex: Callable | None = None
 
 
 _DEFAULT_PARAMS = EDAParams()
@@ -760,6 +783,7 @@ def step(
     vaccine=None,
     variant: str = "paper",
     n_local: int | None = None,
+    projection: Projection | None = None,
 ) -> EDAState:
     """One generation (Sec. 2.3, 9b-d); a state with ``done`` set is returned unchanged.
 
@@ -771,11 +795,12 @@ def step(
     upper = jnp.asarray(upper, lower.dtype)
     rnd = draw(key, state.x.shape[0], lower.shape[0], lower.dtype, variant, n_local)
     return _step(state, rnd, fitness, lower, upper, params, n_gen=n_gen, n_intervals=n_intervals,
-                 stall=stall, vaccine=vaccine, variant=variant, n_local=n_local)  # fmt: skip
+                 stall=stall, vaccine=vaccine, variant=variant, n_local=n_local,
+                 projection=projection)  # fmt: skip
 
 
 def _step(state, rnd: Draws, fitness, lower, upper, params, *, n_gen, n_intervals, stall, vaccine,
-          variant, n_local, masked: bool = True):
+          variant, n_local, masked: bool = True, projection: Projection | None = None):
     """:func:`step` with the generation's random numbers drawn (:func:`draw`).  ``masked=False``
     skips the hold of a finished state (``done``): :func:`minimize` without ``stall`` runs exactly
     ``n_gen`` steps, so no step starts from a finished state and the hold is a no-op."""
@@ -783,7 +808,7 @@ def _step(state, rnd: Draws, fitness, lower, upper, params, *, n_gen, n_interval
     if variant != "paper":
         return _step_improved(state, rnd, fitness, lower, upper, params, n_gen=n_gen,
                               n_intervals=n_intervals, stall=stall, vaccine=vaccine,
-                              n_local=n_local, masked=masked)  # fmt: skip
+                              n_local=n_local, masked=masked, projection=projection)  # fmt: skip
     dtype = lower.dtype
     n_pop = state.x.shape[0]
     t = (state.gen + 1).astype(dtype)
@@ -833,7 +858,7 @@ def _step(state, rnd: Draws, fitness, lower, upper, params, *, n_gen, n_interval
 
 
 def _step_improved(state, rnd, fitness, lower, upper, params, *, n_gen, n_intervals, stall,
-                   vaccine, n_local, masked: bool = True):
+                   vaccine, n_local, masked: bool = True, projection: Projection | None = None):
     """One generation of ``variant="improved"`` (see the module docstring)."""
     dtype = lower.dtype
     n_pop = state.x.shape[0]
@@ -868,6 +893,13 @@ def _step_improved(state, rnd, fitness, lower, upper, params, *, n_gen, n_interv
     if n_pat:
         xq = jnp.clip(state.best_x + PATTERN * state.path * width, lower, upper)
         xp = jnp.concatenate([xp, xq[None]])
+    if projection is not None:  # system information (see :class:`Projection`)
+        n_g = n_loc - n_sur - n_pat
+        if projection.vertex is not None and n_g >= 1:
+            xv = projection.vertex(state.best_x)
+            xp = xp.at[n_g - 1].set(jnp.where(state.stall == 0, xv, xp[n_g - 1]))
+        for row in range(n_g, n_loc):  # the surrogate step and the pattern move
+            xp = xp.at[row].set(projection.onto(state.best_x, xp[row]))
     if vaccine is not None:  # every model sample: the vaccine moves only certain failures
         xp = vaccine(xp)
     f_all = _fitness(fitness, jnp.concatenate([x, xp]))
@@ -978,6 +1010,7 @@ def minimize(
     variant: str = "paper",
     n_local: int | None = None,
     predraw: bool = True,
+    projection: Projection | None = None,
 ) -> EDAResult:
     """Minimise ``fitness`` over the box ``[lower, upper]`` with the improved EDA (Sec. 2.3).
 
@@ -1005,6 +1038,10 @@ def minimize(
         for a few problems, where each draw's fixed cost counts) or inside each generation (best
         for large ``vmap`` batches, where the up-front array is large).  The same numbers either
         way, so the same result bit for bit (tested).
+      projection: optional :class:`Projection` (``"improved"`` only): system information that
+        moves the surrogate step and the pattern move onto the constraints they violate and
+        proposes the vertex where they all bind (the planner's is
+        :func:`phjax.objective.end_curvature_projection`).
 
     Returns:
       :class:`EDAResult`.
@@ -1041,6 +1078,7 @@ def minimize(
             variant=variant,
             n_local=n_local,
             masked=stall is not None,  # without stall no step starts from a finished state
+            projection=projection,
         )
         return s, (s.best_f, s.x)
 

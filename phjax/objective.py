@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from phjax import _validate as V
-from phjax import ph
+from phjax import eda, ph
 
 __all__ = [
     "ObjectiveParams",
@@ -37,6 +37,7 @@ __all__ = [
     "eps_bounds",
     "fitness_function",
     "boundary_vaccine",
+    "end_curvature_projection",
     "check_objective_params",
     "EPS_LOW",
     "EPS_HIGH",
@@ -212,6 +213,64 @@ def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_fac
         return jnp.clip(eps * factor, lower, upper)
 
     return vaccine
+
+
+def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper, steps: int = 8):
+    r"""System information for ``variant="improved"``: the closed-form end curvatures.
+
+    On the branch that is best at the current best ``x_b`` (:func:`branch_objective`), the
+    curvatures :math:`\kappa(0), \kappa(1)` are closed forms of ``eps`` (as in
+    :func:`boundary_vaccine`).  A constrained optimum of eq. (19) usually has one or both of
+    them at the bound, and there the EDA's surrogate (Newton) step and pattern move overshoot
+    into the infeasible set.  ``onto(x_b, x)`` moves such a step ``x`` back onto the bounds it
+    violates (``steps`` Newton steps on :math:`|\kappa(0)| = \kappa_{max}` and/or
+    :math:`|\kappa(1)| = \kappa_{max}`, the minimum-norm step for one bound, the 2 x 2 step for
+    both, clipped to the box); ``vertex(x_b)`` is the point where both bind.  Neither counts as
+    an evaluation of the objective (no curve sampling, as for the vaccine); a step that is not
+    finite leaves the point where it is.
+
+    Returns:
+      :class:`phjax.eda.Projection` for one problem (``start``, ``goal`` of shape ``(3,)``).
+    """
+    kmax = jnp.asarray(params.kappa_max)
+
+    def ends(e, b):  # (kappa(0), kappa(1)) of branch b at e (2,)
+        st = jnp.asarray(start, e.dtype)
+        gl = jnp.asarray(goal, e.dtype)
+        n, sig = ph._curv_polys(ph._from_poses(st, gl, e[0], e[1]))
+        n1, s1 = sum(n), sum(sig)
+        return jnp.stack([(2.0 * n[0] / (sig[0] * sig[0]))[b], (2.0 * n1 / (s1 * s1))[b]])
+
+    def branch(xb):
+        ev = branch_objective(start, goal, xb, params, small=True)
+        return jnp.where(jnp.any(ev.feasible), jnp.argmin(ev.J), jnp.argmin(ev.raw))
+
+    def newton(x, b, active):
+        k = kmax.astype(x.dtype)
+        target = jnp.sign(ends(x, b)) * k
+        e = x
+        for _ in range(steps):
+            r = jnp.where(active, ends(e, b) - target, 0.0)
+            jm = jax.jacfwd(ends)(e, b)
+            det = jm[0, 0] * jm[1, 1] - jm[0, 1] * jm[1, 0]
+            ok = jnp.isfinite(det) & (det != 0)
+            both = jnp.stack([jm[1, 1] * r[0] - jm[0, 1] * r[1], jm[0, 0] * r[1] - jm[1, 0] * r[0]])
+            both = both / jnp.where(ok, det, 1.0)
+            g = jnp.where(active[0], jm[0], jm[1])
+            one = jnp.where(active[0], r[0], r[1]) * g / jnp.maximum(jnp.sum(g * g), jnp.finfo(x.dtype).tiny)
+            step = jnp.where(jnp.all(active), both, one)
+            good = jnp.all(jnp.isfinite(step)) & jnp.any(active) & (ok | ~jnp.all(active))
+            e = jnp.where(good, jnp.clip(e - step, lower, upper), e)
+        return e
+
+    def onto(xb, x):
+        b = branch(xb)
+        return newton(x, b, jnp.abs(ends(x, b)) > kmax.astype(x.dtype))
+
+    def vertex(xb):
+        return newton(xb, branch(xb), jnp.array([True, True]))
+
+    return eda.Projection(onto, vertex)
 
 
 def _describe_pose(x) -> str:  # pragma: no cover - used in messages

@@ -83,9 +83,12 @@ def plan_one(
     lower, upper = obj.eps_bounds(start, goal, *bounds)
     fitness = obj.fitness_function(start, goal, objective, constraint, small)
     vac = obj.boundary_vaccine(start, goal, objective, lower, upper) if vaccine else None
+    # system information of the improved variant: the end-curvature projection (with the vaccine)
+    improved = vaccine and variant == "improved"
+    proj = obj.end_curvature_projection(start, goal, objective, lower, upper) if improved else None
     res = eda.minimize(
         fitness, lower, upper, key, params, n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals,
-        stall=stall, vaccine=vac, variant=variant, n_local=n_local, predraw=small,
+        stall=stall, vaccine=vac, variant=variant, n_local=n_local, predraw=small, projection=proj,
     )  # fmt: skip
     ev = obj.branch_objective(start, goal, res.x, objective, constraint, small)
     J, feasible, branch, m, curve = obj.best_branch(ev)

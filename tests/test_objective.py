@@ -106,6 +106,61 @@ def test_vaccine_raises_violating_end_only():
     assert np.all(k2[violating] < k_end[violating])
 
 
+def _end_curvatures(start, goal, eps, b):
+    """kappa(0), kappa(1) of branch b from the public curvature function (not the closed form)."""
+    c = ph.take_branch(ph.from_poses(start, goal, eps[0], eps[1]), jnp.asarray(b))
+    return float(ph.curvature(c, 0.0)), float(ph.curvature(c, 1.0))
+
+
+def test_end_curvature_projection_lands_on_the_violated_bounds():
+    """onto() moves a step that violates an end bound onto |kappa| = kappa_max (only that bound),
+    leaves a step that violates none exactly where it is."""
+    p = O.ObjectiveParams(0.008, 40.0, 0.02)
+    lo, hi = O.eps_bounds(START, GOAL)
+    proj = jax.jit(lambda xb, x: O.end_curvature_projection(START, GOAL, p, lo, hi).onto(xb, x))
+    xb = jnp.array([150.0, 110.0])
+    b = int(O.candidate_fitness(START, GOAL, xb, p)[2])
+    moved = 0
+    for x in ([40.0, 110.0], [150.0, 40.0], [40.0, 40.0], [150.0, 110.0]):
+        x = jnp.asarray(x)
+        before = np.abs(_end_curvatures(START, GOAL, x, b)) > 0.02
+        y = proj(xb, x)
+        after = np.abs(_end_curvatures(START, GOAL, y, b))
+        if not before.any():
+            np.testing.assert_array_equal(np.asarray(y), np.asarray(x))
+            continue
+        moved += 1
+        np.testing.assert_allclose(after[before], 0.02, rtol=1e-9)
+        assert np.all(np.asarray(y) >= np.asarray(lo)) and np.all(np.asarray(y) <= np.asarray(hi))
+    assert moved >= 2
+
+
+def test_improved_planner_reaches_a_vertex_optimum():
+    """A problem whose optimum is the vertex where both end curvatures bind (seed-1 problem 25 of
+    benchmarks/baselines.py): with the projection every key lands on it; without the system
+    information (vaccine=False) the same budget stays 0.3-1.2 % above."""
+    from phjax import planner
+
+    start, goal = np.array([0.0, 0.0, 1.3658]), np.array([525.5595, -576.1294, -2.7745])
+    kw = dict(n_pop=2, n_gen=12, n_local=6, variant="improved")
+    with_p = [planner.plan(start, goal, 0.02, jax.random.key(k), **kw) for k in range(3)]
+    without = [planner.plan(start, goal, 0.02, jax.random.key(k), vaccine=False, **kw) for k in range(3)]
+    J = np.array([float(r.J) for r in with_p])
+    np.testing.assert_allclose(J, J[0], rtol=1e-9)
+    ends = np.abs([float(ph.curvature(with_p[0].curve, t)) for t in (0.0, 1.0)])
+    np.testing.assert_allclose(ends, 0.02, rtol=1e-8)
+    assert float(with_p[0].max_curvature) <= 0.02
+    assert all(float(r.J) > J[0] * (1 + 1e-4) for r in without)
+    # vertex() from a point 5 % away meets both bounds on the optimum's branch
+    p = O.ObjectiveParams(0.008, 40.0, 0.02)
+    lo, hi = O.eps_bounds(jnp.asarray(start), jnp.asarray(goal))
+    xb = with_p[0].eps * jnp.array([1.05, 0.95])
+    v = jax.jit(lambda x: O.end_curvature_projection(start, goal, p, lo, hi).vertex(x))(xb)
+    b = int(with_p[0].branch)
+    np.testing.assert_allclose(np.abs(_end_curvatures(start, goal, v, b)), 0.02, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(v), np.asarray(with_p[0].eps), rtol=1e-7)
+
+
 def test_bad_objective_params():
     with pytest.raises(ValueError, match="lam1"):
         O.check_objective_params(O.ObjectiveParams(lam1=-1.0))
