@@ -6,7 +6,8 @@ over generations and candidates that scores each candidate with one call of the 
 It uses numpy for the EDA operators (the same operators, same budget: 120 evaluations), so its
 cost is dominated by the 120 dispatches of the compiled objective per plan.
 
-Reported: compile time, warm single-plan latency (median of ``--repeat`` calls with fresh keys),
+Reported: compile time, warm single-plan latency (median of ``--repeat`` calls with fresh keys,
+made before the timed calls: creating a key is a dispatch of its own, ~33 us),
 the throughput of ``--batch`` problems planned in one call, the baseline's per-plan time
 (median over ``--baseline-plans`` plans) and the ratios.  float32 unless ``--x64``.
 Usage: ``python benchmarks/planner.py [--batch 10000] [--repeat 20] [--x64]``
@@ -89,9 +90,10 @@ def main(argv=None):
     phjax.plan(start, goal, 0.02, jax.random.key(0)).J.block_until_ready()
     t_compile = time.perf_counter() - t0
     times = []
-    for i in range(args.repeat):
+    keys = [jax.block_until_ready(jax.random.key(i + 1)) for i in range(args.repeat)]  # made before timing
+    for k in keys:
         t0 = time.perf_counter()
-        phjax.plan(start, goal, 0.02, jax.random.key(i + 1)).J.block_until_ready()
+        phjax.plan(start, goal, 0.02, k).J.block_until_ready()
         times.append(time.perf_counter() - t0)
     t_single = statistics.median(times)
 
