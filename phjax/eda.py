@@ -74,6 +74,9 @@ batched fitness call:
    (:func:`fit_quadratic`), its Newton step (steepest descent if the fit is not convex) cut to
    radius ``2 s`` (:func:`surrogate_step`); exact on a quadratic, so an interior optimum is
    reached in a few generations;
+   When the surrogate candidate was infeasible, the next one is the midpoint between the best
+   and it instead (backtracking: ``state.probe``), which walks a step that overshot a
+   constraint back toward the feasible boundary;
 4. one **pattern move** ``x_b + 2 p`` (Hooke-Jeeves; ``p`` halves after each generation without
    improvement), which doubles the step while the best keeps moving the same way -- the walk
    along a curvature constraint towards a vertex of the feasible set.
@@ -148,6 +151,7 @@ SURROGATE_RADIUS = 2.0  # trust-region radius of the surrogate step / the model'
 PATTERN = 2.0  # pattern move: x_b + PATTERN * path
 RANK_ONE = 0.5  # weight of the path direction in the model's shape
 RIDGE = 0.2  # weight of the identity in the model's shape
+BACKTRACK = 0.5  # after an infeasible surrogate step: x_b + BACKTRACK * (step - x_b) next
 
 
 class EDAParams(NamedTuple):
@@ -199,6 +203,9 @@ class EDAState(NamedTuple):
       path: ``(D,)`` ``"improved"`` only: the last improving step of the best in box units,
         halved after each generation without improvement (the pattern move; zeros for
         ``"paper"``).
+      probe: ``(D,)`` ``"improved"`` only: the last surrogate candidate when it was infeasible
+        (NaN otherwise, and for ``"paper"``); the next surrogate candidate is then the point
+        :data:`BACKTRACK` of the way from the best to it (backtracking toward the constraint).
     """
 
     x: jax.Array
@@ -214,6 +221,7 @@ class EDAState(NamedTuple):
     archive_x: jax.Array
     archive_f: jax.Array
     path: jax.Array
+    probe: jax.Array
 
 
 class EDAResult(NamedTuple):
@@ -752,7 +760,7 @@ def init(
     return EDAState(
         x, f, x[i], f[i], zero, zero, jnp.asarray(n_pop, jnp.int32), jnp.zeros((), bool),
         jnp.eye(d, dtype=lower.dtype), params.sigma, archive_x, archive_f,
-        jnp.zeros((d,), lower.dtype),
+        jnp.zeros((d,), lower.dtype), jnp.full((d,), jnp.nan, lower.dtype),
     )
 
 
@@ -850,7 +858,7 @@ def _step(state, rnd: Draws, fitness, lower, upper, params, *, n_gen, n_interval
     if stall is not None:
         done = done | (stall_count >= stall)
     new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done,
-                   state.cov, state.scale, state.archive_x, state.archive_f, state.path)
+                   state.cov, state.scale, state.archive_x, state.archive_f, state.path, state.probe)
     if not masked:
         return new
     return jax.tree.map(lambda a, b: jnp.where(state.done, a, b), state, new)
@@ -890,6 +898,9 @@ def _step_improved(state, rnd, fitness, lower, upper, params, *, n_gen, n_interv
         xs = surrogate_step(state.archive_x, state.archive_f, state.best_x,
                             SURROGATE_RADIUS * state.scale, lower, upper)  # fmt: skip
         xp = jnp.concatenate([xp, xs[None]])
+        # an infeasible surrogate step last generation: backtrack toward the best instead
+        back = state.best_x + BACKTRACK * (state.probe - state.best_x)
+        xp = xp.at[-1].set(jnp.where(jnp.all(jnp.isfinite(state.probe)), back, xp[-1]))
     if n_pat:
         xq = jnp.clip(state.best_x + PATTERN * state.path * width, lower, upper)
         xp = jnp.concatenate([xp, xq[None]])
@@ -904,6 +915,10 @@ def _step_improved(state, rnd, fitness, lower, upper, params, *, n_gen, n_interv
         xp = vaccine(xp)
     f_all = _fitness(fitness, jnp.concatenate([x, xp]))
     fp = f_all[n_pop:]
+    probe = state.probe
+    if n_sur:
+        row = n_loc - n_pat - 1  # the surrogate candidate as evaluated
+        probe = jnp.where(jnp.isfinite(fp[row]), jnp.full_like(probe, jnp.nan), xp[row])
 
     # (mu + lambda) elitist selection: the n_pop best of the old and the new individuals
     x_pool = jnp.concatenate([state.x, x, xp])
@@ -935,7 +950,7 @@ def _step_improved(state, rnd, fitness, lower, upper, params, *, n_gen, n_interv
     if stall is not None:
         done = done | (stall_count >= stall)
     new = EDAState(x, f, best_x, best_f, gen, stall_count, state.n_evals + n_pop + n_loc, done,
-                   cov, scale, archive_x, archive_f, path)
+                   cov, scale, archive_x, archive_f, path, probe)
     if not masked:
         return new
     return jax.tree.map(lambda a, b: jnp.where(state.done, a, b), state, new)

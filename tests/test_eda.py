@@ -416,3 +416,29 @@ def test_draw_fields_have_their_distributions():
     assert abs(z.mean()) < 0.06 and abs(z.std() - 1.0) < 0.05
     assert stats.kstest(z, "norm").pvalue > 1e-3
     assert not np.array_equal(np.asarray(r.sample[0]), np.asarray(r.sample[1]))
+
+
+def test_improved_backtracks_an_infeasible_surrogate_step():
+    """state.probe holds the last surrogate candidate exactly when the fitness rejected it (the
+    next surrogate candidate is then the midpoint toward the best); the paper variant never sets
+    it.  Fitness: a quadratic whose unconstrained optimum lies beyond a linear constraint."""
+
+    def f(x):
+        v = jnp.sum((x - jnp.array([0.1, 0.4])) ** 2, -1)
+        return jnp.where(x[..., 0] + 0.5 * x[..., 1] >= 0.5, v, jnp.inf)
+
+    lo, hi = jnp.zeros(2), jnp.ones(2)
+    step = jax.jit(lambda s, k: eda.step(s, k, f, lo, hi, variant="improved", n_local=6, n_gen=12))
+    st = eda.init(jax.random.key(1), f, lo, hi, n_pop=2)
+    assert np.all(np.isnan(np.asarray(st.probe)))
+    set_ = 0
+    for i in range(12):
+        st = step(st, jax.random.key(10 + i))
+        probe = np.asarray(st.probe)
+        assert np.all(np.isnan(probe)) or (np.all(np.isfinite(probe)) and not np.isfinite(float(f(st.probe))))
+        set_ += bool(np.all(np.isfinite(probe)))
+    assert set_ >= 3
+    sp = eda.init(jax.random.key(1), f, lo, hi, n_pop=4)
+    for i in range(4):
+        sp = eda.step(sp, jax.random.key(10 + i), f, lo, hi)
+    assert np.all(np.isnan(np.asarray(sp.probe)))
