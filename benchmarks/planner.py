@@ -8,7 +8,8 @@ cost is dominated by the 120 dispatches of the compiled objective per plan.
 
 Reported: compile time, warm single-plan latency (median of ``--repeat`` calls with fresh keys,
 made before the timed calls: creating a key is a dispatch of its own, ~33 us),
-the throughput of ``--batch`` problems planned in one call, the baseline's per-plan time
+the throughput of ``--batch`` problems planned in one call (median of ``--batch-repeat`` calls),
+the baseline's per-plan time
 (median over ``--baseline-plans`` plans) and the ratios.  float32 unless ``--x64``.
 Usage: ``python benchmarks/planner.py [--batch 10000] [--repeat 20] [--x64]``
 """
@@ -65,6 +66,7 @@ def main(argv=None):
     ap.add_argument("--batch", type=int, default=10000)
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--baseline-plans", type=int, default=5)
+    ap.add_argument("--batch-repeat", type=int, default=3, help="timed batched calls (median reported)")
     ap.add_argument("--x64", action="store_true")
     ap.add_argument("--cpu-threads", type=int, default=None, help="pin to N cores first (phjax.limit_cpu_threads)")
     args = ap.parse_args(argv)
@@ -107,10 +109,14 @@ def main(argv=None):
     t0 = time.perf_counter()
     phjax.plan(S, G, K, jax.random.key(0)).J.block_until_ready()
     t_bcompile = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    rb = phjax.plan(S, G, K, jax.random.key(1))
-    rb.J.block_until_ready()
-    t_batch = time.perf_counter() - t0
+    bts = []
+    for r in range(args.batch_repeat):  # one batched call is long; on a shared VM it varies 1.5-2x
+        key_b = jax.block_until_ready(jax.random.key(r + 1))
+        t0 = time.perf_counter()
+        rb = phjax.plan(S, G, K, key_b)
+        rb.J.block_until_ready()
+        bts.append(time.perf_counter() - t0)
+    t_batch = statistics.median(bts)
 
     fit1 = jax.jit(lambda s, g, e, k: O.candidate_fitness(s, g, e, O.ObjectiveParams(0.008, 40.0, k))[0])
     fit1(jnp.asarray(start), jnp.asarray(goal), jnp.asarray([100.0, 100.0], dt), dt(0.02)).block_until_ready()
@@ -127,7 +133,8 @@ def main(argv=None):
     print(f"baseline per-candidate loop plan : {1e3 * t_base:8.3f} ms  -> speed-up {t_base / t_single:6.1f}x")
     print(f"compile (batch of {n})         : {t_bcompile:8.2f} s")
     print(f"batched {n} plans in one call   : {t_batch:8.3f} s = {n / t_batch:10.0f} plans/s "
-          f"(target >= 1e4); feasible {100 * float(np.mean(np.asarray(rb.feasible))):.1f}%")
+          f"(median of {len(bts)}, best {n / min(bts):.0f}; target >= 1e4); "
+          f"feasible {100 * float(np.mean(np.asarray(rb.feasible))):.1f}%")
     print(f"baseline throughput              : {1 / t_base:10.1f} plans/s -> batched speed-up "
           f"{(n / t_batch) * t_base:8.1f}x")
     return dict(single_ms=1e3 * t_single, baseline_ms=1e3 * t_base, batch_per_s=n / t_batch,
