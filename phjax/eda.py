@@ -897,10 +897,10 @@ def _step_improved(state, rnd, fitness, lower, upper, params, *, n_gen, n_interv
     if n_sur:
         xs = surrogate_step(state.archive_x, state.archive_f, state.best_x,
                             SURROGATE_RADIUS * state.scale, lower, upper)  # fmt: skip
-        xp = jnp.concatenate([xp, xs[None]])
         # an infeasible surrogate step last generation: backtrack toward the best instead
         back = state.best_x + BACKTRACK * (state.probe - state.best_x)
-        xp = xp.at[-1].set(jnp.where(jnp.all(jnp.isfinite(state.probe)), back, xp[-1]))
+        xs = jnp.where(jnp.all(jnp.isfinite(state.probe)), back, xs)
+        xp = jnp.concatenate([xp, xs[None]])
     if n_pat:
         xq = jnp.clip(state.best_x + PATTERN * state.path * width, lower, upper)
         xp = jnp.concatenate([xp, xq[None]])

@@ -182,6 +182,17 @@ def fitness_function(start, goal, params: ObjectiveParams, constraint=None, smal
     return fitness
 
 
+def _end_curvatures(start, goal, eps):
+    """``(kappa(0), kappa(1))`` of the four branches for ``eps (..., 2)``, each ``(..., 4)``, from the
+    power-basis coefficients (``kappa = 2 n / sigma^2``, closed form), and the curves."""
+    st = jnp.asarray(start, eps.dtype)
+    gl = jnp.asarray(goal, eps.dtype)
+    curves = ph._from_poses(st, gl, eps[..., 0], eps[..., 1])
+    n, sig = ph._curv_polys(curves)
+    n1, s1 = sum(n), sum(sig)
+    return 2.0 * n[0] / (sig[0] * sig[0]), 2.0 * n1 / (s1 * s1), curves
+
+
 def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_factor: float = 2.0):
     r"""The vaccine from system information (Sec. 2.3, 6)): raise ``eps`` at a violating end.
 
@@ -199,13 +210,8 @@ def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_fac
     """
 
     def vaccine(eps):
-        st = jnp.asarray(start, eps.dtype)
-        gl = jnp.asarray(goal, eps.dtype)
-        curves = ph._from_poses(st, gl, eps[..., 0], eps[..., 1])
-        # kappa = 2 n / sigma^2 at t = 0 and t = 1 from the power-basis coefficients (closed form)
-        n, sig = ph._curv_polys(curves)
-        n1, s1 = sum(n), sum(sig)
-        k_end = jnp.stack([2.0 * n[0] / (sig[0] * sig[0]), 2.0 * n1 / (s1 * s1)], axis=-1)  # (n, 4, 2)
+        k0, k1, curves = _end_curvatures(start, goal, eps)
+        k_end = jnp.stack([k0, k1], axis=-1)  # (n, 4, 2)
         k_end = jnp.where(jnp.isfinite(k_end) & curves.valid[..., None], jnp.abs(k_end), 0.0)
         k_min = jnp.min(k_end, axis=-2)  # (n, 2): the most lenient branch at each end
         kmax = jnp.asarray(params.kappa_max, eps.dtype)[..., None]
@@ -235,11 +241,8 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
     kmax = jnp.asarray(params.kappa_max)
 
     def ends(e, b):  # (kappa(0), kappa(1)) of branch b at e (2,)
-        st = jnp.asarray(start, e.dtype)
-        gl = jnp.asarray(goal, e.dtype)
-        n, sig = ph._curv_polys(ph._from_poses(st, gl, e[0], e[1]))
-        n1, s1 = sum(n), sum(sig)
-        return jnp.stack([(2.0 * n[0] / (sig[0] * sig[0]))[b], (2.0 * n1 / (s1 * s1))[b]])
+        k0, k1, _ = _end_curvatures(start, goal, e)
+        return jnp.stack([k0[b], k1[b]])
 
     def branch(xb):
         ev = branch_objective(start, goal, xb, params, small=True)
