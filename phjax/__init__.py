@@ -64,7 +64,9 @@ _LAZY = {
 def __getattr__(name):
     if name in _LAZY:
         mod = _importlib.import_module(_LAZY[name])
-        return mod if mod.__name__ == f"phjax.{name}" else getattr(mod, name)
+        value = mod if mod.__name__ == f"phjax.{name}" else getattr(mod, name)
+        globals()[name] = value  # resolved once: later lookups are plain attribute reads
+        return value
     raise AttributeError(f"module 'phjax' has no attribute {name!r}")
 
 

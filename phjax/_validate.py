@@ -8,6 +8,7 @@ the value is concrete.  Inside ``jit`` the same conditions are carried by an exp
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import jax
@@ -48,13 +49,24 @@ def _as_float(name: str, x: Any, dtype: Any, xp):
         arr = xp.asarray(x)
     except Exception as exc:
         raise ValueError(f"{name} must be numeric array-like, got {x!r}") from exc
-    if arr.dtype == object or not (jnp.issubdtype(arr.dtype, jnp.number) or arr.dtype == bool):
-        raise ValueError(f"{name} must be numeric array-like, got {x!r}")
-    if jnp.issubdtype(arr.dtype, jnp.complexfloating):
-        raise ValueError(f"{name} must be real, got complex dtype {arr.dtype}")
+    kind = arr.dtype.kind
+    if kind not in "biuf":  # the common kinds are decided here; the rest (bfloat16, ...) by JAX
+        if arr.dtype == object or not jnp.issubdtype(arr.dtype, jnp.number):
+            raise ValueError(f"{name} must be numeric array-like, got {x!r}")
+        if jnp.issubdtype(arr.dtype, jnp.complexfloating):
+            raise ValueError(f"{name} must be real, got complex dtype {arr.dtype}")
+        floating = jnp.issubdtype(arr.dtype, jnp.floating)
+    else:
+        floating = kind == "f"
     if dtype is None:
-        dtype = arr.dtype if jnp.issubdtype(arr.dtype, jnp.floating) else jnp.result_type(float)
-    return arr.astype(jax.dtypes.canonicalize_dtype(dtype))
+        dtype = arr.dtype if floating else jnp.result_type(float)
+    target = _canonical(np.dtype(dtype), bool(jax.config.jax_enable_x64))
+    return arr if arr.dtype == target else arr.astype(target)
+
+
+@lru_cache(maxsize=64)
+def _canonical(dtype, x64: bool):  # x64 in the key: the flag may change between calls
+    return np.dtype(jax.dtypes.canonicalize_dtype(dtype))
 
 
 def as_float_array(name: str, x: Any, dtype: Any = None) -> jax.Array:
@@ -75,26 +87,44 @@ def check_trailing(name: str, x: jax.Array, size: int) -> None:
         raise ValueError(f"{name} must have shape (..., {size}), got shape {tuple(x.shape)}")
 
 
+def _host_values(x: Any):
+    """A concrete ``x`` as a NumPy array (a float stays a float: comparing it costs no ufunc),
+    or None for a tracer."""
+    if not is_concrete(x):
+        return None
+    if isinstance(x, np.ndarray) and x.ndim == 0:
+        return x.item()
+    return x if isinstance(x, (int, float)) else np.asarray(x)
+
+
 def check_finite(name: str, x: Any) -> None:
     """Raise when a concrete ``x`` has a NaN or infinite entry."""
-    if is_concrete(x):
-        arr = np.asarray(x)
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be finite, got {_describe(arr)}")
+    arr = _host_values(x)
+    if arr is not None and not bool(np.isfinite(arr).all()):
+        raise ValueError(f"{name} must be finite, got {_describe(arr)}")
 
 
 def check_positive(name: str, x: Any, allow_inf: bool = False) -> None:
     """Raise when a concrete ``x`` has an entry <= 0 (or non-finite unless ``allow_inf``)."""
-    if is_concrete(x):
-        arr = np.asarray(x)
-        bad = ~(arr > 0) if allow_inf else ~((arr > 0) & np.isfinite(arr))
-        if np.any(bad):
-            raise ValueError(f"{name} must be positive and finite, got {_describe(arr)}")
+    arr = _host_values(x)
+    if arr is None:
+        return
+    if isinstance(arr, (int, float)):
+        bad = not (arr > 0 and (allow_inf or arr != float("inf")))
+    else:
+        bad = bool((~(arr > 0) if allow_inf else ~((arr > 0) & np.isfinite(arr))).any())
+    if bad:
+        raise ValueError(f"{name} must be positive and finite, got {_describe(arr)}")
 
 
 def check_nonnegative(name: str, x: Any) -> None:
     """Raise when a concrete ``x`` has an entry < 0 or non-finite."""
-    if is_concrete(x):
-        arr = np.asarray(x)
-        if np.any(~((arr >= 0) & np.isfinite(arr))):
-            raise ValueError(f"{name} must be non-negative and finite, got {_describe(arr)}")
+    arr = _host_values(x)
+    if arr is None:
+        return
+    if isinstance(arr, (int, float)):
+        bad = not (0 <= arr < float("inf"))
+    else:
+        bad = bool((~((arr >= 0) & np.isfinite(arr))).any())
+    if bad:
+        raise ValueError(f"{name} must be non-negative and finite, got {_describe(arr)}")
