@@ -31,6 +31,8 @@ def main():
     ap.add_argument("--n-gen", type=int, default=10, help="EDA generations per candidate turn")
     ap.add_argument("--stall", type=int, default=-1, help="EDA stall stop per candidate turn (-1: the default)")
     ap.add_argument("--cpu-threads", type=int, default=None, help="pin to N cores first (phjax.limit_cpu_threads)")
+    ap.add_argument("--turn-order", default=None, choices=("smallest", "behind"),
+                    help="replan_at turn_order (default: phjax's)")
     a = ap.parse_args()
     if a.cpu_threads is not None:
         from phjax.runtime import limit_cpu_threads
@@ -63,6 +65,8 @@ def main():
     sizes = dict(n_pop=a.n_pop, n_gen=a.n_gen)
     if a.stall != -1:
         sizes["stall"] = a.stall if a.stall > 0 else None
+    if a.turn_order is not None:
+        sizes["turn_order"] = a.turn_order
     run = jax.jit(jax.vmap(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params, **sizes)))
     args = (jnp.asarray(t_d, dt), jnp.asarray(tau_d, dt), obs, keys)
     t0 = time.perf_counter()
@@ -101,7 +105,9 @@ def main():
     cl = np.asarray(res.min_clearance)
     kap = np.asarray(res.max_curvature)
     stall = sizes.get("stall", rp.REPLAN_STALL)
-    print(f"encounters: {n}  (dtype {dt}, EDA n_pop {a.n_pop}, n_gen {a.n_gen}, stall {stall} per candidate turn)")
+    order = sizes.get("turn_order", rp.TURN_ORDER)
+    print(f"encounters: {n}  (dtype {dt}, EDA n_pop {a.n_pop}, n_gen {a.n_gen}, stall {stall} per candidate turn, "
+          f"turn order {order!r})")
     print(
         f"avoidance needed: {needed.mean():.3f}  avoided: {avoided.sum()}  "
         f"no feasible avoidance: {none.sum()} ({none.sum() / max(needed.sum(), 1):.3f} of needed)  "

@@ -50,9 +50,24 @@ sensor sees the obstacle centre within the detect distance ``S_t``
    detection join has no root in the box: ``kappa(0)`` keeps the sign of the turn and decays only
    like ``1/eps0`` (docs/replan.md).
 
-Several candidate turns (both directions, the minimal turn plus extra margins) are optimised
-in one batch; the feasible one with the smallest ``|alpha|`` is flown.  If none is feasible the
-result says so (``status = NO_AVOIDANCE``) and the flown path is the best infeasible one.
+Candidate turns: the two minimal turns (counter-clockwise and clockwise) and, when neither is
+feasible, those two plus 15 and 30 degree margins (:data:`TURN_MARGINS`); the feasible one of
+smallest score ``1e3 |alpha| + J`` is flown.  If none is feasible the result says so
+(``status = NO_AVOIDANCE``) and the flown path is the best infeasible one.
+
+**Turn order** (:data:`TURN_ORDER`).  Each minimal turn leaves the collision cone by one of its
+edges: one passes *behind* the moving obstacle (turning away from the side it moves to), the
+other in *front* of it.  In the 1000-encounter Monte-Carlo (``benchmarks/replan.py``, 174
+encounters needing avoidance) the smaller minimal turn was feasible in 79 of the 90 where it
+passes behind and in 1 of the 84 where it passes in front.  ``turn_order="behind"`` (the
+default) flies the behind turn whenever it is feasible and tries the other only when it is not
+(the rules of the air likewise keep a give-way aircraft from passing ahead of the other): one
+EDA run for most avoidances, and in that Monte-Carlo the same outcome in 999 of 1000 encounters
+(in one the smaller front-passing turn was feasible; the behind turn flown instead keeps 5.45 m
+of clearance instead of 5.00 m).  ``turn_order="smallest"`` is the paper's rule, the smallest
+heading change: it evaluates the smaller turn alone when it passes behind, both at once when it
+passes in front, and the other one only when the first fails or could still be beaten by it, so
+it returns what evaluating every candidate turn would.
 """
 
 from __future__ import annotations
@@ -97,6 +112,13 @@ STATUS = {
 REPLAN_STALL: int | None = None
 #: Extra turn (radians) added to the minimal cone-leaving turn, per candidate.
 TURN_MARGINS = (0.0, np.deg2rad(15.0), np.deg2rad(30.0))
+#: Which minimal cone-leaving turn is flown when both are feasible (:func:`replan_at`, module
+#: docstring "Turn order"): ``"behind"`` (default) the one that passes behind the moving
+#: obstacle (the cone edge away from its motion), the other only when that one is infeasible;
+#: ``"smallest"`` the smaller heading change (the paper's rule; the result is that of evaluating
+#: every candidate turn, bit for bit as before session 7).
+TURN_ORDERS = ("behind", "smallest")
+TURN_ORDER = "behind"
 
 
 class ReplanParams(NamedTuple):
@@ -697,7 +719,7 @@ def _decode(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanPar
 # the re-plan at a known detection
 
 
-@partial(jax.jit, static_argnames=("n_pop", "n_gen", "stall"))
+@partial(jax.jit, static_argnames=("n_pop", "n_gen", "stall", "turn_order"))
 def replan_at(
     nominal: ph.PHQuintic,
     t_detect,
@@ -710,6 +732,7 @@ def replan_at(
     n_pop: int = 10,
     n_gen: int = 10,
     stall: int | None = REPLAN_STALL,
+    turn_order: str = TURN_ORDER,
 ) -> ReplanResult:
     """Re-plan at a known detection (unchecked, traceable, vmappable; see module docstring).
 
@@ -723,10 +746,13 @@ def replan_at(
       n_pop, n_gen: EDA sizes per segment (static).
       stall: stop a candidate turn's EDA when its best is unchanged for this many generations
         (the paper's ``g``; static; None: always ``n_gen``), see :data:`REPLAN_STALL`.
+      turn_order: ``"behind"`` or ``"smallest"`` (static), see :data:`TURN_ORDER`.
 
     Returns:
       :class:`ReplanResult`; times in it are absolute (the nominal leaves at time 0).
     """
+    if turn_order not in TURN_ORDERS:
+        raise ValueError(f"turn_order must be one of {TURN_ORDERS}, got {turn_order!r}")
     dtype = nominal.dtype
     p = ReplanParams() if params is None else params
     speed = jnp.asarray(p.speed, dtype)
@@ -784,36 +810,80 @@ def replan_at(
         pick1 = lambda tree: jax.tree.map(lambda a: a[j], tree)  # noqa: E731
         return pick1(e1), pick1(e2)
 
-    def run(lo, hi):
-        pools, poses, p_is = jax.vmap(candidate)(alphas[lo:hi], keys[lo:hi])
+    def run(idx, bound):
+        # the candidate turns alphas[idx] (idx a static tuple or a traced index array); ``bound``
+        # the best verified score of an earlier stage
+        if isinstance(idx, tuple):  # a static run of turns: a slice
+            a_sel, k_sel = alphas[idx[0]:idx[-1] + 1], keys[idx[0]:idx[-1] + 1]
+        else:
+            a_sel, k_sel = alphas[idx], keys[idx]
+        pools, poses, p_is = jax.vmap(candidate)(a_sel, k_sel)
         # exact check of each EDA's best; the final populations only when a best fails it and
         # that turn could still win the score below (its objective is >= 0, so a turn whose
         # 1e3 |alpha| alone exceeds a verified turn's score cannot)
         b1, b2 = jax.vmap(exact)(pools[:, :1], poses)
         ok = b1.feasible & b2.feasible
-        a = jnp.abs(alphas[lo:hi])
-        verified = jnp.min(jnp.where(ok, 1e3 * a + b1.raw + b2.raw, jnp.inf))
+        a = jnp.abs(a_sel)
+        verified = jnp.minimum(bound, jnp.min(jnp.where(ok, 1e3 * a + b1.raw + b2.raw, jnp.inf)))
         recheck = jnp.any(~ok & (1e3 * a < verified))
         e1, e2 = jax.lax.cond(recheck, lambda: jax.vmap(exact)(pools, poses), lambda: (b1, b2))
         return e1, e2, p_is
 
-    def blank(lo, hi):
+    def blank(idx):
         # what an unevaluated candidate reports: infeasible, infinite objective, NaN eps
-        z = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(partial(run, lo, hi)))
-        inf = jnp.full((hi - lo,), jnp.inf, dtype)
+        z = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(lambda: run(idx, jnp.inf)))
+        inf = jnp.full(z[0].J.shape, jnp.inf, dtype)
         fix = lambda seg: seg._replace(J=inf, raw=inf, eps=jnp.full(seg.eps.shape, jnp.nan, dtype))  # noqa: E731
         return fix(z[0]), fix(z[1]), z[2]
 
-    # the two minimal turns first; the margin turns only when neither is feasible (a feasible
-    # minimal turn always wins the score below, so this returns what evaluating all would), and
-    # nothing when no avoidance is needed.  Under vmap both branches run, as before.
-    n_first = 2
-    attempt = needed & ~overlap
-    first = jax.lax.cond(attempt, partial(run, 0, n_first), partial(blank, 0, n_first))
-    first_ok = jnp.any(first[0].feasible & first[1].feasible)
+    def stage(go, idx, bound):
+        return jax.lax.cond(go, lambda: run(idx, bound), lambda: blank(idx))
+
+    def best_score(st, a_sel):
+        ok = st[0].feasible & st[1].feasible
+        return jnp.min(jnp.where(ok, 1e3 * jnp.abs(a_sel) + st[0].raw + st[1].raw, jnp.inf))
+
+    def put(slot, one, two):  # a one-turn result into slot 0 or 1 of a two-turn result
+        return jax.tree.map(lambda x, y: jnp.where(jnp.arange(2).reshape((2,) + (1,) * (y.ndim - 1)) == slot,
+                                                   x, y), one, two)
+
+    # The schedule of the candidate turns (see the module docstring, "Turn order"): the first
+    # minimal turn alone, the other one only when it is still needed, the four margin turns only
+    # when neither minimal turn is feasible, nothing when no avoidance is needed.  Under vmap every
+    # stage runs.
+    r_los = obstacle.center - p_d
+    drift = r_los[0] * obstacle.velocity[1] - r_los[1] * obstacle.velocity[0]  # > 0: obstacle moves CCW
+    front = jnp.sign(alphas[:2]) * jnp.sign(drift) > 0  # the turn would pass in front of the obstacle
+    smaller = jnp.where(jnp.abs(alphas[0]) <= jnp.abs(alphas[1]), 0, 1)
+    if turn_order == "smallest":
+        first_i = smaller
+    else:  # "behind": the minimal turn passing behind the obstacle first
+        first_i = jnp.where(front[0] & ~front[1], 1, jnp.where(front[1] & ~front[0], 0, smaller))
+    other_i = 1 - first_i
     n_all = alphas.shape[0]
-    rest_c = jax.lax.cond(attempt & ~first_ok, partial(run, n_first, n_all), partial(blank, n_first, n_all))
-    s1, s2, p_i = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), first, rest_c)
+
+    def staged():
+        # the first minimal turn alone; the other one when it is still needed
+        pair = put(first_i, run(first_i[None], jnp.inf), blank((0, 1)))
+        score_1 = best_score(pair, alphas[:2])
+        if turn_order == "smallest":  # the other one could still win the score
+            go_2 = 1e3 * jnp.abs(alphas[other_i]) <= score_1
+        else:  # the preferred turn wins whenever it is feasible
+            go_2 = ~jnp.isfinite(score_1)
+        return put(other_i, stage(go_2, other_i[None], score_1), pair)
+
+    def schedule():
+        if turn_order == "smallest":
+            # the smaller minimal turn wins whenever it is feasible; when it would pass in front
+            # of the obstacle it mostly fails, so both minimal turns are then evaluated as a pair
+            pair = jax.lax.cond(front[first_i], lambda: run((0, 1), jnp.inf), staged)
+        else:
+            pair = staged()
+        first_ok = jnp.isfinite(best_score(pair, alphas[:2]))
+        margins = stage(~first_ok, tuple(range(2, n_all)), jnp.inf)
+        return jax.tree.map(lambda a, b: jnp.concatenate([a, b]), pair, margins)
+
+    s1, s2, p_i = jax.lax.cond(needed & ~overlap, schedule, lambda: blank(tuple(range(n_all))))
     feas = s1.feasible & s2.feasible
     score = jnp.where(feas, 1e3 * jnp.abs(alphas) + s1.raw + s2.raw, jnp.inf)
     fallback = jnp.where(jnp.isfinite(s1.raw + s2.raw), jnp.abs(alphas) + s1.raw + s2.raw, jnp.inf)
@@ -897,6 +967,7 @@ def replan(
     n_pop: int = 10,
     n_gen: int = 10,
     stall: int | None = REPLAN_STALL,
+    turn_order: str = TURN_ORDER,
 ) -> ReplanResult:
     """Fly ``start -> goal``, detect ``obstacle`` within ``detect_distance`` and re-plan around it.
 
@@ -911,6 +982,7 @@ def replan(
       kappa_max: curvature bound.  statics: optional ``(centers (K, 2), radii (K,))``.
       key: PRNG key (default ``jax.random.key(0)``).
       n_pop, n_gen, stall: the EDA of each candidate turn (see :func:`replan_at`).
+      turn_order: ``"behind"`` (default) or ``"smallest"``, see :data:`TURN_ORDER`.
 
     Returns:
       :class:`ReplanResult` (``status`` :data:`NOT_DETECTED` when the sensor never sees it;
@@ -920,6 +992,8 @@ def replan(
     """
     from phjax import planner
 
+    if turn_order not in TURN_ORDERS:
+        raise ValueError(f"turn_order must be one of {TURN_ORDERS}, got {turn_order!r}")
     start = V.as_float_array("start", start)
     dtype = start.dtype
     goal = V.as_float_array("goal", goal, dtype)
@@ -959,7 +1033,7 @@ def replan(
     found, t_d, tau_d = ob.first_within(nominal, obstacle, jnp.asarray(detect_distance, dtype), params.speed)
     at_det = obstacle._replace(center=ob.position_at(obstacle, tau_d))
     res = replan_at(nominal, t_d, tau_d, at_det, key_replan, params, statics, n_pop=n_pop, n_gen=n_gen,
-                    stall=stall)
+                    stall=stall, turn_order=turn_order)
     if not bool(found):
         res = res._replace(status=jnp.asarray(NOT_DETECTED, jnp.int32), needed=jnp.asarray(False))
     return res

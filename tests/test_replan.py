@@ -40,6 +40,8 @@ def test_bad_inputs():
         rp.replan(START, GOAL, o._replace(center=jnp.array([3.0, 0.0])), nominal=_nominal())
     with pytest.raises(ValueError, match="detect_distance"):
         rp.replan(START, GOAL, o, detect_distance=-5.0, nominal=_nominal())
+    with pytest.raises(ValueError, match="turn_order"):
+        rp.replan(START, GOAL, o, turn_order="shortest", nominal=_nominal())
 
 
 @pytest.fixture(scope="module")
@@ -122,6 +124,46 @@ def test_no_avoidance_when_behind_or_moving_away(cases):
         segs = _joins(res)
         total = sum(float(ph.arc_length(c)) for c in segs)
         assert total == pytest.approx(float(ph.arc_length(_nominal())), rel=1e-9)
+
+
+def _encounters(ids, n=1000, V=50.0, S_t=100.0):
+    """Encounters ``ids`` of the Monte-Carlo of ``benchmarks/replan.py`` (seed 0)."""
+    nominal = _nominal()
+    rng = np.random.default_rng(0)
+    t_d = rng.uniform(0.05, 0.5, n)
+    p_d = np.asarray(ph.evaluate(nominal, jnp.asarray(t_d)))
+    tau_d = np.asarray(ph.arc_length_at(nominal, jnp.asarray(t_d))) / V
+    bearing = rng.uniform(-np.pi / 3, np.pi / 3, n)
+    center = p_d + S_t * np.stack([np.cos(bearing), np.sin(bearing)], -1)
+    radius = rng.uniform(5.0, 25.0, n)
+    vo, ho = rng.uniform(0.0, 0.9 * V, n), rng.uniform(-np.pi, np.pi, n)
+    vel = vo[:, None] * np.stack([np.cos(ho), np.sin(ho)], -1)
+    keys = jax.random.split(jax.random.key(0), n)
+    ids = np.asarray(ids)
+    obs = ob.Obstacle(jnp.asarray(center[ids]), jnp.asarray(radius[ids]), jnp.asarray(vel[ids]))
+    return nominal, jnp.asarray(t_d[ids]), jnp.asarray(tau_d[ids]), obs, keys[ids]
+
+
+@pytest.mark.slow
+def test_turn_orders():
+    """Encounter 2: the smaller minimal turn passes behind and is flown; 31 and 44: it would pass in
+    front and fails, the other minimal turn (behind) is flown.  Both orders fly the same turn there,
+    feasibly, and the flown turn passes behind the obstacle."""
+    nominal, t_d, tau_d, obs, keys = _encounters([2, 31, 44])
+    params = rp.ReplanParams(jnp.asarray(50.0), jnp.asarray(5.0))
+    out = {}
+    for order in rp.TURN_ORDERS:
+        f = jax.vmap(lambda t, tau, o, k, order=order: rp.replan_at(nominal, t, tau, o, k, params, turn_order=order))
+        out[order] = jax.tree.map(np.asarray, f(t_d, tau_d, obs, keys))
+    a, b = out["smallest"], out["behind"]
+    assert np.all(a.status == rp.AVOIDED) and np.all(b.status == rp.AVOIDED)
+    np.testing.assert_array_equal(a.flown_turn, b.flown_turn)
+    assert np.all(a.min_clearance >= 5.0 - 1e-9) and np.all(a.max_curvature <= 0.02 + 1e-12)
+    r = np.asarray(obs.center) - a.detect_point
+    drift = r[:, 0] * np.asarray(obs.velocity)[:, 1] - r[:, 1] * np.asarray(obs.velocity)[:, 0]
+    assert np.all(np.sign(a.flown_turn) * np.sign(drift) < 0)  # behind the obstacle
+    assert a.flown_turn[0] == a.turn_angle[0]  # the smaller minimal turn
+    assert np.all(np.abs(a.flown_turn[1:]) > np.abs(a.turn_angle[1:]))  # the other minimal turn
 
 
 def test_continuity_root_matches_curvature():

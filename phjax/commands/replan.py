@@ -37,6 +37,7 @@ SCHEMA = {
     "optimizer": {
         "n_pop": Field(int, 10, lambda v: v >= 2, "must be >= 2"),
         "n_gen": Field(int, 10, lambda v: v >= 1, "must be >= 1"),
+        "turn_order": Field(str, "behind", lambda v: v in ("behind", "smallest"), "must be 'behind' or 'smallest'"),
         "seed": Field(int, 0),
     },
     "study": {
@@ -109,7 +110,7 @@ def _one(cfg, kappa_max=None, heading=None):
     res = rp.replan(
         s["start"], s["goal"], s["obstacle"], speed=sc["speed"], detect_distance=sc["detect_distance"],
         safety_radius=sc["safety_radius"], kappa_max=s["kappa_max"], key=s["key"], nominal=s["nominal"],
-        n_pop=opt["n_pop"], n_gen=opt["n_gen"],
+        n_pop=opt["n_pop"], n_gen=opt["n_gen"], turn_order=opt["turn_order"],
     )  # fmt: skip
     return s, res
 
