@@ -257,3 +257,31 @@ def test_fast_decoder_equals_reference_decoder():
         np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12)
         np.testing.assert_allclose(np.asarray(raw), np.asarray(s1.raw + s2.raw), rtol=1e-12)
     assert n_feasible > 100  # the comparison is not vacuous
+
+
+@pytest.mark.slow
+def test_cli_replan_paper_sim2(tmp_path, capsys):
+    """`phjax replan` on simulation 2 without the study: the JSON names the turn order and reports
+    an avoidance that keeps R_s and kappa_max; a bad turn_order is rejected naming the key."""
+    from pathlib import Path
+
+    from phjax.cli import main
+
+    text = (Path(__file__).parents[1] / "configs" / "paper_sim2.toml").read_text()
+    text = text.split("[study]")[0] + "[output]\ndt = 0.1\ngif = false\n"
+    cfg = tmp_path / "sim2.toml"
+    cfg.write_text(text)
+    assert main(["--x64", "replan", str(cfg), "--out", str(tmp_path / "out")]) == 0
+    import json
+
+    rep = json.loads((tmp_path / "out" / "replan.json").read_text())
+    assert rep["turn_order"] == "behind"
+    ev = rep["events"]
+    assert ev["status"] == "avoided" and ev["feasible"]
+    assert ev["min_clearance"] >= 5.0 - 1e-9 and ev["max_curvature"] <= 0.02 + 1e-12
+    assert ev["curvature_continuous"][1]  # the interrupt join
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace('turn_order = "behind"', 'turn_order = "ahead"'))
+    capsys.readouterr()
+    assert main(["replan", str(bad), "--out", str(tmp_path / "bad")]) != 0
+    assert "optimizer.turn_order" in capsys.readouterr().err

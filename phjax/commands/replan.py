@@ -158,6 +158,7 @@ def run(args) -> int:
     summary = _summary(res)
     report = {
         "config": str(args.config),
+        "turn_order": cfg["optimizer"]["turn_order"],
         "events": summary,
         "detect_point_offset_from_config": s["detect_offset"],
         "paper": {"interrupt_point": [215.0, 200.0], "turn_angle_deg": 76.4},
