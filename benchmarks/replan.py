@@ -40,26 +40,15 @@ def main():
         limit_cpu_threads(a.cpu_threads)
     if a.x64:
         jax.config.update("jax_enable_x64", True)
-    from phjax import obstacles as ob
     from phjax import ph, planner
     from phjax import replan as rp
 
     V, S_t, R_s, kmax = 50.0, 100.0, 5.0, 0.02
     start, goal = jnp.array([0.0, 0.0, 0.0]), jnp.array([600.0, 0.0, 0.0])
     nominal = ph.select(ph._from_poses(start, goal, jnp.asarray(120.0), jnp.asarray(120.0)))
-    rng = np.random.default_rng(a.seed)
     n = a.n
-    t_d = rng.uniform(0.05, 0.5, n)
-    p_d = np.asarray(ph.evaluate(nominal, jnp.asarray(t_d)))
-    tau_d = np.asarray(ph.arc_length_at(nominal, jnp.asarray(t_d))) / V
-    bearing = rng.uniform(-np.pi / 3, np.pi / 3, n)
-    center = p_d + S_t * np.stack([np.cos(bearing), np.sin(bearing)], -1)
-    radius = rng.uniform(5.0, 25.0, n)
-    vo = rng.uniform(0.0, 0.9 * V, n)
-    ho = rng.uniform(-np.pi, np.pi, n)
-    vel = vo[:, None] * np.stack([np.cos(ho), np.sin(ho)], -1)
+    t_d, tau_d, obs = rp.random_encounters(nominal, n, a.seed, V, S_t)
     dt = nominal.dtype
-    obs = ob.Obstacle(jnp.asarray(center, dt), jnp.asarray(radius, dt), jnp.asarray(vel, dt))
     params = rp.ReplanParams(jnp.asarray(V, dt), jnp.asarray(R_s, dt))
     keys = jax.random.split(jax.random.key(a.seed), n)
     sizes = dict(n_pop=a.n_pop, n_gen=a.n_gen)
@@ -68,7 +57,7 @@ def main():
     if a.turn_order is not None:
         sizes["turn_order"] = a.turn_order
     run = jax.jit(jax.vmap(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params, **sizes)))
-    args = (jnp.asarray(t_d, dt), jnp.asarray(tau_d, dt), obs, keys)
+    args = (t_d, tau_d, obs, keys)
     t0 = time.perf_counter()
     res = jax.block_until_ready(run(*args))
     compile_s = time.perf_counter() - t0

@@ -197,7 +197,8 @@ def plan(
     if not (0 < b0 < b1 and np.isfinite(b1)):
         raise ValueError(f"bounds must satisfy 0 < bounds[0] < bounds[1], got {bounds!r}")
     sizes = (n_pop, n_gen, n_intervals, stall, variant, n_local)
-    if all(isinstance(p, (int, float)) for p in params):  # plain numbers: check each setting once
+    plain = all(isinstance(p, (int, float)) for p in params)
+    if plain:  # plain numbers: check each setting once
         _check_settings(type(params), tuple(params), sizes)
     else:
         eda._check(_UNIT_LO, _UNIT_HI, params, *sizes)
@@ -226,7 +227,6 @@ def plan(
         weights = np.array(w, dtype) if same else np.stack(np.broadcast_arrays(*w), axis=-1)
     else:
         weights = (kappa_max, lam1, lam2)
-    plain = all(isinstance(p, (int, float)) for p in params)
     packed = np.asarray(tuple(params), dtype) if plain else tuple(params)
     return _plan_batch(
         start, goal, weights, key, packed,

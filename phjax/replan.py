@@ -90,6 +90,7 @@ __all__ = [
     "replan",
     "replan_at",
     "subdivide",
+    "random_encounters",
     "STATUS",
     "CLEAR",
     "AVOIDED",
@@ -119,6 +120,11 @@ TURN_MARGINS = (0.0, np.deg2rad(15.0), np.deg2rad(30.0))
 #: every candidate turn, bit for bit as before session 7).
 TURN_ORDERS = ("behind", "smallest")
 TURN_ORDER = "behind"
+
+
+def _check_turn_order(turn_order) -> None:
+    if turn_order not in TURN_ORDERS:
+        raise ValueError(f"turn_order must be one of {TURN_ORDERS}, got {turn_order!r}")
 
 
 class ReplanParams(NamedTuple):
@@ -751,8 +757,7 @@ def replan_at(
     Returns:
       :class:`ReplanResult`; times in it are absolute (the nominal leaves at time 0).
     """
-    if turn_order not in TURN_ORDERS:
-        raise ValueError(f"turn_order must be one of {TURN_ORDERS}, got {turn_order!r}")
+    _check_turn_order(turn_order)
     dtype = nominal.dtype
     p = ReplanParams() if params is None else params
     speed = jnp.asarray(p.speed, dtype)
@@ -992,8 +997,7 @@ def replan(
     """
     from phjax import planner
 
-    if turn_order not in TURN_ORDERS:
-        raise ValueError(f"turn_order must be one of {TURN_ORDERS}, got {turn_order!r}")
+    _check_turn_order(turn_order)
     start = V.as_float_array("start", start)
     dtype = start.dtype
     goal = V.as_float_array("goal", goal, dtype)
@@ -1037,6 +1041,33 @@ def replan(
     if not bool(found):
         res = res._replace(status=jnp.asarray(NOT_DETECTED, jnp.int32), needed=jnp.asarray(False))
     return res
+
+
+def random_encounters(nominal: ph.PHQuintic, n: int, seed: int = 0, speed: float = 50.0,
+                      detect_distance: float = 100.0):
+    """The Monte-Carlo encounters of ``benchmarks/replan.py`` along ``nominal`` (host-side NumPy).
+
+    Detection at a uniform curve parameter in ``[0.05, 0.5]``; the obstacle centre at
+    ``detect_distance`` on a bearing within +-60 deg of the x axis, radius in ``[5, 25]``, speed
+    up to ``0.9 speed`` on a uniform heading (``numpy.random.default_rng(seed)``, in this order).
+
+    Returns:
+      ``(t_detect, detect_time, obstacles)``: ``(n,)`` arrays and an :class:`Obstacle` batch of
+      ``n``, in ``nominal``'s dtype (inputs of :func:`replan_at`, vmapped).
+    """
+    rng = np.random.default_rng(seed)
+    t_d = rng.uniform(0.05, 0.5, n)
+    p_d = np.asarray(ph.evaluate(nominal, jnp.asarray(t_d)))
+    tau_d = np.asarray(ph.arc_length_at(nominal, jnp.asarray(t_d))) / speed
+    bearing = rng.uniform(-np.pi / 3, np.pi / 3, n)
+    center = p_d + detect_distance * np.stack([np.cos(bearing), np.sin(bearing)], -1)
+    radius = rng.uniform(5.0, 25.0, n)
+    vo = rng.uniform(0.0, 0.9 * speed, n)
+    ho = rng.uniform(-np.pi, np.pi, n)
+    vel = vo[:, None] * np.stack([np.cos(ho), np.sin(ho)], -1)
+    dt = nominal.dtype
+    obs = ob.Obstacle(jnp.asarray(center, dt), jnp.asarray(radius, dt), jnp.asarray(vel, dt))
+    return jnp.asarray(t_d, dt), jnp.asarray(tau_d, dt), obs
 
 
 def flown_samples(res: ReplanResult, speed, dt: float = 0.1):

@@ -126,30 +126,15 @@ def test_no_avoidance_when_behind_or_moving_away(cases):
         assert total == pytest.approx(float(ph.arc_length(_nominal())), rel=1e-9)
 
 
-def _encounters(ids, n=1000, V=50.0, S_t=100.0):
-    """Encounters ``ids`` of the Monte-Carlo of ``benchmarks/replan.py`` (seed 0)."""
-    nominal = _nominal()
-    rng = np.random.default_rng(0)
-    t_d = rng.uniform(0.05, 0.5, n)
-    p_d = np.asarray(ph.evaluate(nominal, jnp.asarray(t_d)))
-    tau_d = np.asarray(ph.arc_length_at(nominal, jnp.asarray(t_d))) / V
-    bearing = rng.uniform(-np.pi / 3, np.pi / 3, n)
-    center = p_d + S_t * np.stack([np.cos(bearing), np.sin(bearing)], -1)
-    radius = rng.uniform(5.0, 25.0, n)
-    vo, ho = rng.uniform(0.0, 0.9 * V, n), rng.uniform(-np.pi, np.pi, n)
-    vel = vo[:, None] * np.stack([np.cos(ho), np.sin(ho)], -1)
-    keys = jax.random.split(jax.random.key(0), n)
-    ids = np.asarray(ids)
-    obs = ob.Obstacle(jnp.asarray(center[ids]), jnp.asarray(radius[ids]), jnp.asarray(vel[ids]))
-    return nominal, jnp.asarray(t_d[ids]), jnp.asarray(tau_d[ids]), obs, keys[ids]
-
-
 @pytest.mark.slow
 def test_turn_orders():
     """Encounter 2: the smaller minimal turn passes behind and is flown; 31 and 44: it would pass in
     front and fails, the other minimal turn (behind) is flown.  Both orders fly the same turn there,
     feasibly, and the flown turn passes behind the obstacle."""
-    nominal, t_d, tau_d, obs, keys = _encounters([2, 31, 44])
+    nominal = _nominal()
+    ids = np.array([2, 31, 44])
+    t_d, tau_d, obs = jax.tree.map(lambda x: x[ids], rp.random_encounters(nominal, 1000))  # seed 0
+    keys = jax.random.split(jax.random.key(0), 1000)[ids]
     params = rp.ReplanParams(jnp.asarray(50.0), jnp.asarray(5.0))
     out = {}
     for order in rp.TURN_ORDERS:
