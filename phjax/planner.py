@@ -110,7 +110,10 @@ def _plan_batch(start, goal, weights, key, params, *, batch, split_key, **kw):
 
     ``weights`` is ``(kappa_max, lam1, lam2)`` or, from host values, one array ``(..., 3)`` of
     them; ``params`` the :class:`phjax.EDAParams` fields or, for plain numbers, one array of
-    them: every argument is a transfer of its own, ~4 us each on a CPU (see :func:`plan`)."""
+    them: every argument is a transfer of its own, ~4 us each on a CPU (see :func:`plan`).  With
+    ``goal=None``, ``start`` is one problem's host values in one vector (:func:`_host_fast`)."""
+    if goal is None:  # one problem, every host value in one vector (see :func:`_host_fast`)
+        start, goal, weights, params = start[0:3], start[3:6], start[6:9], start[9:]
     dtype = start.dtype
     kappa_max, lam1, lam2 = weights if isinstance(weights, tuple) else (weights[..., i] for i in range(3))
     size = math.prod(batch)
@@ -180,7 +183,16 @@ def plan(
       >>> bool(r.feasible), r.eps.shape
       (True, (2,))
     """
-    params = eda.EDAParams() if params is None else params
+    params = _DEFAULT_PARAMS if params is None else params
+    sizes = (n_pop, n_gen, n_intervals, stall, variant, n_local)
+    host = _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key)
+    if host is not None:  # one problem of plain host values: checked here, one transfer
+        return _plan_batch(
+            host, None, None, _default_key() if key is None else key, None,
+            batch=(), split_key=True, n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals,
+            stall=stall, variant=variant, n_local=n_local, vaccine=bool(vaccine), constraint=constraint,
+            bounds=(float(bounds[0]), float(bounds[1])),
+        )  # fmt: skip
     start = V.as_float_host("start", start)
     goal = V.as_float_host("goal", goal, start.dtype)
     dtype = start.dtype
@@ -196,7 +208,6 @@ def plan(
     b0, b1 = (float(b) for b in bounds)
     if not (0 < b0 < b1 and np.isfinite(b1)):
         raise ValueError(f"bounds must satisfy 0 < bounds[0] < bounds[1], got {bounds!r}")
-    sizes = (n_pop, n_gen, n_intervals, stall, variant, n_local)
     plain = all(isinstance(p, (int, float)) for p in params)
     if plain:  # plain numbers: check each setting once
         _check_settings(type(params), tuple(params), sizes)
@@ -237,6 +248,62 @@ def plan(
 
 
 _UNIT_LO, _UNIT_HI = np.zeros(2), np.ones(2)
+_DEFAULT_PARAMS = eda.EDAParams()
+_NUMBER = (float, int)
+
+
+def _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key):
+    """The checked host values of ONE problem given as plain host values (poses as NumPy arrays
+    of shape ``(3,)`` or sequences of 3 numbers; weights, bounds and parameters as numbers) in one
+    vector ``[start, goal, kappa_max, lam1, lam2, *params]`` of the planning dtype, else None.
+
+    The same conversion and checks as the general path of :func:`plan`, on Python floats (NumPy
+    calls are what a warm single plan's host side costs).  Anything unusual -- other types, batch
+    axes, a failing check -- returns None and takes the general path, which raises its errors.
+    """
+    if not (type(kappa_max) in _NUMBER and type(lam1) in _NUMBER and type(lam2) in _NUMBER):
+        return None
+    if not all(type(p) in _NUMBER for p in params):
+        return None
+    if key is not None and not (isinstance(key, jax.Array) and _key_shape(key.dtype, key.shape) == ()):
+        return None
+    dtype = _pose_dtype(start)
+    if dtype is None or _pose_dtype(goal) is None:
+        return None
+    try:
+        b0, b1 = (float(b) for b in bounds)
+        host = np.array((*start, *goal, kappa_max, lam1, lam2, *params), dtype)
+    except (TypeError, ValueError):
+        return None
+    if host.shape != (9 + len(params),):
+        return None
+    v = host.tolist()
+    finite = all(map(math.isfinite, v[:9]))
+    if not (finite and v[6] > 0 and v[7] >= 0 and v[8] >= 0 and v[0:2] != v[3:5] and 0 < b0 < b1):
+        return None
+    if not math.isfinite(b1):
+        return None
+    try:
+        _check_settings(type(params), tuple(params), sizes)
+    except (TypeError, ValueError):
+        return None
+    return host
+
+
+def _pose_dtype(x):
+    """The planning dtype of a pose given as a float NumPy array of shape ``(3,)`` or a list or
+    tuple of 3 plain numbers (as :func:`phjax._validate.as_float_host` converts it), else None."""
+    if type(x) is np.ndarray:
+        return V._canonical(x.dtype, jax.config.jax_enable_x64) if x.shape == (3,) and x.dtype.kind == "f" else None
+    if type(x) in (list, tuple) and len(x) == 3 and all(type(c) in _NUMBER for c in x):
+        return V._canonical(np.dtype(float), jax.config.jax_enable_x64)
+    return None
+
+
+@lru_cache(maxsize=16)
+def _key_shape(dtype, shape):
+    """The batch shape of a key array (a typed key, or raw ``uint32`` data with a trailing 2)."""
+    return shape if jnp.issubdtype(dtype, jax.dtypes.prng_key) else shape[:-1]
 
 
 @lru_cache(maxsize=256)

@@ -150,3 +150,36 @@ def test_embedded_default_is_the_shipped_config():
     assert cmd.load(str(shipped))[0] == cfg
     np.testing.assert_allclose(cfg["problem"]["goal"], [200.0, 500.0, 5 * np.pi / 4])
     assert cfg["eda"]["n_pop"] == 10 and cfg["eda"]["n_gen"] == 10
+
+
+def test_host_fast_path_equals_general_path():
+    # one problem of plain host values is checked on the host and sent as one vector; a JAX
+    # array takes the general path: the same plan, bit for bit, and the same dtypes
+    fast = phjax.plan(START, GOAL, 0.02, jax.random.key(4), **SMALL)
+    slow = phjax.plan(jnp.asarray(START), jnp.asarray(GOAL), jnp.asarray(0.02), jax.random.key(4), **SMALL)
+    for a, b in zip(jax.tree.leaves(fast), jax.tree.leaves(slow)):
+        assert a.dtype == b.dtype and a.shape == b.shape
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert float(fast.objective.kappa_max) == 0.02 and np.array_equal(np.asarray(fast.start), START)
+    # NumPy poses, a raw key, integer weights: still the fast path, still the same numbers
+    raw = phjax.plan(np.asarray(START), np.asarray(GOAL), 0.02, jax.random.key_data(jax.random.key(4)), **SMALL)
+    assert np.array_equal(np.asarray(raw.eps), np.asarray(fast.eps))
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"kappa_max": float("inf")}, "kappa_max"),
+        ({"lam1": float("nan")}, "lam1"),
+        ({"start": (0.0, 0.0, float("nan"))}, "start"),
+        ({"goal": np.array([0.0, 0.0, 1.0])}, "start and goal"),
+        ({"bounds": (0.0, 0.5)}, "bounds"),
+        ({"n_pop": 1}, "n_pop"),
+    ],
+)
+def test_host_fast_path_errors_name_the_field(kwargs, field):
+    # a bad plain value leaves the fast path, and the general path names it
+    args = {"start": START, "goal": GOAL, "kappa_max": 0.02}
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=field):
+        phjax.plan(args.pop("start"), args.pop("goal"), **args)
