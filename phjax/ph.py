@@ -68,10 +68,15 @@ DEFAULT_ENERGY_PANELS = 2
 DEFAULT_ENERGY_NODES = 20
 # Work per curve by precision: (samples, peaks, Newton steps, panels, nodes).  float32 carries
 # ~7 digits: its lighter rule sits at float32's own rounding level (f32 against f64 on the same
-# coefficients: median 1.7e-6 for max |kappa| and 7e-6 for the energy with either rule).
+# coefficients: median 1.7e-6 for max |kappa| and 7e-6 for the energy with either rule).  Two
+# Newton steps, not four: on 41 389 planner curves (random poses, d in [200, 1000], eps in the
+# box, max |kappa| < 0.1) the float32 maximum's error against a dense float64 evaluation of the
+# same coefficients is the same with 2, 3, 4 or 6 steps (max 1.08e-4, 99.9th percentile 6.4e-5:
+# float32's evaluation of kappa, not the iteration, sets it); 1 step is worse (3.8e-3).  Fewer
+# Gauss nodes would not be free: 10 raise the energy's median error 2.7e-6 -> 1.2e-5.
 _SETTINGS = {
     8: (DEFAULT_CURVATURE_SAMPLES, 3, 8, DEFAULT_ENERGY_PANELS, DEFAULT_ENERGY_NODES),
-    4: (12, 2, 4, 1, 12),
+    4: (12, 2, 2, 1, 12),
 }
 #: Batches larger than this many curves are evaluated chunk by chunk (``lax.map``) so that the
 #: per-curve work stays in cache while each op is still big enough to use every core (measured on
