@@ -6,12 +6,12 @@ over generations and candidates that scores each candidate with one call of the 
 It uses numpy for the EDA operators (the same operators, same budget: 120 evaluations), so its
 cost is dominated by the 120 dispatches of the compiled objective per plan.
 
-Reported: compile time, warm single-plan latency (median of ``--repeat`` calls with fresh keys,
+Reported: compile time, warm single-plan latency (median, p10 and p90 of ``--repeat`` calls with fresh keys,
 made before the timed calls: creating a key is a dispatch of its own, ~33 us),
 the throughput of ``--batch`` problems planned in one call (median of ``--batch-repeat`` calls),
 the baseline's per-plan time
 (median over ``--baseline-plans`` plans) and the ratios.  float32 unless ``--x64``.
-Usage: ``python benchmarks/planner.py [--batch 10000] [--repeat 20] [--x64]``
+Usage: ``python benchmarks/planner.py [--batch 10000] [--repeat 300] [--x64]``
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def baseline_plan(start, goal, kmax, rng, fit1, n_pop=10, n_gen=10, n_int=10):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--batch", type=int, default=10000)
-    ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--repeat", type=int, default=300)
     ap.add_argument("--baseline-plans", type=int, default=5)
     ap.add_argument("--batch-repeat", type=int, default=3, help="timed batched calls (median reported)")
     ap.add_argument("--x64", action="store_true")
@@ -98,6 +98,7 @@ def main(argv=None):
         phjax.plan(start, goal, 0.02, k).J.block_until_ready()
         times.append(time.perf_counter() - t0)
     t_single = statistics.median(times)
+    t_p10, t_p90 = np.percentile(times, [10, 90])
 
     rng = np.random.default_rng(0)
     n = args.batch
@@ -129,7 +130,8 @@ def main(argv=None):
 
     print(f"dtype {np.dtype(dt).name}, devices {jax.devices()}")
     print(f"compile (single plan)            : {t_compile:8.2f} s")
-    print(f"warm single plan (N=10, G=10)    : {1e3 * t_single:8.3f} ms  (target <= 1 ms)")
+    print(f"warm single plan (N=10, G=10)    : {1e3 * t_single:8.3f} ms  (target <= 1 ms; median of {len(times)}, "
+          f"p10 {1e3 * t_p10:.3f}, p90 {1e3 * t_p90:.3f})")
     print(f"baseline per-candidate loop plan : {1e3 * t_base:8.3f} ms  -> speed-up {t_base / t_single:6.1f}x")
     print(f"compile (batch of {n})         : {t_bcompile:8.2f} s")
     print(f"batched {n} plans in one call   : {t_batch:8.3f} s = {n / t_batch:10.0f} plans/s "
