@@ -700,6 +700,18 @@ def _flat_map(fn, chunk: int):
     return run
 
 
+@cache
+def _sample_grid_cached(samples: int, dtype) -> np.ndarray:
+    with jax.ensure_compile_time_eval():
+        return np.asarray(jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype))
+
+
+def _sample_grid(samples: int, dtype) -> np.ndarray:
+    """``jnp.linspace(0, 1, samples + 1)`` in ``dtype``, computed once on the host (bit for bit
+    the same values), so that compiled code sees a constant."""
+    return _sample_grid_cached(int(samples), np.dtype(dtype))
+
+
 def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations: int = 8, small: bool = False):
     """max_t |2 n / s^2| on [0, 1]; ``uv`` the power basis of u, v (:func:`_uv_power`), n, s
     ascending coefficient tuples and ``roots`` the w-roots (:func:`_fixed_w_roots`), all with a
@@ -720,12 +732,14 @@ def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations
     dtype = n[0].dtype
     h = 1.0 / samples
     ex = lambda p: tuple(x[..., None] for x in p)  # noqa: E731
-    tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
+    tk = _sample_grid(samples, dtype)
     fk = _abs_kappa(ex(n), ex(s), tk)  # (*batch, samples + 1)
     best = jnp.max(fk, axis=-1)
-    pad = jnp.full(fk.shape[:-1] + (1,), -jnp.inf, dtype)
-    left = jnp.concatenate([pad, fk[..., :-1]], axis=-1)
-    right = jnp.concatenate([fk[..., 1:], pad], axis=-1)
+    # each sample's neighbours evaluated in place (the same t values, so the same numbers as
+    # shifting fk, but elementwise: one fused pass instead of two shifted copies)
+    first, last = np.arange(samples + 1) == 0, np.arange(samples + 1) == samples
+    left = jnp.where(first, -jnp.inf, _abs_kappa(ex(n), ex(s), np.roll(tk, 1)))
+    right = jnp.where(last, -jnp.inf, _abs_kappa(ex(n), ex(s), np.roll(tk, -1)))
     score = jnp.where((fk >= left) & (fk >= right), fk, -jnp.inf)
     cands = []
     for _ in range(peaks):  # the `peaks` largest local maxima (cheaper than top_k's sort on CPU)
