@@ -735,11 +735,18 @@ def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations
     tk = _sample_grid(samples, dtype)
     fk = _abs_kappa(ex(n), ex(s), tk)  # (*batch, samples + 1)
     best = jnp.max(fk, axis=-1)
-    # each sample's neighbours evaluated in place (the same t values, so the same numbers as
-    # shifting fk, but elementwise: one fused pass instead of two shifted copies)
-    first, last = np.arange(samples + 1) == 0, np.arange(samples + 1) == samples
-    left = jnp.where(first, -jnp.inf, _abs_kappa(ex(n), ex(s), np.roll(tk, 1)))
-    right = jnp.where(last, -jnp.inf, _abs_kappa(ex(n), ex(s), np.roll(tk, -1)))
+    if jnp.dtype(dtype).itemsize < 8:
+        # float32 (13 samples): each sample's neighbours evaluated in place (the same t values,
+        # so the same numbers as shifting fk, elementwise: one fused pass instead of two shifted
+        # copies; a warm single plan 0.97x).  At float64's 33 samples the two extra evaluations
+        # cost more than the copies (an avoided float64 re-plan 1.06x), so it keeps the shifts.
+        first, last = np.arange(samples + 1) == 0, np.arange(samples + 1) == samples
+        left = jnp.where(first, -jnp.inf, _abs_kappa(ex(n), ex(s), np.roll(tk, 1)))
+        right = jnp.where(last, -jnp.inf, _abs_kappa(ex(n), ex(s), np.roll(tk, -1)))
+    else:
+        pad = jnp.full(fk.shape[:-1] + (1,), -jnp.inf, dtype)
+        left = jnp.concatenate([pad, fk[..., :-1]], axis=-1)
+        right = jnp.concatenate([fk[..., 1:], pad], axis=-1)
     score = jnp.where((fk >= left) & (fk >= right), fk, -jnp.inf)
     cands = []
     for _ in range(peaks):  # the `peaks` largest local maxima (cheaper than top_k's sort on CPU)
