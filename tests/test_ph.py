@@ -321,6 +321,16 @@ def test_float32_matches_float64():
     np.testing.assert_allclose(m32.energy, m64.energy, rtol=2e-3)
 
 
+@pytest.mark.parametrize("dtype", [F32, F64])
+def test_sample_grid_is_linspace_bit_for_bit(dtype):
+    # the max-curvature search's sample grid is a host constant: the same values as the
+    # jnp.linspace it replaced, computed under jit
+    for n in (7, 12, 32, 256):
+        traced = jax.jit(lambda x, n=n: x * jnp.linspace(0.0, 1.0, n + 1, dtype=dtype))(jnp.ones((), dtype))
+        grid = ph._sample_grid(n, dtype)
+        assert grid.dtype == dtype and np.array_equal(grid, np.asarray(traced))
+
+
 def test_float32_curvature_at_float32_rounding_level():
     """float32's lighter rule (12 samples, 2 Newton steps, ph._SETTINGS) against a dense float64
     evaluation of the SAME float32 coefficients, on planner-like curves (random poses, d in
