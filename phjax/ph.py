@@ -701,15 +701,11 @@ def _flat_map(fn, chunk: int):
 
 
 @cache
-def _sample_grid_cached(samples: int, dtype) -> np.ndarray:
-    with jax.ensure_compile_time_eval():
-        return np.asarray(jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype))
-
-
 def _sample_grid(samples: int, dtype) -> np.ndarray:
     """``jnp.linspace(0, 1, samples + 1)`` in ``dtype``, computed once on the host (bit for bit
     the same values), so that compiled code sees a constant."""
-    return _sample_grid_cached(int(samples), np.dtype(dtype))
+    with jax.ensure_compile_time_eval():
+        return np.asarray(jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype))
 
 
 def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations: int = 8, small: bool = False):
@@ -732,7 +728,7 @@ def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations
     dtype = n[0].dtype
     h = 1.0 / samples
     ex = lambda p: tuple(x[..., None] for x in p)  # noqa: E731
-    tk = _sample_grid(samples, dtype)
+    tk = _sample_grid(samples, np.dtype(dtype))
     fk = _abs_kappa(ex(n), ex(s), tk)  # (*batch, samples + 1)
     best = jnp.max(fk, axis=-1)
     if jnp.dtype(dtype).itemsize < 8:

@@ -187,12 +187,21 @@ def plan(
     sizes = (n_pop, n_gen, n_intervals, stall, variant, n_local)
     host = _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key)
     if host is not None:  # one problem of plain host values: checked here, one transfer
-        return _plan_batch(
-            host, None, None, _default_key() if key is None else key, None,
-            batch=(), split_key=True, n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals,
-            stall=stall, variant=variant, n_local=n_local, vaccine=bool(vaccine), constraint=constraint,
-            bounds=(float(bounds[0]), float(bounds[1])),
-        )  # fmt: skip
+        args, batch = (host, None, None, _default_key() if key is None else key, None), ()
+    else:
+        args, batch = _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key)
+    key = args[3]
+    return _plan_batch(
+        *args, batch=batch, split_key=_key_shape(key.dtype, key.shape) == (), n_pop=n_pop, n_gen=n_gen,
+        n_intervals=n_intervals, stall=stall, variant=variant, n_local=n_local, vaccine=bool(vaccine),
+        constraint=constraint, bounds=tuple(float(b) for b in bounds),
+    )  # fmt: skip
+
+
+def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key):
+    """The boundary checks of :func:`plan` for any input (batches, JAX arrays, tracers): raise a
+    ValueError naming the field, else return ``(start, goal, weights, key, params)`` for
+    :func:`_plan_batch` and the batch shape."""
     start = V.as_float_host("start", start)
     goal = V.as_float_host("goal", goal, start.dtype)
     dtype = start.dtype
@@ -226,8 +235,7 @@ def plan(
         key = _default_key()
     elif not isinstance(key, jax.Array):
         key = jnp.asarray(key)
-    typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
-    key_shape = key.shape if typed else key.shape[:-1]
+    key_shape = _key_shape(key.dtype, key.shape)
     if key_shape != () and tuple(key_shape) != batch:
         raise ValueError(f"key must be one key or a key array of shape {batch}, got {key_shape}")
     # host values travel packed: one transfer for the three weights, one for the EDA parameters
@@ -239,12 +247,7 @@ def plan(
     else:
         weights = (kappa_max, lam1, lam2)
     packed = np.asarray(tuple(params), dtype) if plain else tuple(params)
-    return _plan_batch(
-        start, goal, weights, key, packed,
-        batch=batch, split_key=key_shape == (), n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals,
-        stall=stall, variant=variant, n_local=n_local, vaccine=bool(vaccine), constraint=constraint,
-        bounds=(b0, b1),
-    )  # fmt: skip
+    return (start, goal, weights, key, packed), batch
 
 
 _UNIT_LO, _UNIT_HI = np.zeros(2), np.ones(2)
@@ -278,10 +281,8 @@ def _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key):
     if host.shape != (9 + len(params),):
         return None
     v = host.tolist()
-    finite = all(map(math.isfinite, v[:9]))
+    finite = all(map(math.isfinite, v[:9])) and math.isfinite(b1)
     if not (finite and v[6] > 0 and v[7] >= 0 and v[8] >= 0 and v[0:2] != v[3:5] and 0 < b0 < b1):
-        return None
-    if not math.isfinite(b1):
         return None
     try:
         _check_settings(type(params), tuple(params), sizes)
