@@ -91,7 +91,7 @@ def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None,
       eps: ``(..., 2)`` tangent lengths ``(eps0, eps1)``.
       params: :class:`ObjectiveParams` (leaves broadcast against the batch).
       constraint: optional ``curves -> bool (..., 4)`` mask, ANDed with the curvature bound.
-      small: evaluate with :func:`phjax.ph._metrics_small` (same measures, unrolled loops: faster
+      small: evaluate with ``phjax.ph.metrics(..., small=True)`` (same measures, unrolled loops: faster
         for a few curves per call, see :data:`phjax.ph.SMALL_BATCH`).
 
     Returns:
@@ -100,8 +100,8 @@ def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None,
     eps = jnp.asarray(eps)
     start = jnp.asarray(start, eps.dtype)
     goal = jnp.asarray(goal, eps.dtype)
-    curves = ph._from_poses(start, goal, eps[..., 0], eps[..., 1])
-    m = ph._metrics_small(curves) if small else ph.metrics(curves)
+    curves = ph.from_poses(start, goal, eps[..., 0], eps[..., 1])
+    m = ph.metrics(curves, small=small)
     lam1 = jnp.asarray(params.lam1, eps.dtype)[..., None]
     lam2 = jnp.asarray(params.lam2, eps.dtype)[..., None]
     kmax = jnp.asarray(params.kappa_max, eps.dtype)[..., None]
@@ -215,10 +215,8 @@ def _end_curvatures(start, goal, eps):
     power-basis coefficients (``kappa = 2 n / sigma^2``, closed form), and the curves."""
     st = jnp.asarray(start, eps.dtype)
     gl = jnp.asarray(goal, eps.dtype)
-    curves = ph._from_poses(st, gl, eps[..., 0], eps[..., 1])
-    n, sig = ph._curv_polys(curves)
-    n1, s1 = sum(n), sum(sig)
-    return 2.0 * n[0] / (sig[0] * sig[0]), 2.0 * n1 / (s1 * s1), curves
+    curves = ph.from_poses(st, gl, eps[..., 0], eps[..., 1])
+    return (*ph.end_curvatures(curves), curves)
 
 
 def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_factor: float = 2.0):

@@ -48,6 +48,7 @@ __all__ = [
     "arc_length_at",
     "param_at_length",
     "curvature",
+    "end_curvatures",
     "tangent_angle",
     "max_curvature",
     "bending_energy",
@@ -449,6 +450,22 @@ def curvature(c: PHQuintic, t) -> jax.Array:
     den = _horner(s, t) ** 2
     k = jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), jnp.inf)
     return jnp.where(ce.valid, k, jnp.nan)
+
+
+def end_curvatures(c: PHQuintic):
+    r"""Signed curvatures at the two ends, in closed form from the coefficients (no search).
+
+    :math:`\kappa(0) = 2 n_0 / \sigma_0^2` and :math:`\kappa(1) = 2 \sum_k n_k / (\sum_k \sigma_k)^2`
+    with ``n(t) = u v' - u' v`` and ``sigma = u^2 + v^2`` in the power basis (paper eq. 18).
+    Not finite where an end derivative vanishes; no masking of invalid curves (callers combine
+    it with ``c.valid``).
+
+    Returns:
+      ``(kappa0, kappa1)``, each with the curve's batch shape.
+    """
+    n, sig = _curv_polys(c)
+    n1, s1 = sum(n), sum(sig)
+    return 2.0 * n[0] / (sig[0] * sig[0]), 2.0 * n1 / (s1 * s1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -910,17 +927,23 @@ def rotation_index(c: PHQuintic) -> jax.Array:
     return _inf_if_invalid(c, _rotation(uv, n))
 
 
-@partial(jax.jit, static_argnames=("samples", "panels", "nodes"))
+@partial(jax.jit, static_argnames=("samples", "panels", "nodes", "small"))
 def metrics(
     c: PHQuintic,
     samples: int | None = None,
     panels: int | None = None,
     nodes: int | None = None,
+    small: bool = False,
 ) -> CurveMetrics:
     """Length, max |curvature|, bending energy and rotation index in one fused pass.
 
     Settings as for :func:`max_curvature` and :func:`bending_energy` (defaults by dtype).
+    ``small`` evaluates the same measures (default settings) with the Newton loop unrolled and
+    the Gauss nodes summed at once: faster for a few curves per call (at most
+    :data:`SMALL_BATCH`), where each loop iteration's fixed cost dominates.
     """
+    if small:
+        return _metrics_small(c)
     samples, peaks, iters, panels, nodes = _settings(c.dtype, samples, panels, nodes)
 
     def one(uv, valid):
@@ -937,9 +960,7 @@ def metrics(
 
 @jax.jit
 def _metrics_small(c: PHQuintic):
-    """:func:`metrics` (default settings) for a few curves: the same measures with the Newton
-    loop unrolled and the Gauss nodes summed at once (see ``small`` in :func:`_energy`); for
-    exact checks inside a re-plan, where each loop iteration's fixed cost dominates."""
+    """``metrics(c, small=True)``: see :func:`metrics` and ``small`` in :func:`_energy`."""
     samples, peaks, iters, panels, nodes = _settings(c.dtype)
     uv = _uv_power(c)
     n, s = _curv_polys_uv(uv)

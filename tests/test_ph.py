@@ -492,11 +492,11 @@ def test_vmap_folds_into_the_flat_chunked_batch():
 
 
 def test_small_batch_metrics_match_metrics():
-    """ph._metrics_small (unrolled Newton, Gauss nodes summed at once; used by the re-plan's exact
+    """ph.metrics(small=True) (unrolled Newton, Gauss nodes summed at once; used by the re-plan's exact
     checks) gives the measures of ph.metrics: same length and rotation, max |kappa| and energy
     to rounding of the changed summation order."""
     c = P.hermite(*random_hermite(11, 400))
-    a, b = P.metrics(c), P.ph._metrics_small(c)
+    a, b = P.metrics(c), P.metrics(c, small=True)
     for name, rtol in (("length", 0.0), ("rotation_index", 0.0), ("max_curvature", 1e-10), ("energy", 1e-8)):
         x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
         assert np.array_equal(np.isfinite(x), np.isfinite(y)), name
