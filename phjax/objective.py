@@ -40,6 +40,7 @@ __all__ = [
     "boundary_vaccine",
     "end_curvature_projection",
     "check_objective_params",
+    "path_cost",
     "EPS_LOW",
     "EPS_HIGH",
 ]
@@ -75,6 +76,22 @@ def check_objective_params(params: ObjectiveParams) -> None:
     V.check_positive("kappa_max", params.kappa_max)
 
 
+def path_cost(length, energy, params: ObjectiveParams):
+    r"""The planning cost :math:`J = \lambda_1 s + \lambda_2 E` (eq. 19), ``+inf`` where it is not
+    finite.  The one place this formula is written; every capability (planner, re-planner's
+    segments, fleet, sweep) scores its paths with it.
+
+    Args:
+      length, energy: arc length ``s`` and bending energy ``E`` (any shape).
+      params: :class:`ObjectiveParams`; ``lam1`` and ``lam2`` broadcast against ``length``.
+    """
+    length = jnp.asarray(length)
+    lam1 = jnp.asarray(params.lam1, length.dtype)
+    lam2 = jnp.asarray(params.lam2, length.dtype)
+    raw = lam1 * length + lam2 * energy
+    return jnp.where(jnp.isfinite(raw), raw, jnp.inf)
+
+
 class _Eval(NamedTuple):
     J: jax.Array  # (..., 4) objective per branch, inf when infeasible
     raw: jax.Array  # (..., 4) objective per branch ignoring feasibility
@@ -102,11 +119,9 @@ def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None,
     goal = jnp.asarray(goal, eps.dtype)
     curves = ph.from_poses(start, goal, eps[..., 0], eps[..., 1])
     m = ph.metrics(curves, small=small)
-    lam1 = jnp.asarray(params.lam1, eps.dtype)[..., None]
-    lam2 = jnp.asarray(params.lam2, eps.dtype)[..., None]
-    kmax = jnp.asarray(params.kappa_max, eps.dtype)[..., None]
-    raw = lam1 * m.length + lam2 * m.energy
-    raw = jnp.where(jnp.isfinite(raw), raw, jnp.inf)
+    weights = ObjectiveParams(*(jnp.asarray(w, eps.dtype)[..., None] for w in params))
+    kmax = weights.kappa_max
+    raw = path_cost(m.length, m.energy, weights)
     feas = m.valid & (m.max_curvature <= kmax) & jnp.isfinite(raw)
     if constraint is not None:
         extra = jnp.asarray(constraint(curves), bool)
