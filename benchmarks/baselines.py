@@ -146,12 +146,9 @@ class Suite:
 
             def one(s, g, k, kk):
                 p = O.ObjectiveParams(0.008, 40.0, k)
-                lo1, hi1 = O.eps_bounds(s, g)
-                proj = O.end_curvature_projection(s, g, p, lo1, hi1) if variant == "improved" else None
-                fit = O.fitness_function(s, g, p, graded=variant == "improved")  # as phjax.plan
-                r = eda.minimize(fit, lo1, hi1, kk, n_pop=n_pop,
-                                 n_gen=n_gen, vaccine=O.boundary_vaccine(s, g, p, lo1, hi1),
-                                 variant=variant, n_local=n_local, projection=proj)
+                improved = variant == "improved"  # as phjax.plan
+                problem = O.planning_problem(s, g, p, graded=improved, projection=improved)
+                r = eda.minimize(kk, problem, eda.make(variant, n_pop=n_pop, n_gen=n_gen, n_local=n_local))
                 return r.f, r.n_evals
 
             J, ev = jax.jit(jax.vmap(one))(S, Gl, K, jax.random.split(key, n))

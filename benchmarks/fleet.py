@@ -61,10 +61,8 @@ def main() -> None:
         params = objective.ObjectiveParams(0.008, 40.0, 0.02)
 
         def one(s, g, k):
-            lo, hi = objective.eps_bounds(s, g)
-            f = objective.fitness_function(s, g, params)
-            return eda.minimize(f, lo, hi, k, n_pop=args.n_pop, n_gen=args.n_gen,
-                                variant="improved").f
+            problem = objective.planning_problem(s, g, params, graded=False, vaccine=False)
+            return eda.minimize(k, problem, eda.make("improved", n_pop=args.n_pop, n_gen=args.n_gen)).f
 
         return jax.vmap(one)(start, goal, keys)
 

@@ -52,19 +52,13 @@ One EDA (:func:`phjax.eda.minimize`) over all ``2M`` tangent lengths
 :math:`(\varepsilon_{0,i}, \varepsilon_{1,i})`, each in the paper's box :math:`[d_i/15, 2d_i/3]`.
 The population ``(n_pop, 2M)`` is evaluated in one batched call: ``n_pop x M x 4`` PH quintics,
 metrics, time sampling and all ``M(M-1)/2`` pairwise CPAs.  Each UAV uses its best feasible branch
-(:func:`phjax.objective.candidate_fitness`).  The fleet cost is :math:`\sum_i J_i`,
-:math:`J_i = \lambda_1 S_i + \lambda_2 E_i` (paper eq. 19).  The EDA ranks candidates, so the
-fitness is a monotone map that puts every feasible fleet in ``[0, 1)`` and every infeasible one in
-``[1, inf)``:
-
-.. math::
-   f = \frac{J - J_0}{J - J_0 + J_{ref}}\ \text{(feasible)},\qquad f = 1 + v\ \text{(infeasible)},
-
-with :math:`J_0 = \lambda_1\sum_i d_i \le J` (straight-line lower bound),
-:math:`J_{ref} = \sum_i (\lambda_1 + \lambda_2\kappa_{max}^2) d_i` and ``v`` the summed, scaled
-constraint violation (curvature excess, separation and clearance deficits, timing gap).  So an
-unsafe fleet ranks below every safe one, yet infeasible candidates are still graded, which lets
-the EDA find the feasible region from an infeasible start.
+(:func:`phjax.objective.best_branch`).  The fleet cost is :math:`\sum_i J_i`,
+:math:`J_i = \lambda_1 S_i + \lambda_2 E_i` (paper eq. 19, :func:`phjax.objective.path_cost`).
+:func:`fleet_problem` hands the EDA the pair ``(f, v)``: ``f`` the fleet cost of a feasible fleet
+(``+inf`` otherwise) and ``v`` the summed, scaled constraint violation (curvature excess,
+separation and clearance deficits, timing gap).  The EDA's feasibility rules then rank every safe
+fleet above every unsafe one while still grading the unsafe ones, which lets it find the feasible
+region from an infeasible start.
 """
 
 from __future__ import annotations
@@ -77,9 +71,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from phjax import _validate as V
+from phjax import eda, objective, ph, timing
 from phjax import obstacles as _obstacles
-from phjax import ph, timing
-from phjax.objective import EPS_HIGH, EPS_LOW, ObjectiveParams, candidate_fitness
+from phjax.objective import EPS_HIGH, EPS_LOW, ObjectiveParams
 
 __all__ = [
     "MODES",
@@ -89,7 +83,7 @@ __all__ = [
     "segment_closest_approach",
     "certified_min_distance",
     "evaluate_fleet",
-    "fleet_fitness",
+    "fleet_problem",
     "fleet_times",
     "fleet_states",
     "plan_fleet",
@@ -119,7 +113,7 @@ class FleetParams(NamedTuple):
 class FleetEval(NamedTuple):
     """Evaluation of one fleet candidate (fields ``(M,)`` per UAV, ``(P,)`` per pair, or scalar)."""
 
-    fitness: jax.Array  # () ranking value, [0, 1) feasible, [1, inf) infeasible
+    fitness: jax.Array  # () sum of J_i when feasible, +inf otherwise (the EDA objective)
     cost: jax.Array  # () sum of J_i (raw, ignoring feasibility)
     feasible: jax.Array  # () bool
     violation: jax.Array  # () >= 0, 0 when feasible
@@ -240,12 +234,10 @@ def evaluate_fleet(
     """
     dtype = eps.dtype
     m = start.shape[0]
-    obj = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
-    J, curv_ok, branch, met = candidate_fitness(start, goal, eps, obj)
-    raw_J = (
-        jnp.asarray(params.lam1, dtype) * met.length + jnp.asarray(params.lam2, dtype) * met.energy
-    )
-    curves = ph.take_branch(ph._from_poses(start, goal, eps[:, 0], eps[:, 1]), branch)
+    weights = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
+    ev = objective.branch_objective(start, goal, eps, weights)
+    _, curv_ok, branch, met, curves = objective.best_branch(ev)
+    raw_J = objective.path_cost(met.length, met.energy, weights)
     speed, arrival, common, timing_ok, gap = _speeds(met.length, params, mode)
     times = fleet_times(arrival, n_samples)
     xy = timing.state_at_time(curves, speed, times).xy  # (M, K, 2)
@@ -270,8 +262,7 @@ def evaluate_fleet(
     obs_def = jnp.sum(jnp.where(jnp.isfinite(clr), jnp.maximum(rs - clr, 0.0), 0.0)) / scale
     obs_ok = jnp.all(clr >= rs)
 
-    kappa_max = jnp.asarray(params.kappa_max, dtype)
-    curv_excess = jnp.maximum(met.max_curvature / kappa_max - 1.0, 0.0)
+    curv_excess = jnp.maximum(met.max_curvature / jnp.asarray(params.kappa_max, dtype) - 1.0, 0.0)
     curv_excess = jnp.where(jnp.isfinite(curv_excess), curv_excess, 1e6)
     all_valid = jnp.all(met.valid)
     violation = jnp.sum(curv_excess) + sep_def + obs_def + gap
@@ -280,13 +271,7 @@ def evaluate_fleet(
     violation = jnp.where(feasible, 0.0, jnp.maximum(violation, jnp.finfo(dtype).tiny))
 
     cost = jnp.sum(raw_J)
-    lam1 = jnp.asarray(params.lam1, dtype)
-    lam2 = jnp.asarray(params.lam2, dtype)
-    j0 = lam1 * jnp.sum(d)
-    jref = jnp.maximum(jnp.sum((lam1 + lam2 * kappa_max * kappa_max) * d), jnp.finfo(dtype).tiny)
-    excess = jnp.maximum(cost - j0, 0.0)
-    fit = jnp.where(feasible, excess / (excess + jref), 1.0 + violation)
-    fit = jnp.where(jnp.isnan(fit), jnp.inf, fit)
+    fit = jnp.where(feasible & jnp.isfinite(cost), cost, jnp.inf)
     return FleetEval(
         fit,
         cost,
@@ -310,20 +295,26 @@ def evaluate_fleet(
     )
 
 
-def fleet_fitness(start, goal, params, centers, radii, *, mode="free", n_samples=64):
-    """``x (n_pop, 2M) -> f (n_pop,)`` for :func:`phjax.eda.minimize`; x = flat eps."""
+def fleet_problem(start, goal, params: FleetParams, centers, radii, *, mode="free", n_samples=64) -> eda.Problem:
+    """The fleet as an :class:`phjax.eda.Problem` over the flat tangent lengths ``x (2M,)``.
+
+    The box is each UAV's ``[d_i/15, 2 d_i/3]^2``; the fitness is ``(sum_i J_i, v)`` with ``v``
+    the summed, scaled constraint violation (:func:`evaluate_fleet`), ``+inf`` cost for an
+    infeasible fleet, so the EDA's feasibility rules rank every safe fleet above every unsafe one.
+    """
     m = start.shape[0]
+    d = jnp.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1])
+    lower = jnp.repeat(d * EPS_LOW, 2)
+    upper = jnp.repeat(d * EPS_HIGH, 2)
 
     def fitness(x):
-        eps = x.reshape(x.shape[:-1] + (m, 2))
         ev = jax.vmap(
-            lambda e: evaluate_fleet(
-                start, goal, e, params, centers, radii, mode=mode, n_samples=n_samples
-            )
-        )(eps.reshape((-1, m, 2)))
-        return ev.fitness.reshape(x.shape[:-1])
+            lambda e: evaluate_fleet(start, goal, e.reshape(m, 2), params, centers, radii, mode=mode,
+                                     n_samples=n_samples)  # fmt: skip
+        )(x)
+        return ev.fitness, ev.violation
 
-    return fitness
+    return eda.Problem(lower, upper, fitness)
 
 
 class FleetResult(NamedTuple):
@@ -390,48 +381,15 @@ def fleet_states(result: FleetResult, times) -> timing.FlightState:
     return _state_at_time(result.curves, result.evaluation.speed, times)
 
 
-def _eda_minimize():
-    from phjax import eda
-
-    return eda
-
-
-@partial(
-    jax.jit,
-    static_argnames=("mode", "n_pop", "n_gen", "n_samples", "n_check", "n_intervals", "variant"),
-)
-def _plan(
-    start,
-    goal,
-    params,
-    centers,
-    radii,
-    key,
-    eda_params,
-    *,
-    mode,
-    n_pop,
-    n_gen,
-    n_samples,
-    n_check,
-    n_intervals,
-    variant,
-):
-    eda = _eda_minimize()
+@partial(jax.jit, static_argnames=("mode", "algorithm", "n_samples", "n_check"))
+def _plan(start, goal, params, centers, radii, key, eda_params, *, mode, algorithm, n_samples, n_check):
     m = start.shape[0]
-    d = jnp.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1])
-    lower = jnp.repeat(d * EPS_LOW, 2)
-    upper = jnp.repeat(d * EPS_HIGH, 2)
-    fitness = fleet_fitness(start, goal, params, centers, radii, mode=mode, n_samples=n_samples)
-    kwargs = {"n_pop": n_pop, "n_gen": n_gen, "variant": variant}
-    if n_intervals is not None:
-        kwargs["n_intervals"] = n_intervals
-    res = eda.minimize(fitness, lower, upper, key, eda_params, **kwargs)
+    problem = fleet_problem(start, goal, params, centers, radii, mode=mode, n_samples=n_samples)
+    res = eda.minimize(key, problem, algorithm, eda_params)
     eps = res.x.reshape(m, 2)
     ev = evaluate_fleet(start, goal, eps, params, centers, radii, mode=mode, n_samples=n_check)
-    obj = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
-    _, _, branch, _ = candidate_fitness(start, goal, eps, obj)
-    curves = ph.take_branch(ph._from_poses(start, goal, eps[:, 0], eps[:, 1]), branch)
+    weights = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
+    curves = objective.best_branch(objective.branch_objective(start, goal, eps, weights))[4]
     return curves, eps, ev, res.history_f, res.n_evals
 
 
@@ -487,7 +445,7 @@ def plan_fleet(
     n_pop: int = 40,
     n_gen: int = 40,
     n_intervals: int | None = None,
-    variant: str = "improved",
+    variant: str = eda.DEFAULT_VARIANT,
     n_samples: int = 64,
     n_check: int = 512,
 ) -> FleetResult:
@@ -528,8 +486,8 @@ def plan_fleet(
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-    if variant not in ("paper", "improved"):
-        raise ValueError(f"variant must be 'paper' or 'improved', got {variant!r}")
+    if variant not in eda.VARIANTS:
+        raise ValueError(f"variant must be one of {eda.VARIANTS}, got {variant!r}")
     for name, val in (
         ("n_pop", n_pop),
         ("n_gen", n_gen),
@@ -590,25 +548,13 @@ def plan_fleet(
     )
     if key is None:
         key = jax.random.PRNGKey(0)
-    eda = _eda_minimize()
     if eda_params is None:
         eda_params = eda.EDAParams()
-    curves, eps, ev, hist, n_evals = _plan(
-        starts,
-        goals,
-        params,
-        centers,
-        radii,
-        key,
-        eda_params,
-        mode=mode,
-        n_pop=n_pop,
-        n_gen=n_gen,
-        n_samples=n_samples,
-        n_check=n_check,
-        n_intervals=n_intervals,
-        variant=variant,
-    )
+    kw = {} if n_intervals is None else {"n_intervals": n_intervals}
+    algorithm = eda.make(variant, n_pop=n_pop, n_gen=n_gen, **kw)
+    algorithm.check_params(eda_params)
+    curves, eps, ev, hist, n_evals = _plan(starts, goals, params, centers, radii, key, eda_params, mode=mode,
+                                           algorithm=algorithm, n_samples=n_samples, n_check=n_check)  # fmt: skip
     m = starts.shape[0]
     if m > 1:
         k = int(jnp.argmin(ev.pair_separation_bound))

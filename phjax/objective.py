@@ -36,6 +36,7 @@ __all__ = [
     "evaluate",
     "eps_bounds",
     "fitness_function",
+    "planning_problem",
     "curvature_violation",
     "boundary_vaccine",
     "end_curvature_projection",
@@ -205,6 +206,23 @@ def fitness_function(start, goal, params: ObjectiveParams, constraint=None, smal
         return best_branch(ev)[0], curvature_violation(ev, params)
 
     return fitness
+
+
+def planning_problem(start, goal, params: ObjectiveParams, *, bounds=(EPS_LOW, EPS_HIGH), constraint=None,
+                     small: bool = False, graded: bool = True, vaccine: bool = True,
+                     projection: bool = False) -> eda.Problem:  # fmt: skip
+    """The single-UAV planning problem as an :class:`phjax.eda.Problem` (one problem: ``start``,
+    ``goal`` of shape ``(3,)``; traceable).
+
+    The box is :func:`eps_bounds` (``bounds`` as fractions of ``d``), the fitness
+    :func:`fitness_function` (``graded``: ``(J, v)`` with the curvature excess ``v``), the vaccine
+    :func:`boundary_vaccine` and, with ``projection``, :func:`end_curvature_projection`.
+    """
+    lower, upper = eps_bounds(start, goal, *bounds)
+    fitness = fitness_function(start, goal, params, constraint, small, graded=graded)
+    vac = boundary_vaccine(start, goal, params, lower, upper) if vaccine else None
+    proj = end_curvature_projection(start, goal, params, lower, upper) if projection else None
+    return eda.Problem(lower, upper, fitness, vac, proj)
 
 
 def curvature_violation(ev, params: ObjectiveParams):

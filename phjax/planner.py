@@ -9,6 +9,7 @@ problems (``vmap`` over problems and keys), and the same key gives the same plan
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from functools import cache, lru_cache, partial
 from typing import NamedTuple
@@ -21,7 +22,7 @@ from phjax import _validate as V
 from phjax import eda, ph
 from phjax import objective as obj
 
-__all__ = ["PlanResult", "plan", "plan_one"]
+__all__ = ["PlanResult", "PlanSettings", "plan", "plan_one"]
 
 
 class PlanResult(NamedTuple):
@@ -56,42 +57,44 @@ class PlanResult(NamedTuple):
     objective: obj.ObjectiveParams
 
 
-def plan_one(
-    start,
-    goal,
-    key,
-    objective: obj.ObjectiveParams,
-    params: eda.EDAParams,
-    *,
-    n_pop: int = 10,
-    n_gen: int = 10,
-    n_intervals: int = 10,
-    stall: int | None = None,
-    variant: str = "paper",
-    n_local: int | None = None,
-    vaccine: bool = True,
-    constraint=None,
-    bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH),
-    small: bool = False,
-) -> PlanResult:
+@dataclasses.dataclass(frozen=True)
+class PlanSettings:
+    """The static settings of a plan, built once per call of :func:`plan` (a jit static argument).
+
+    Attributes:
+      algorithm: the EDA (:func:`phjax.eda.make`: variant and sizes).
+      vaccine: use the boundary-curvature vaccine (and, for the improved variant, the
+        end-curvature projection).
+      constraint: optional ``curves (..., 4) -> bool`` extra feasibility.
+      bounds: the box as fractions of ``d``.
+    """
+
+    algorithm: eda.Algorithm
+    vaccine: bool = True
+    constraint: object = None
+    bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH)
+
+    def problem(self, start, goal, objective: obj.ObjectiveParams, small: bool) -> eda.Problem:
+        """The planning problem of one pose pair (:func:`phjax.objective.planning_problem`)."""
+        improved = self.algorithm.name == "improved"
+        # the improved variant ranks infeasible candidates by their curvature excess (Deb's
+        # rules) and projects its local steps onto the end-curvature bounds; the paper's ranks by J
+        return obj.planning_problem(start, goal, objective, bounds=self.bounds, constraint=self.constraint,
+                                    small=small, graded=improved, vaccine=self.vaccine,
+                                    projection=self.vaccine and improved)  # fmt: skip
+
+
+def plan_one(start, goal, key, objective: obj.ObjectiveParams, params, settings: PlanSettings,
+             small: bool = False) -> PlanResult:  # fmt: skip
     """Plan one problem (``start``, ``goal`` of shape ``(3,)``); unchecked and traceable.
 
     :func:`plan` validates its input and vmaps this over the batch.  ``small`` evaluates the
-    curves with unrolled loops (:func:`phjax.objective.branch_objective`); :func:`plan` sets it
-    when the whole batch is a few problems.
+    curves with unrolled loops (:func:`phjax.ph.metrics`); :func:`plan` sets it when the whole
+    batch is a few problems.
     """
-    lower, upper = obj.eps_bounds(start, goal, *bounds)
-    # the improved variant ranks infeasible candidates by their curvature excess (Deb's rules)
-    fitness = obj.fitness_function(start, goal, objective, constraint, small, graded=variant == "improved")
-    vac = obj.boundary_vaccine(start, goal, objective, lower, upper) if vaccine else None
-    # system information of the improved variant: the end-curvature projection (with the vaccine)
-    improved = vaccine and variant == "improved"
-    proj = obj.end_curvature_projection(start, goal, objective, lower, upper) if improved else None
-    res = eda.minimize(
-        fitness, lower, upper, key, params, n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals,
-        stall=stall, vaccine=vac, variant=variant, n_local=n_local, predraw=small, projection=proj,
-    )  # fmt: skip
-    ev = obj.branch_objective(start, goal, res.x, objective, constraint, small)
+    problem = settings.problem(start, goal, objective, small)
+    res = eda.minimize(key, problem, settings.algorithm, params, predraw=small)
+    ev = obj.branch_objective(start, goal, res.x, objective, settings.constraint, small)
     J, feasible, branch, m, curve = obj.best_branch(ev)
     feasible = feasible & res.feasible & (m.max_curvature <= objective.kappa_max)
     return PlanResult(
@@ -100,18 +103,15 @@ def plan_one(
     )  # fmt: skip
 
 
-_STATIC = ("n_pop", "n_gen", "n_intervals", "stall", "variant", "n_local", "vaccine", "bounds")
-
-
-@partial(jax.jit, static_argnames=_STATIC + ("constraint", "batch", "split_key"))
-def _plan_batch(start, goal, weights, key, params, *, batch, split_key, **kw):
+@partial(jax.jit, static_argnames=("settings", "batch", "split_key"))
+def _plan_batch(start, goal, weights, key, params, *, settings: PlanSettings, batch, split_key):
     """Broadcast to ``batch``, derive the keys, vmap :func:`plan_one`, reshape back: one compiled
     call, so a warm :func:`plan` pays a single dispatch (the boundary checks run on the host).
 
     ``weights`` is ``(kappa_max, lam1, lam2)`` or, from host values, one array ``(..., 3)`` of
     them; ``params`` the :class:`phjax.EDAParams` fields or, for plain numbers, one array of
-    them: every argument is a transfer of its own, ~4 us each on a CPU (see :func:`plan`).  With
-    ``goal=None``, ``start`` is one problem's host values in one vector (:func:`_host_fast`)."""
+    them: every argument is a transfer of its own (see :func:`plan`).  With ``goal=None``,
+    ``start`` is one problem's host values in one vector (:func:`_host_fast`)."""
     if goal is None:  # one problem, every host value in one vector (see :func:`_host_fast`)
         start, goal, weights, params = start[0:3], start[3:6], start[6:9], start[9:]
     dtype = start.dtype
@@ -127,10 +127,10 @@ def _plan_batch(start, goal, weights, key, params, *, batch, split_key, **kw):
     params = eda.EDAParams(*(jnp.asarray(p, dtype) for p in params))
 
     # a few problems: unrolled curve measures (same values; the loops' fixed cost dominates there)
-    small = size * 2 * kw["n_pop"] * 4 <= ph.SMALL_BATCH
+    small = size * 2 * settings.algorithm.n_pop * 4 <= ph.SMALL_BATCH
 
     def one(s, g, k, o):
-        return plan_one(s, g, k, o, params, small=small, **kw)
+        return plan_one(s, g, k, o, params, settings, small=small)
 
     out = jax.vmap(one)(flat(start, (3,)), flat(goal, (3,)), keys, objective)
     return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)
@@ -149,7 +149,7 @@ def plan(
     n_gen: int = 10,
     n_intervals: int = 10,
     stall: int | None = None,
-    variant: str = "paper",
+    variant: str = eda.DEFAULT_VARIANT,
     n_local: int | None = None,
     vaccine: bool = True,
     constraint=None,
@@ -169,7 +169,10 @@ def plan(
         key array of shape ``B``.  The same key gives the same result bit for bit.
       params: :class:`phjax.EDAParams` (paper defaults).
       lam1, lam2: objective weights (>= 0; paper 0.008 and 40), scalars or broadcastable to ``B``.
-      n_pop, n_gen, n_intervals, stall, variant, n_local: see :func:`phjax.eda.minimize`.
+      n_pop, n_gen, n_intervals, stall, n_local: the EDA's static sizes and stall stop
+        (:class:`phjax.eda.Algorithm`).
+      variant: ``"improved"`` (default: the best measured, ``docs/eda.md``) or ``"paper"`` (the
+        paper's EDA, faithful; what the simulation-1 config names).
       vaccine: use the boundary-curvature vaccine (:func:`phjax.objective.boundary_vaccine`).
       constraint: optional ``curves (..., 4) -> bool`` extra feasibility (e.g. obstacles).
       bounds: the box as fractions of ``d = |p_s p_f|``.
@@ -183,22 +186,39 @@ def plan(
       >>> bool(r.feasible), r.eps.shape
       (True, (2,))
     """
-    params = _DEFAULT_PARAMS if params is None else params
-    sizes = (n_pop, n_gen, n_intervals, stall, variant, n_local)
-    host = _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key)
+    params = _DEFAULT_PARAMS if params is None else _as_eda_params(params)
+    algorithm = _algorithm(variant, n_pop, n_gen, n_intervals, n_local, stall)
+    host = _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key)
     if host is not None:  # one problem of plain host values: checked here, one transfer
         args, batch = (host, None, None, _default_key() if key is None else key, None), ()
     else:
-        args, batch = _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key)
+        args, batch = _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key)
     key = args[3]
-    return _plan_batch(
-        *args, batch=batch, split_key=_key_shape(key.dtype, key.shape) == (), n_pop=n_pop, n_gen=n_gen,
-        n_intervals=n_intervals, stall=stall, variant=variant, n_local=n_local, vaccine=bool(vaccine),
-        constraint=constraint, bounds=tuple(float(b) for b in bounds),
-    )  # fmt: skip
+    settings = _settings(algorithm, bool(vaccine), constraint, tuple(float(b) for b in bounds))
+    return _plan_batch(*args, settings=settings, batch=batch, split_key=_key_shape(key.dtype, key.shape) == ())
 
 
-def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key):
+@lru_cache(maxsize=64)
+def _algorithm(variant, n_pop, n_gen, n_intervals, n_local, stall) -> eda.Algorithm:
+    """:func:`phjax.eda.make`, memoised (it raises on a bad size, so a bad one is never cached)."""
+    return eda.make(variant, n_pop=n_pop, n_gen=n_gen, n_intervals=n_intervals, n_local=n_local, stall=stall)
+
+
+@lru_cache(maxsize=64)
+def _settings(algorithm, vaccine, constraint, bounds) -> PlanSettings:
+    """One :class:`PlanSettings` object per distinct setting (a cheap static-argument hash)."""
+    return PlanSettings(algorithm, vaccine, constraint, bounds)
+
+
+def _as_eda_params(params):
+    """Any parameter object with the EDA fields as :class:`phjax.EDAParams` (missing fields take
+    their defaults); anything else is left for the checks to name."""
+    if isinstance(params, eda.EDAParams) or not hasattr(params, "_fields"):
+        return params
+    return eda.EDAParams(**{f: getattr(params, f) for f in params._fields if f in eda.EDAParams._fields})
+
+
+def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key):
     """The boundary checks of :func:`plan` for any input (batches, JAX arrays, tracers): raise a
     ValueError naming the field, else return ``(start, goal, weights, key, params)`` for
     :func:`_plan_batch` and the batch shape."""
@@ -218,10 +238,12 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key
     if not (0 < b0 < b1 and np.isfinite(b1)):
         raise ValueError(f"bounds must satisfy 0 < bounds[0] < bounds[1], got {bounds!r}")
     plain = all(isinstance(p, (int, float)) for p in params)
+    if not isinstance(params, eda.EDAParams):
+        raise ValueError(f"params must be an EDAParams, got {type(params).__name__}")
     if plain:  # plain numbers: check each setting once
-        _check_settings(type(params), tuple(params), sizes)
+        _check_params(algorithm, tuple(params))
     else:
-        eda._check(_UNIT_LO, _UNIT_HI, params, *sizes)
+        algorithm.check_params(params)
     if V.is_concrete(start) and V.is_concrete(goal):
         same = np.all(np.asarray(start)[..., :2] == np.asarray(goal)[..., :2], axis=-1)
         if np.any(same):
@@ -239,7 +261,6 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key
     if key_shape != () and tuple(key_shape) != batch:
         raise ValueError(f"key must be one key or a key array of shape {batch}, got {key_shape}")
     # host values travel packed: one transfer for the three weights, one for the EDA parameters
-    # (in one process: 0.73 -> 0.67 ms for a warm single plan, the same values bit for bit)
     if all(isinstance(x, np.ndarray) for x in (kappa_max, lam1, lam2)):
         w = (kappa_max, lam1, lam2)
         same = kappa_max.ndim == lam1.ndim == lam2.ndim == 0
@@ -250,12 +271,11 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key
     return (start, goal, weights, key, packed), batch
 
 
-_UNIT_LO, _UNIT_HI = np.zeros(2), np.ones(2)
 _DEFAULT_PARAMS = eda.EDAParams()
 _NUMBER = (float, int)
 
 
-def _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key):
+def _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key):
     """The checked host values of ONE problem given as plain host values (poses as NumPy arrays
     of shape ``(3,)`` or sequences of 3 numbers; weights, bounds and parameters as numbers) in one
     vector ``[start, goal, kappa_max, lam1, lam2, *params]`` of the planning dtype, else None.
@@ -285,7 +305,7 @@ def _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, sizes, key):
     if not (finite and v[6] > 0 and v[7] >= 0 and v[8] >= 0 and v[0:2] != v[3:5] and 0 < b0 < b1):
         return None
     try:
-        _check_settings(type(params), tuple(params), sizes)
+        _check_params(algorithm, tuple(params))
     except (TypeError, ValueError):
         return None
     return host
@@ -308,10 +328,10 @@ def _key_shape(dtype, shape):
 
 
 @lru_cache(maxsize=256)
-def _check_settings(kind, values, sizes):
-    """:func:`phjax.eda._check` for plain-number parameters, memoised (it raises, so a bad
-    setting is never cached)."""
-    eda._check(_UNIT_LO, _UNIT_HI, kind(*values), *sizes)
+def _check_params(algorithm, values):
+    """The algorithm's parameter checks for plain-number :class:`phjax.EDAParams` values, memoised
+    (it raises, so a bad setting is never cached)."""
+    algorithm.check_params(eda.EDAParams(*values))
 
 
 @cache

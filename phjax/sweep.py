@@ -49,6 +49,7 @@ import numpy as np
 
 from phjax import _validate as V
 from phjax import ph
+from phjax.objective import ObjectiveParams, path_cost
 
 __all__ = ["SweepResult", "sweep", "pose_metrics", "AXES", "FIELDS"]
 
@@ -105,7 +106,7 @@ def pose_metrics(
     if relative:
         d = jnp.hypot(goal[0] - start[0], goal[1] - start[1])
         eps0, eps1 = eps0 * d, eps1 * d
-    c = ph._from_poses(start, goal, eps0, eps1)
+    c = ph.from_poses(start, goal, eps0, eps1)
     m = ph.metrics(c)
     score = m[_SELECT[by]]
     k = jnp.argmin(score)
@@ -114,7 +115,8 @@ def pose_metrics(
     kmax = pick(m.max_curvature)
     length, energy = pick(m.length), pick(m.energy)
     feasible = valid & (kmax <= kappa_max)
-    objective = jnp.where(feasible, lambda1 * length + lambda2 * energy, jnp.inf)
+    cost = path_cost(length, energy, ObjectiveParams(lambda1, lambda2, kappa_max))
+    objective = jnp.where(feasible, cost, jnp.inf)
     return {
         "length": length,
         "max_curvature": kmax,

@@ -14,6 +14,23 @@ from phjax import eda
 KEY = jax.random.key(0)
 
 
+def minimize(fitness, lower, upper, key, params=None, *, variant="paper", predraw=True, vaccine=None,
+             projection=None, **config):
+    """One run through the problem interface (``eda.Problem`` + ``eda.make`` + ``eda.minimize``)."""
+    problem = eda.Problem(lower, upper, fitness, vaccine, projection)
+    return eda.minimize(key, problem, eda.make(variant, **config), params, predraw=predraw)
+
+
+def init_state(key, fitness, lower, upper, params=None, *, variant="paper", n_pop=10, vaccine=None):
+    return eda.make(variant, n_pop=n_pop).init(key, eda.Problem(lower, upper, fitness, vaccine), params)
+
+
+def step_state(state, key, fitness, lower, upper, params=None, *, variant="paper", vaccine=None, projection=None,
+         **config):
+    algorithm = eda.make(variant, n_pop=state.x.shape[0], **config)
+    return algorithm.step(key, state, eda.Problem(lower, upper, fitness, vaccine, projection), params)
+
+
 def sphere(x):
     return jnp.sum((x - 0.3) ** 2, axis=-1)
 
@@ -142,7 +159,7 @@ def test_gaussian_perturbation_scale_and_clip():
 @pytest.mark.parametrize("variant", eda.VARIANTS)
 def test_minimize_converges_and_elitism_never_worsens(variant):
     lo, hi = jnp.zeros(2), jnp.ones(2)
-    r = eda.minimize(sphere, lo, hi, KEY, n_pop=10, n_gen=15, variant=variant)
+    r = minimize(sphere, lo, hi, KEY, n_pop=10, n_gen=15, variant=variant)
     h = np.asarray(r.history_f)
     assert h.shape == (16,) and r.history_x.shape == (16, 10, 2)
     assert np.all(np.diff(h) <= 0)
@@ -154,13 +171,13 @@ def test_minimize_converges_and_elitism_never_worsens(variant):
 
 def test_works_for_higher_dimension():
     lo, hi = jnp.zeros(6), jnp.ones(6)
-    r = eda.minimize(sphere, lo, hi, KEY, n_pop=20, n_gen=10)
+    r = minimize(sphere, lo, hi, KEY, n_pop=20, n_gen=10)
     assert r.x.shape == (6,) and float(r.f) < float(r.history_f[0])
 
 
 def test_determinism_bit_for_bit_and_jit():
     lo, hi = jnp.zeros(2), jnp.ones(2)
-    run = jax.jit(lambda k: eda.minimize(sphere, lo, hi, k, n_gen=8))
+    run = jax.jit(lambda k: minimize(sphere, lo, hi, k, n_gen=8))
     a, b = run(jax.random.key(7)), run(jax.random.key(7))
     for u, v in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
         assert np.array_equal(np.asarray(u), np.asarray(v))
@@ -172,9 +189,9 @@ def test_vmap_over_keys_and_params_equals_loop():
     lo, hi = jnp.zeros(2), jnp.ones(2)
     keys = jax.random.split(KEY, 3)
     sig = jnp.array([0.05, 0.1, 0.2])
-    vm = jax.jit(jax.vmap(lambda k, s: eda.minimize(sphere, lo, hi, k, eda.EDAParams(sigma=s))))
+    vm = jax.jit(jax.vmap(lambda k, s: minimize(sphere, lo, hi, k, eda.EDAParams(sigma=s))))
     out = vm(keys, sig)
-    one = jax.jit(lambda k, s: eda.minimize(sphere, lo, hi, k, eda.EDAParams(sigma=s)))
+    one = jax.jit(lambda k, s: minimize(sphere, lo, hi, k, eda.EDAParams(sigma=s)))
     for i in range(3):
         ri = one(keys[i], sig[i])
         np.testing.assert_allclose(np.asarray(out.history_f[i]), np.asarray(ri.history_f), rtol=1e-12)
@@ -183,19 +200,19 @@ def test_vmap_over_keys_and_params_equals_loop():
 
 def test_stall_stop_freezes_state():
     flat = lambda x: jnp.zeros(x.shape[:1])  # noqa: E731 - nothing ever improves
-    r = eda.minimize(flat, jnp.zeros(2), jnp.ones(2), KEY, n_pop=4, n_gen=10, stall=2)
+    r = minimize(flat, jnp.zeros(2), jnp.ones(2), KEY, n_pop=4, n_gen=10, stall=2)
     assert int(r.n_gen) == 2
     assert int(r.n_evals) == 4 + 2 * 5
     assert np.array_equal(np.asarray(r.history_x[2]), np.asarray(r.history_x[-1]))
     # nothing feasible: not a stall, the run goes on to n_gen
     inf = lambda x: jnp.full(x.shape[:1], jnp.inf)  # noqa: E731
-    r = eda.minimize(inf, jnp.zeros(2), jnp.ones(2), KEY, n_pop=4, n_gen=10, stall=2)
+    r = minimize(inf, jnp.zeros(2), jnp.ones(2), KEY, n_pop=4, n_gen=10, stall=2)
     assert int(r.n_gen) == 10
 
 
 def test_all_infeasible_reports_infeasible_without_nan():
     inf = lambda x: jnp.full(x.shape[:1], jnp.inf)  # noqa: E731
-    r = eda.minimize(inf, jnp.zeros(2), jnp.ones(2), KEY, n_pop=5, n_gen=3)
+    r = minimize(inf, jnp.zeros(2), jnp.ones(2), KEY, n_pop=5, n_gen=3)
     assert not bool(r.feasible) and np.isposinf(float(r.f))
     assert np.all(np.isfinite(np.asarray(r.history_x)))
 
@@ -222,7 +239,7 @@ def test_bad_parameters_name_the_field(kwargs, field):
     args.update(kwargs)
     lower, upper = args.pop("lower"), args.pop("upper")
     with pytest.raises(ValueError, match=field):
-        eda.minimize(sphere, lower, upper, KEY, **args)
+        minimize(sphere, lower, upper, KEY, **args)
 
 
 # ----------------------------------------------------------------------------- variant="improved"
@@ -232,7 +249,7 @@ def test_paper_variant_regression_values():
     # recorded when eda.draw became one uniform draw per generation (session 3; the random stream
     # changed, the operators did not): a change of any operator's arithmetic shows here
     f = lambda x: jnp.sum((x - 0.3) ** 2, axis=-1) + jnp.where(x[:, 0] + x[:, 1] < 0.5, jnp.inf, 0.0)  # noqa: E731, E501
-    r = eda.minimize(f, jnp.zeros(2), jnp.ones(2), jax.random.key(3), n_pop=10, n_gen=10)
+    r = minimize(f, jnp.zeros(2), jnp.ones(2), jax.random.key(3), n_pop=10, n_gen=10)
     np.testing.assert_allclose(float(r.f), 1.2061080085507653e-05, rtol=1e-12)
     np.testing.assert_allclose(np.asarray(r.x), [0.30103516704981975, 0.30331504287520916],
                                rtol=1e-12)  # fmt: skip
@@ -344,9 +361,9 @@ def test_improved_beats_paper_on_a_constrained_optimum():
     # medians over 128 keys: over 32 keys the improved median ranged 0.07-0.20 between key sets
     # (256 keys: improved 0.116, paper 0.256)
     keys = jax.random.split(KEY, 128)
-    imp = jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, n_pop=4, n_gen=8, n_local=8,
+    imp = jax.vmap(lambda k: minimize(_half_plane, lo, hi, k, n_pop=4, n_gen=8, n_local=8,
                                           variant="improved").f)(keys)  # fmt: skip
-    pap = jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, n_pop=10, n_gen=8).f)(keys)
+    pap = jax.vmap(lambda k: minimize(_half_plane, lo, hi, k, n_pop=10, n_gen=8).f)(keys)
     gap_imp, gap_pap = np.asarray(imp) / 0.02 - 1, np.asarray(pap) / 0.02 - 1  # both 100 evals
     assert np.all(np.isfinite(gap_imp)) and np.all(gap_imp >= -1e-12)
     assert np.median(gap_imp) < 0.15 and np.median(gap_imp) < 0.6 * np.median(gap_pap)
@@ -355,8 +372,8 @@ def test_improved_beats_paper_on_a_constrained_optimum():
 def test_improved_scale_widens_while_nothing_is_feasible():
     inf = lambda x: jnp.full(x.shape[:1], jnp.inf)  # noqa: E731
     lo, hi = jnp.zeros(2), jnp.ones(2)
-    s, s1 = jax.jit(lambda k: (s := eda.init(k, inf, lo, hi, n_pop=4),
-                               eda.step(s, k, inf, lo, hi, variant="improved", n_local=4)))(KEY)
+    s, s1 = jax.jit(lambda k: (s := init_state(k, inf, lo, hi, n_pop=4, variant="improved"),
+                               step_state(s, k, inf, lo, hi, variant="improved", n_local=4)))(KEY)
     assert float(s1.scale) > float(s.scale)
     assert np.all(np.isfinite(np.asarray(s1.x))) and np.isposinf(float(s1.best_f))
 
@@ -365,8 +382,8 @@ def test_improved_determinism_vmap_equals_loop_and_exact_evals():
     lo, hi = jnp.zeros(2), jnp.ones(2)
     keys = jax.random.split(KEY, 3)
     kw = dict(n_pop=4, n_gen=6, n_local=5, variant="improved")
-    one = jax.jit(lambda k: eda.minimize(_half_plane, lo, hi, k, **kw))
-    out = jax.jit(jax.vmap(lambda k: eda.minimize(_half_plane, lo, hi, k, **kw)))(keys)
+    one = jax.jit(lambda k: minimize(_half_plane, lo, hi, k, **kw))
+    out = jax.jit(jax.vmap(lambda k: minimize(_half_plane, lo, hi, k, **kw)))(keys)
     for i in range(3):
         a, b = one(keys[i]), one(keys[i])
         for u, v in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
@@ -377,13 +394,13 @@ def test_improved_determinism_vmap_equals_loop_and_exact_evals():
         np.testing.assert_allclose(np.asarray(out.x[i]), np.asarray(a.x), rtol=1e-7)
         assert int(a.n_evals) == eda.evals_per_run(4, 6, "improved", 5) == 4 + 6 * 9
         assert np.all(np.diff(np.asarray(a.history_f)) <= 0)  # the best never worsens
-    r = eda.minimize(lambda x: jnp.zeros(x.shape[:1]), lo, hi, KEY, stall=2, **kw)
+    r = minimize(lambda x: jnp.zeros(x.shape[:1]), lo, hi, KEY, stall=2, **kw)
     assert int(r.n_gen) == 2 and int(r.n_evals) == 4 + 2 * 9  # stall stop counts exactly
 
 
 @pytest.mark.parametrize("variant", ["paper", "improved"])
 def test_predrawn_random_numbers_equal_stepwise_draws(variant):
-    """minimize draws every generation's random numbers before its loop (eda.draw, vmapped over
+    """eda.minimize draws every generation's random numbers before its loop (eda.draw, vmapped over
     the generation keys); the run equals init + a scan of step(state, key), which draws inside
     each generation, bit for bit."""
     lo, hi = jnp.zeros(3), jnp.ones(3)
@@ -392,13 +409,13 @@ def test_predrawn_random_numbers_equal_stepwise_draws(variant):
     @jax.jit
     def stepwise(key):
         keys = jax.random.split(key, 7)
-        s = eda.init(keys[0], sphere, lo, hi, n_pop=8)
-        body = lambda s, k: (eda.step(s, k, sphere, lo, hi, n_gen=6, variant=variant), None)  # noqa: E731
+        s = init_state(keys[0], sphere, lo, hi, n_pop=8, variant=variant)
+        body = lambda s, k: (step_state(s, k, sphere, lo, hi, n_gen=6, variant=variant), None)  # noqa: E731
         return jax.lax.scan(body, s, keys[1:])[0]
 
     s = stepwise(key)
     for predraw in (True, False):
-        r = jax.jit(lambda k, p=predraw: eda.minimize(sphere, lo, hi, k, n_pop=8, n_gen=6, variant=variant,
+        r = jax.jit(lambda k, p=predraw: minimize(sphere, lo, hi, k, n_pop=8, n_gen=6, variant=variant,
                                                      predraw=p))(key)  # fmt: skip
         assert np.array_equal(np.asarray(s.best_x), np.asarray(r.x))
         assert np.array_equal(np.asarray(s.x), np.asarray(r.history_x[-1]))
@@ -411,7 +428,7 @@ def test_draw_fields_have_their_distributions():
     from scipy import stats
 
     keys = jax.random.split(jax.random.key(5), 400)
-    r = jax.vmap(lambda k: eda.draw(k, 10, 2, jnp.float64, "improved"))(keys)
+    r = jax.vmap(lambda k: eda.make("improved", n_pop=10).draw(k, 2, jnp.float64))(keys)
     for u in (r.sample, r.chosen, r.gene, r.vacc):
         u = np.asarray(u).ravel()
         assert u.min() >= 0.0 and u.max() < 1.0
@@ -433,8 +450,8 @@ def test_improved_backtracks_an_infeasible_surrogate_step():
         return jnp.where(x[..., 0] + 0.5 * x[..., 1] >= 0.5, v, jnp.inf)
 
     lo, hi = jnp.zeros(2), jnp.ones(2)
-    step = jax.jit(lambda s, k: eda.step(s, k, f, lo, hi, variant="improved", n_local=6, n_gen=12))
-    st = eda.init(jax.random.key(1), f, lo, hi, n_pop=2)
+    step = jax.jit(lambda s, k: step_state(s, k, f, lo, hi, variant="improved", n_local=6, n_gen=12))
+    st = init_state(jax.random.key(1), f, lo, hi, n_pop=2, variant="improved")
     assert np.all(np.isnan(np.asarray(st.probe)))
     set_ = 0
     for i in range(12):
@@ -443,10 +460,10 @@ def test_improved_backtracks_an_infeasible_surrogate_step():
         assert np.all(np.isnan(probe)) or (np.all(np.isfinite(probe)) and not np.isfinite(float(f(st.probe))))
         set_ += bool(np.all(np.isfinite(probe)))
     assert set_ >= 3
-    sp = eda.init(jax.random.key(1), f, lo, hi, n_pop=4)
+    sp = init_state(jax.random.key(1), f, lo, hi, n_pop=4)
     for i in range(4):
-        sp = eda.step(sp, jax.random.key(10 + i), f, lo, hi)
-    assert np.all(np.isnan(np.asarray(sp.probe)))
+        sp = step_state(sp, jax.random.key(10 + i), f, lo, hi)
+    assert "probe" not in eda.paper.State._fields  # the paper's EDA has no surrogate to backtrack
 
 
 def _small_disc(x):
@@ -463,7 +480,7 @@ def test_graded_fitness_leads_the_improved_variant_into_a_small_feasible_set():
     lo, hi = jnp.zeros(2), jnp.ones(2)
     keys = jax.random.split(jax.random.key(7), 256)
     kw = dict(n_pop=2, n_gen=12, n_local=6, variant="improved")
-    run = lambda fn: jax.jit(jax.vmap(lambda k: eda.minimize(fn, lo, hi, k, **kw).f))(keys)  # noqa: E731
+    run = lambda fn: jax.jit(jax.vmap(lambda k: minimize(fn, lo, hi, k, **kw).f))(keys)  # noqa: E731
     graded = np.isfinite(np.asarray(run(_small_disc))).mean()
     plain = np.isfinite(np.asarray(run(lambda x: _small_disc(x)[0]))).mean()
     assert graded >= 0.85 and graded >= 2.5 * plain
@@ -473,23 +490,23 @@ def test_graded_fitness_contract_and_an_ungraded_run_is_unchanged():
     lo, hi = jnp.zeros(2), jnp.ones(2)
     x = jnp.array([[0.83, 0.77], [0.1, 0.1], [0.5, 0.5]])
     nan_v = lambda x: (_small_disc(x)[0], jnp.array([5.0, jnp.nan, -1.0]))  # noqa: E731
-    f, v, graded = eda._fitness(nan_v, x)
+    f, v, graded = eda.evaluate_fitness(nan_v, x)
     assert graded and np.isfinite(float(f[0])) and not np.any(np.isfinite(np.asarray(f[1:])))
     # feasible: 0 whatever v says; NaN -> inf; negative -> 0
     np.testing.assert_array_equal(np.asarray(v), [0.0, np.inf, 0.0])
     with pytest.raises(ValueError, match="violation v of shape"):
-        eda._fitness(lambda x: (_small_disc(x)[0], jnp.zeros(2)), x)
+        eda.evaluate_fitness(lambda x: (_small_disc(x)[0], jnp.zeros(2)), x)
     with pytest.raises(ValueError, match=r"f or \(f, v\)"):
-        eda._fitness(lambda x: (*_small_disc(x), 0), x)
+        eda.evaluate_fitness(lambda x: (*_small_disc(x), 0), x)
     # the best while nothing is feasible is the least violating individual
     far = lambda x: (jnp.full(x.shape[:1], jnp.inf), jnp.sum(x, -1))  # noqa: E731
-    s = eda.init(KEY, far, lo, hi, n_pop=6)
+    s = init_state(KEY, far, lo, hi, n_pop=6)
     assert float(s.best_v) == float(jnp.min(s.v))
     assert np.array_equal(np.asarray(s.best_x), np.asarray(s.x[jnp.argmin(s.v)]))
     # with f alone the violations are zeros and the run is that of a fitness returning (f, 0)
     for variant in ("paper", "improved"):
-        a = eda.minimize(_half_plane, lo, hi, KEY, n_pop=4, n_gen=5, n_local=4, variant=variant)
-        b = eda.minimize(lambda x: (_half_plane(x), jnp.zeros(x.shape[:1])), lo, hi, KEY, n_pop=4,
+        a = minimize(_half_plane, lo, hi, KEY, n_pop=4, n_gen=5, n_local=4, variant=variant)
+        b = minimize(lambda x: (_half_plane(x), jnp.zeros(x.shape[:1])), lo, hi, KEY, n_pop=4,
                          n_gen=5, n_local=4, variant=variant)  # fmt: skip
         assert np.array_equal(np.asarray(a.history_x), np.asarray(b.history_x)), variant
 
@@ -506,21 +523,21 @@ def test_stall_stop_ends_the_loop_and_equals_masked_steps(variant):
     @jax.jit
     def stepwise(key):
         keys = jax.random.split(key, 13)
-        s = eda.init(keys[0], coarse, lo, hi, n_pop=4)
+        s = init_state(keys[0], coarse, lo, hi, n_pop=4, variant=variant)
 
         def body(s, k):
-            s = eda.step(s, k, coarse, lo, hi, n_gen=12, stall=2, variant=variant)
+            s = step_state(s, k, coarse, lo, hi, n_gen=12, stall=2, variant=variant)
             return s, (s.best_f, s.x)
 
         return jax.lax.scan(body, s, keys[1:])
 
     keys = jax.random.split(jax.random.key(21), 6)
-    batched = jax.jit(jax.vmap(lambda k: eda.minimize(coarse, lo, hi, k, **kw)))(keys)
+    batched = jax.jit(jax.vmap(lambda k: minimize(coarse, lo, hi, k, **kw)))(keys)
     gens = []
     for i, k in enumerate(keys):
         s, (hf, hx) = stepwise(k)
         for predraw in (True, False):
-            r = jax.jit(lambda k, p=predraw: eda.minimize(coarse, lo, hi, k, predraw=p, **kw))(k)
+            r = jax.jit(lambda k, p=predraw: minimize(coarse, lo, hi, k, predraw=p, **kw))(k)
             # drawn in the loop: bit for bit; predrawn and sliced in the while_loop, XLA fuses the
             # arithmetic on the slices differently (measured: 1 ulp in one of 6 runs)
             same = np.array_equal if not predraw else partial(np.allclose, rtol=1e-14, atol=0)

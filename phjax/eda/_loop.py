@@ -1,0 +1,148 @@
+"""The one loop every EDA algorithm runs in: ``init`` then ``step`` over PRNG keys, in one
+``lax.scan`` (or a ``while_loop`` with a stall stop) inside one compiled call."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from phjax.eda._base import Algorithm
+from phjax.eda._problem import Problem, check_problem
+from phjax.eda.improved import ImprovedEDA
+from phjax.eda.paper import PaperEDA
+
+__all__ = ["EDAResult", "ALGORITHMS", "VARIANTS", "DEFAULT_VARIANT", "make", "minimize", "evals_per_run"]
+
+#: The algorithms by name.
+ALGORITHMS: dict[str, type[Algorithm]] = {"paper": PaperEDA, "improved": ImprovedEDA}
+VARIANTS = tuple(ALGORITHMS)
+#: The variant that measures best (``docs/eda.md``): the default of every planner.
+DEFAULT_VARIANT = "improved"
+
+
+class EDAResult(NamedTuple):
+    """Result of :func:`minimize`.
+
+    Attributes:
+      x: ``(D,)`` best individual.  f: ``()`` its fitness.
+      history_f: ``(n_gen + 1,)`` best fitness after initialisation and after each generation.
+      history_x: ``(n_gen + 1, n_pop, D)`` population after initialisation and each generation.
+      n_evals: ``()`` fitness evaluations spent.  feasible: ``()`` ``f`` is finite.
+      n_gen: ``()`` generations actually run (fewer than ``n_gen`` after a stall stop; the
+        history then repeats the final state).
+    """
+
+    x: jax.Array
+    f: jax.Array
+    history_f: jax.Array
+    history_x: jax.Array
+    n_evals: jax.Array
+    feasible: jax.Array
+    n_gen: jax.Array
+
+
+def make(variant: str = DEFAULT_VARIANT, **config) -> Algorithm:
+    """The algorithm named ``variant`` (``"paper"`` or ``"improved"``) with its static ``config``
+    (``n_pop``, ``n_gen``, ``n_intervals``, ``n_local``, ``stall``).
+
+    Example:
+      >>> make("paper", n_pop=10, n_gen=10).evals_per_run
+      120
+    """
+    if variant not in ALGORITHMS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    return ALGORITHMS[variant](**config)
+
+
+def evals_per_run(n_pop: int, n_gen: int, variant: str = DEFAULT_VARIANT, n_local: int | None = None) -> int:
+    """Fitness evaluations of a run that is not stopped early."""
+    return make(variant, n_pop=n_pop, n_gen=n_gen, n_local=n_local).evals_per_run
+
+
+def minimize(key, problem: Problem, algorithm: Algorithm | None = None, params=None, *,
+             predraw: bool = True) -> EDAResult:  # fmt: skip
+    """Minimise ``problem`` with ``algorithm`` (default ``make()``, the improved variant).
+
+    The run is ``algorithm.init`` (key ``split(key, n_gen + 1)[0]``) followed by one ``lax.scan``
+    of ``algorithm.step`` over the other ``n_gen`` keys; it is traceable, so ``jit`` makes it one
+    compiled call and ``vmap`` over problems, keys or ``params`` works.  The same key gives the
+    same result bit for bit.
+
+    Args:
+      key: PRNG key.
+      problem: :class:`phjax.eda.Problem`.
+      algorithm: :class:`phjax.eda.paper.PaperEDA` or :class:`phjax.eda.improved.ImprovedEDA`
+        (static sizes and the stall stop; :func:`make`).
+      params: the algorithm's numeric parameters (``algorithm.Params``; None: defaults).
+      predraw: draw every generation's random numbers before the loop (best for a few
+        problems, where each draw's fixed cost counts) or inside each generation (best for large
+        ``vmap`` batches).  The same numbers either way, so the same result bit for bit.
+
+    Returns:
+      :class:`EDAResult`.
+
+    Example:
+      >>> import jax, jax.numpy as jnp
+      >>> p = Problem(jnp.zeros(2), jnp.ones(2), lambda x: jnp.sum((x - 0.3) ** 2, axis=-1))
+      >>> r = minimize(jax.random.key(0), p, make("paper", n_gen=20))
+      >>> bool(r.f < 1e-2)
+      True
+    """
+    algorithm = make() if algorithm is None else algorithm
+    if not isinstance(algorithm, Algorithm):
+        raise ValueError(f"algorithm must be an eda algorithm (eda.make(...)), got {algorithm!r}")
+    problem = check_problem(problem)
+    algorithm.check_params(params)
+    n_gen = algorithm.n_gen
+    keys = jax.random.split(key, n_gen + 1)  # initialisation, then one key per generation
+    state = algorithm.init(keys[0], problem, params)
+
+    def drawer(k):
+        return algorithm.draw(k, problem.dim, problem.dtype)
+
+    rnd = jax.vmap(drawer)(keys[1:]) if predraw else keys[1:]
+
+    def advance(s, r):  # one generation; ``r`` its predrawn numbers or its key
+        return algorithm.step_drawn(r if predraw else drawer(r), s, problem, params)
+
+    if algorithm.stall is None:  # exactly n_gen generations: no step starts from a finished state
+
+        def body(s, r):
+            s = advance(s, r)
+            return s, (s.best_f, s.x)
+
+        final, (hist_f, hist_x) = jax.lax.scan(body, state, rnd)
+    else:
+        final, hist_f, hist_x = _run_until_stall(advance, state, rnd, n_gen)
+    return EDAResult(
+        final.best_x,
+        final.best_f,
+        jnp.concatenate([state.best_f[None], hist_f]),
+        jnp.concatenate([state.x[None], hist_x]),
+        final.n_evals,
+        jnp.isfinite(final.best_f),
+        final.gen,
+    )
+
+
+def _run_until_stall(advance, state, rnd, n_gen: int):
+    """A stall stop ends the loop (a ``while_loop``; under ``vmap`` it runs until every run
+    stopped, a stopped run's state held); the history after the stop repeats the final state."""
+
+    def cond(c):
+        return (c[1] < n_gen) & ~c[0].done
+
+    def body(c):
+        s, i, hf, hx = c
+        s = advance(s, jax.tree.map(lambda a: a[i], rnd))
+        return s, i + 1, hf.at[i].set(s.best_f), hx.at[i].set(s.x)
+
+    hf0 = jnp.zeros((n_gen,), state.best_f.dtype)
+    hx0 = jnp.zeros((n_gen,) + state.x.shape, state.x.dtype)
+    final, n_run, hist_f, hist_x = jax.lax.while_loop(cond, body, (state, jnp.zeros((), jnp.int32), hf0, hx0))
+    ran = jnp.arange(n_gen, dtype=jnp.int32) < n_run
+    hist_f = jnp.where(ran, hist_f, final.best_f)
+    hist_x = jnp.where(ran[:, None, None], hist_x, final.x)
+    return final, hist_f, hist_x
