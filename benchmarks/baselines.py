@@ -26,9 +26,10 @@ Methods at budgets 100 and 1000 evaluations:
 Reported per method and budget, over the problems whose J* is finite: the median and 90th
 percentile of the relative gap ``(J - J*) / J*`` (an infeasible answer counts as an infinite gap)
 and the feasibility rate.  Usage: ``python benchmarks/baselines.py [--problems 100] [--grid 128]
-[--seed 0]`` (float64; ``--seed`` draws another problem set and the EDA keys).  ``--json PATH``
-writes the table data (full-precision gaps, and every problem's gap under ``_gaps``),
-``--save-reference PATH.npz`` the reference optimum.
+[--seed 0]`` (float64; ``--seed`` draws another problem set and the EDA keys).  ``--json OUT``
+writes the EDA's figures as rows for ``benchmarks/run_all.py`` (each against differential evolution
+at the same budget), ``--detail-json PATH`` the table data (full-precision gaps, and every
+problem's gap under ``_gaps``), ``--save-reference PATH.npz`` the reference optimum.
 
 Paired statistics (``--seeds 0 3`` pools the problem sets of several seeds and prints them;
 ``--paired`` prints them for one seed): for each method against eda-improved at the same budget,
@@ -252,7 +253,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--paired", action="store_true",
                     help="print the paired statistics of each method against eda-improved")
     ap.add_argument("--methods", nargs="+", default=METHODS)
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--json", default=None, metavar="OUT", help="write the EDA's figures as a list of rows to OUT")
+    ap.add_argument("--detail-json", default=None, metavar="PATH", help="write the full table data to PATH")
     ap.add_argument("--save-reference", default=None,
                     help="write J* and its eps to this .npz (the seeds' problems concatenated)")
     ap.add_argument("--improved-100", type=int, nargs=3, default=None, metavar=("N", "G", "L"),
@@ -341,9 +343,23 @@ def main(argv=None) -> dict:
     out["_reference"] = dict(grid=args.grid, problems=args.problems * len(seeds), seeds=seeds,
                              feasible_problems=n_ok, wall_s=t_ref)
     out["_gaps"] = {f"{k[0]}@{k[1]}": np.concatenate(v).tolist() for k, v in gaps.items()}
-    if args.json:
-        with open(args.json, "w") as fh:
+    if args.detail_json:
+        with open(args.detail_json, "w") as fh:
             json.dump(out, fh, indent=2)
+    if args.json:
+        rows = []
+        for (name, budget), r in results.items():
+            if not name.startswith("eda-"):
+                continue
+            de = results.get(("de", budget))
+            for stat, label, unit in (("median_gap", "median gap", "%"), ("p90_gap", "p90 gap", "%"),
+                                      ("feasible", "feasible", "%")):
+                rows.append(dict(
+                    what=f"{name}, {budget} evaluations: {label} ({n_ok} problems)",
+                    value=100 * r[stat], unit=unit, baseline=None if de is None else 100 * de[stat],
+                    baseline_what=None if de is None else f"scipy differential evolution at {budget} evaluations"))
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=2)  # an infinite gap is Infinity
     return out
 
 

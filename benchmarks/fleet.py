@@ -12,12 +12,14 @@ ratio fleet / independent is the price of the coupling (2M-dimensional search pl
 ``M(M-1)/2`` pairwise certified CPA checks).  Times are warm (compiled) medians of ``--repeat``
 calls with fresh keys; compile time is reported separately.
 
-Usage: ``python benchmarks/fleet.py [--sizes 2 4 8 16 32] [--repeat 3] [--x64]``
+Usage: ``python benchmarks/fleet.py [--sizes 2 4 8 16 32] [--repeat 3] [--x64] [--json OUT]``
+(``--json`` writes the figures as rows for ``benchmarks/run_all.py``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
 import time
@@ -39,6 +41,7 @@ def main() -> None:
     ap.add_argument("--n-pop", type=int, default=40)
     ap.add_argument("--n-gen", type=int, default=40)
     ap.add_argument("--x64", action="store_true")
+    ap.add_argument("--json", default=None, metavar="OUT", help="write the figures as a list of rows to OUT")
     args = ap.parse_args()
 
     import jax
@@ -80,6 +83,7 @@ def main() -> None:
     print(f"{'M':>3} {'pairs':>5} {'compile_s':>9} {'fleet_ms':>9} {'indep_ms':>9} "
           f"{'fleet/indep':>11} {'vs_M=2':>7} {'feasible':>8} {'min_sep_bound_m':>15}")
     base = None
+    rows = []
     for m in args.sizes:
         start, goal = swap_problem(m, np)
         start_j, goal_j = jnp.asarray(start), jnp.asarray(goal)
@@ -98,6 +102,11 @@ def main() -> None:
         print(f"{m:>3} {m * (m - 1) // 2:>5} {t_compile:>9.1f} {1e3 * tf:>9.1f} {1e3 * ti:>9.1f} "
               f"{tf / ti:>11.2f} {tf / base:>7.2f} {str(bool(res.feasible)):>8} "
               f"{float(res.min_separation_bound):>15.2f}", flush=True)
+        rows.append(dict(what=f"{m} UAVs, warm plan_fleet, median of {args.repeat}", value=1e3 * tf, unit="ms",
+                         baseline=1e3 * ti, baseline_what=f"{m} independent single-UAV EDAs (vmap)"))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=2)
 
 
 if __name__ == "__main__":

@@ -2,18 +2,20 @@
 branches, phjax (jit, float32) against a plain vectorised NumPy implementation of the same maths
 (same Hermite solution, same sampling + Newton curvature search, same Gauss rule), in one run.
 
-    python benchmarks/geometry.py [--n 100000] [--chunk 100000] [--repeat 3]
+    python benchmarks/geometry.py [--n 100000] [--chunk 100000] [--repeat 3] [--json OUT]
 
 phjax evaluates the three measures in one fused pass (:func:`phjax.metrics`, as the planner does).
 Prints both throughputs (branch evaluations per second) and their ratio, for the float32 defaults
 (12 curvature samples, 4 Newton steps, 1 x 12 Gauss nodes per piece) and for a heavier rule
 (32 samples, 2 x 20 nodes), and checks that NumPy and phjax agree.  Batches are evaluated in
-chunks of ``--chunk`` problems so memory stays bounded.
+chunks of ``--chunk`` problems so memory stays bounded.  ``--json`` writes the throughputs as rows
+for ``benchmarks/run_all.py``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import jax
@@ -198,11 +200,13 @@ def main():
     ap.add_argument("--n", type=int, default=100_000)
     ap.add_argument("--chunk", type=int, default=100_000, help="problems per call (phjax chunks further inside)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--json", default=None, metavar="OUT", help="write the figures as a list of rows to OUT")
     args = ap.parse_args()
     probs = make_problems(args.n)
     jprobs = [jnp.asarray(a) for a in probs]
     print(f"jax {jax.__version__} on {jax.devices()[0].platform}; {args.n} problems x 4 branches, float32, "
           f"chunks of {args.chunk}")
+    rows = []
     print(f"{'setting':<34}{'phjax Mbr/s':>12}{'numpy Mbr/s':>12}{'ratio':>8}{'max rel diff (kmax, E)':>26}")
     for label, cfg in [
         ("float32 defaults (12 smp, 1x12 nodes)", (None, None, None)),
@@ -230,6 +234,12 @@ def main():
         de = np.median(np.abs(rj[2][ok] - rn[2][ok]) / rn[2][ok])
         nb = 4 * args.n
         print(f"{label:<34}{nb / tj / 1e6:>12.2f}{nb / tn / 1e6:>12.2f}{tn / tj:>8.1f}{dk:>14.1e}{de:>12.1e}")
+        rows.append(dict(what=f"metrics of {args.n} problems x 4 branches, {label}, best of {args.repeat}",
+                         value=nb / tj / 1e6, unit="M branches/s", baseline=nb / tn / 1e6,
+                         baseline_what="NumPy port of the same maths"))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=2)
 
 
 if __name__ == "__main__":

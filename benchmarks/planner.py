@@ -11,12 +11,14 @@ made before the timed calls: creating a key is a dispatch of its own, ~33 us),
 the throughput of ``--batch`` problems planned in one call (median of ``--batch-repeat`` calls),
 the baseline's per-plan time
 (median over ``--baseline-plans`` plans) and the ratios.  float32 unless ``--x64``.
-Usage: ``python benchmarks/planner.py [--batch 10000] [--repeat 300] [--x64]``
+Usage: ``python benchmarks/planner.py [--batch 10000] [--repeat 300] [--x64] [--json OUT]``
+(``--json`` writes the figures as rows for ``benchmarks/run_all.py``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import time
 
@@ -69,6 +71,7 @@ def main(argv=None):
     ap.add_argument("--batch-repeat", type=int, default=3, help="timed batched calls (median reported)")
     ap.add_argument("--x64", action="store_true")
     ap.add_argument("--cpu-threads", type=int, default=None, help="pin to N cores first (phjax.limit_cpu_threads)")
+    ap.add_argument("--json", default=None, metavar="OUT", help="write the figures as a list of rows to OUT")
     args = ap.parse_args(argv)
     if args.cpu_threads is not None:
         from phjax.runtime import limit_cpu_threads
@@ -139,6 +142,19 @@ def main(argv=None):
           f"feasible {100 * float(np.mean(np.asarray(rb.feasible))):.1f}%")
     print(f"baseline throughput              : {1 / t_base:10.1f} plans/s -> batched speed-up "
           f"{(n / t_batch) * t_base:8.1f}x")
+    if args.json:
+        loop = f"per-candidate Python loop, median of {len(bt)} plans"
+        rows = [
+            dict(what=f"warm single plan (N=10, G=10), median of {len(times)}", value=1e3 * t_single,
+                 unit="ms", baseline=1e3 * t_base, baseline_what=loop),
+            dict(what="warm single plan, p90", value=1e3 * t_p90, unit="ms", baseline=None, baseline_what=None),
+            dict(what=f"{n} problems planned in one call, median of {len(bts)}", value=n / t_batch,
+                 unit="plans/s", baseline=1 / t_base, baseline_what=loop),
+            dict(what="compile, single plan", value=t_compile, unit="s", baseline=None, baseline_what=None),
+            dict(what=f"compile, batch of {n}", value=t_bcompile, unit="s", baseline=None, baseline_what=None),
+        ]
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=2)
     return dict(single_ms=1e3 * t_single, baseline_ms=1e3 * t_base, batch_per_s=n / t_batch,
                 compile_s=t_compile)
 

@@ -1,10 +1,11 @@
 """Sweep throughput: one device vs N forced host devices (same machine, same run), and chunking.
 
-    python benchmarks/sweep.py [--points 20000] [--devices 4]
+    python benchmarks/sweep.py [--points 20000] [--devices 4] [--json OUT]
 
 Each configuration runs in a fresh subprocess (XLA_FLAGS must be set before jax starts); the
 first call (compile) is excluded, the best of 3 warm calls is reported, and the ratio to the
-single-device baseline of the same run is printed.  On a CPU the forced host devices share the
+single-device baseline of the same run is printed (``--json`` writes them as rows for
+``benchmarks/run_all.py``).  On a CPU the forced host devices share the
 same cores, so the ratio mostly measures sharding overhead; on several GPUs it is the speed-up.
 """
 
@@ -49,6 +50,7 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=20000)
     ap.add_argument("--devices", type=int, default=4)
     ap.add_argument("--chunk", type=int, default=8192)
+    ap.add_argument("--json", default=None, metavar="OUT", help="write the figures as a list of rows to OUT")
     a = ap.parse_args()
     base = run(a.points, a.chunk, 1)
     rows = [("1 device", base), (f"{a.devices} forced host devices", run(a.points, a.chunk, a.devices)),
@@ -57,6 +59,13 @@ def main() -> None:
     for name, r in rows:
         print(f"{name:28s} {r['points']:8d} {r['seconds']:8.3f} {r['points'] / r['seconds']:10.0f}"
               f" {base['seconds'] / r['seconds']:6.2f}")
+    if a.json:
+        rate = lambda r: r["points"] / r["seconds"]  # noqa: E731
+        out = [dict(what=f"{name}, {r['points']} Table-1 points, best of 3", value=rate(r), unit="points/s",
+                    baseline=None if r is base else rate(base), baseline_what=None if r is base else "1 device")
+               for name, r in rows]
+        with open(a.json, "w") as fh:
+            json.dump(out, fh, indent=2)
 
 
 if __name__ == "__main__":
