@@ -41,8 +41,7 @@ BENCHMARKS = {
                 [], ["--batch", "1000", "--repeat", "50", "--baseline-plans", "2", "--batch-repeat", "2"]),
     "baselines": ("baselines.py", "search quality at equal budgets against differential evolution (float64)",
                   ["--seeds", "0", "3", "--methods", "eda-paper", "eda-improved", "de"],
-                  ["--problems", "12", "--grid", "32", "--budgets", "100",
-                   "--methods", "eda-paper", "eda-improved", "de"]),
+                  ["--problems", "8", "--grid", "24", "--budgets", "100", "--methods", "eda-improved", "de"]),
     "replan": ("replan.py", "Monte-Carlo online re-planning (float64), against one phjax.plan",
                ["--n", "1000", "--x64"], ["--n", "40", "--x64"]),
     "fleet": ("fleet.py", "phjax.plan_fleet against independent single-UAV EDAs",
@@ -227,6 +226,7 @@ def main(argv=None) -> int:
         bad = [n for n in names if n not in BENCHMARKS]
         if bad:
             ap.error(f"--only: unknown benchmark(s) {', '.join(bad)}; choose from {', '.join(BENCHMARKS)}")
+    info = machine()  # before the runs: the commit and date of the code that is measured
     t0 = time.perf_counter()
     results = {}
     for name in names:
@@ -234,7 +234,6 @@ def main(argv=None) -> int:
         results[name] = run_one(name, args.quick, args.timeout)
         rows, note, wall = results[name]
         print(f"[run_all] {name}: {len(rows)} rows in {wall:.0f} s {note}", file=sys.stderr, flush=True)
-    info = machine()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(page(results, info, args.quick, time.perf_counter() - t0))
