@@ -202,7 +202,7 @@ def page(results: dict, info: dict, quick: bool, total: float) -> str:
             ratio = f"{float(v) / float(b):.3g}x" if ok else ""
             lines.append(f"| `{name}` | {_cell(r['what'])} | {_fmt(v)} | {r['unit']} | {base} | {ratio} |")
     lines += ["", "## What each benchmark measures", ""]
-    for name, (rows, note, wall) in results.items():
+    for name, (_rows, note, wall) in results.items():
         script, what, full, small = BENCHMARKS[name]
         cmd = " ".join(["python", f"benchmarks/{script}", *(small if quick else full)])
         status = note if note else f"{wall:.0f} s"
