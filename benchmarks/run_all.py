@@ -196,8 +196,8 @@ def page(results: dict, info: dict, quick: bool, total: float) -> str:
     lines += ["| benchmark | what | value | unit | baseline (same run) | ratio |", "|---|---|---:|---|---|---:|"]
     for name, (rows, _, _) in results.items():
         for r in rows:
-            v, b = r["value"], r["baseline"]
-            base = f"{_fmt(b)} ({_cell(r['baseline_what'])})" if b is not None else ""
+            v, b = r["value"], r.get("baseline")
+            base = f"{_fmt(b)} ({_cell(r.get('baseline_what'))})" if b is not None else ""
             ok = b is not None and v is not None and float(b) != 0
             ratio = f"{float(v) / float(b):.3g}x" if ok else ""
             lines.append(f"| `{name}` | {_cell(r['what'])} | {_fmt(v)} | {r['unit']} | {base} | {ratio} |")
