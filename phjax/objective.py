@@ -310,10 +310,10 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
     def newton(x, b, active):
         k = kmax.astype(x.dtype)
         target = jnp.sign(ends(x, b)) * k
-        e = x
-        for _ in range(steps):
-            r = jnp.where(active, ends(e, b) - target, 0.0)
-            jm = jax.jacfwd(ends)(e, b)
+
+        def step(_, e):  # one Newton step; a loop, not unrolled: one copy of the Jacobian to compile
+            jm, value = jax.jacfwd(lambda z: (ends(z, b),) * 2, has_aux=True)(e)
+            r = jnp.where(active, value - target, 0.0)
             det = jm[0, 0] * jm[1, 1] - jm[0, 1] * jm[1, 0]
             ok = jnp.isfinite(det) & (det != 0)
             both = jnp.stack([jm[1, 1] * r[0] - jm[0, 1] * r[1], jm[0, 0] * r[1] - jm[1, 0] * r[0]])
@@ -322,8 +322,9 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
             one = jnp.where(active[0], r[0], r[1]) * g / jnp.maximum(jnp.sum(g * g), jnp.finfo(x.dtype).tiny)
             step = jnp.where(jnp.all(active), both, one)
             good = jnp.all(jnp.isfinite(step)) & jnp.any(active) & (ok | ~jnp.all(active))
-            e = jnp.where(good, jnp.clip(e - step, lower, upper), e)
-        return e
+            return jnp.where(good, jnp.clip(e - step, lower, upper), e)
+
+        return jax.lax.fori_loop(0, steps, step, x)
 
     def onto(xb, x):
         b = branch(xb)
