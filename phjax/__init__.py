@@ -54,6 +54,7 @@ _LAZY = {
     "FleetResult": "phjax.fleet",
     "write_mission": "phjax.export",
     "limit_cpu_threads": "phjax.runtime",
+    "enable_compilation_cache": "phjax.runtime",
     # submodules
     "plot": "phjax.plot",
     "config": "phjax.config",

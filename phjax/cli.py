@@ -2,7 +2,9 @@
 
 Each subcommand lives in ``phjax/commands/<name>.py`` and exposes ``add_parser(subparsers)``,
 which registers its parser and sets ``func`` (a callable taking the parsed args and returning an
-exit code).
+exit code).  Command modules import JAX, NumPy and matplotlib inside ``func`` only, so building
+the parser (``phjax --help``) stays cheap.  Every command runs with the persistent compilation
+cache on (:func:`phjax.runtime.enable_compilation_cache`) unless given ``--no-cache``.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 COMMANDS = ("curve", "plan", "sweep", "replan", "fleet")
 
@@ -29,6 +32,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--cpu-threads", type=int, default=None, metavar="N",
         help="pin the process to N CPU cores before JAX starts (XLA's CPU thread pool gets N "
         "threads; 1 is faster for single plans on small machines, slower for big batches)",
+    )
+    parser.add_argument(
+        "--no-cache", action="store_true",
+        help="do not read or write the persistent compilation cache (default: on, in $PHJAX_CACHE_DIR "
+        "or the user cache directory, e.g. ~/.cache/phjax; see docs/runtime.md)",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
@@ -60,11 +68,26 @@ def main(argv: list[str] | None = None) -> int:
         import jax
 
         jax.config.update("jax_enable_x64", True)
+    _setup_cache(args.no_cache)
     try:
         return int(args.func(args) or 0)
     except ValueError as exc:
         print(f"phjax {args.command}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _setup_cache(off: bool) -> None:
+    """Turn the persistent compilation cache on (or, with ``--no-cache``, off); never fails."""
+    from phjax import runtime
+
+    if off:
+        runtime.disable_compilation_cache()
+        return
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        runtime.enable_compilation_cache()
+    for w in caught:
+        print(f"phjax: warning: {str(w.message).removeprefix('phjax: ')}", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -35,8 +35,6 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import partial
@@ -49,6 +47,7 @@ import numpy as np
 
 from phjax import _validate as V
 from phjax import ph
+from phjax import progress as _progress
 
 __all__ = ["SweepResult", "sweep", "pose_metrics", "AXES", "FIELDS"]
 
@@ -271,26 +270,6 @@ def _chunk(flat, axis_values, fixed, *, shape, names, point_fn, relative, by, zi
     return jax.vmap(one)(flat)
 
 
-class _Progress:
-    def __init__(self, total: int, enabled: bool, stream=None):
-        self.total, self.enabled = total, enabled
-        self.stream = stream or sys.stderr
-        self.t0 = time.perf_counter()
-
-    def update(self, done: int) -> None:
-        if not self.enabled:
-            return
-        frac = done / max(self.total, 1)
-        bar = "#" * int(30 * frac)
-        rate = done / max(time.perf_counter() - self.t0, 1e-9)
-        self.stream.write(
-            f"\rsweep [{bar:<30}] {100 * frac:5.1f}% {done}/{self.total} ({rate:.3g} pts/s)"
-        )
-        if done >= self.total:
-            self.stream.write("\n")
-        self.stream.flush()
-
-
 def _as_axis(name: str, x, dtype):
     """Scalar -> (False, scalar array); 1-D -> (True, array). Names the key on bad input."""
     arr = V.as_float_array(name, x, dtype)
@@ -323,7 +302,7 @@ def sweep(
     chunk_size: int = 16384,
     store: bool = True,
     csv: str | Path | None = None,
-    progress: bool = False,
+    progress: bool | Callable[[int, int], None] = False,
     dtype=None,
 ) -> SweepResult:
     r"""Evaluate PH measures over a grid (or list) of problems and parameters, in chunks.
@@ -351,7 +330,8 @@ def sweep(
         device count.
       store: keep full result arrays (else only ``summary`` and the CSV stream).
       csv: stream rows to this CSV file as chunks finish.
-      progress: print a progress bar on stderr.
+      progress: ``True`` shows a progress bar on stderr (:func:`phjax.progress.bar`); a callable
+        is called as ``progress(done, total)`` after each chunk.
       dtype: floating dtype (default: float64 if x64 is enabled, else float32).
 
     Returns:
@@ -459,7 +439,7 @@ def sweep(
     data: dict[str, np.ndarray] = {}
     summary: dict[str, Any] = {"n_points": total}
     best: dict[str, list] = {}
-    bar = _Progress(total, progress)
+    bar = progress if callable(progress) else _progress.bar(total, "sweep", "pts", enabled=bool(progress))
     fh = open(csv, "w", newline="") if csv is not None else None  # noqa: SIM115
     writer = None
     try:
@@ -481,7 +461,7 @@ def sweep(
                 if writer is None:
                     writer = _CsvWriter(fh, template, list(out))
                 writer.write(host_idx[:n], out)
-            bar.update(i0 + n)
+            bar(i0 + n, total)
     finally:
         if fh is not None:
             fh.close()

@@ -17,8 +17,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
-
 from phjax.config import Field, load_config
 
 SCHEMA = {
@@ -79,16 +77,19 @@ def _settings(args) -> dict:
 def run(args) -> int:
     import jax.numpy as jnp
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import phjax as P
     from phjax.plot import curves as plot_curves
+    from phjax.progress import compile_notice
 
     cfg = _settings(args)
     start = jnp.asarray(cfg["start"])
     goal = jnp.asarray(cfg["goal"])
-    c = P.from_poses(start, goal, cfg["eps0"], cfg["eps1"])
-    m = P.metrics(c)
+    with compile_notice("the four PH quintic branches and their metrics", prefix="phjax curve"):
+        c = P.from_poses(start, goal, cfg["eps0"], cfg["eps1"])
+        m = P.metrics(c)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     picks = {

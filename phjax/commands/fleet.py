@@ -227,19 +227,30 @@ def run(args) -> int:
     cfg = load(args.config)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    result = plan_from_config(cfg)
-    data = summary(result, cfg["output"]["n_times"])
-    (out / "fleet.json").write_text(json.dumps(data, indent=1))
+    from phjax.progress import bar, compile_notice
 
-    import matplotlib.pyplot as plt
+    gif = cfg["output"]["gif"] and not args.no_gif
+    m = len(cfg["fleet"]["starts"])
+    with bar(4 if gif else 3, f"phjax fleet: {m} UAVs", "steps", interval=0.0) as steps:
+        with compile_notice(f"the fleet planner for {m} UAVs", prefix="phjax fleet"):
+            result = plan_from_config(cfg)
+        steps.update(1)
+        with compile_notice("the fleet's time-stamped samples", prefix="phjax fleet"):
+            data = summary(result, cfg["output"]["n_times"])
+        (out / "fleet.json").write_text(json.dumps(data, indent=1))
+        steps.update(2)
 
-    from phjax.plot import fleet as fplot
+        import matplotlib.pyplot as plt
 
-    fig = fplot.paths(result)
-    fig.savefig(out / "fleet.png", dpi=100)
-    plt.close(fig)
-    if cfg["output"]["gif"] and not args.no_gif:
-        fplot.animate(result, out / "fleet.gif", frames=cfg["output"]["frames"])
+        from phjax.plot import fleet as fplot
+
+        fig = fplot.paths(result)
+        fig.savefig(out / "fleet.png", dpi=100)
+        plt.close(fig)
+        steps.update(3)
+        if gif:
+            fplot.animate(result, out / "fleet.gif", frames=cfg["output"]["frames"])
+            steps.update(4)
     status = "feasible" if data["feasible"] else "INFEASIBLE"
     print(
         f"fleet of {data['n_uavs']} ({data['mode']}): {status}, cost {data['cost']:.4g}, "

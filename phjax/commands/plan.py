@@ -19,8 +19,6 @@ import time
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
 from phjax.config import Field, parse_config, read_toml
 
 _pos = dict(check=lambda v: v > 0, why="must be > 0")
@@ -117,9 +115,11 @@ def _progress(msg: str) -> None:
 
 def run(args) -> int:
     import jax
+    import numpy as np
 
     from phjax import eda
     from phjax.planner import plan
+    from phjax.progress import compile_notice
 
     cfg, source = load(args.config)
     home = _parse_home(args.export_home) if args.export_home is not None else None
@@ -135,11 +135,11 @@ def run(args) -> int:
               stall=e["stall"] or None, variant=e["variant"])
     _progress(f"phjax plan: {source}: N = {kw['n_pop']}, G = {kw['n_gen']}, "
               f"variant {kw['variant']}, seed {seed}")
-    _progress("  compiling and running the EDA (one compiled call) ...")
     t0 = time.perf_counter()
-    res = plan(prob["start"], prob["goal"], prob["kappa_max"], jax.random.key(seed), params,
-               lam1=objective["lam1"], lam2=objective["lam2"], **kw)
-    res.J.block_until_ready()
+    with compile_notice("the planner for 1 problem", prefix="  phjax plan"):
+        res = plan(prob["start"], prob["goal"], prob["kappa_max"], jax.random.key(seed), params,
+                   lam1=objective["lam1"], lam2=objective["lam2"], **kw)
+        res.J.block_until_ready()
     wall = time.perf_counter() - t0
     hist = np.asarray(res.history_f)
     for g, f in enumerate(hist):
@@ -183,8 +183,9 @@ def run(args) -> int:
         from phjax.objective import ObjectiveParams, branch_objective
 
         op = ObjectiveParams(objective["lam1"], objective["lam2"], prob["kappa_max"])
-        ev = branch_objective(jnp.asarray(prob["start"]), jnp.asarray(prob["goal"]),
-                              jnp.asarray(cfg["paper"]["eps"]), op)
+        with compile_notice("the objective for the paper's printed eps", prefix="  phjax plan"):
+            ev = branch_objective(jnp.asarray(prob["start"]), jnp.asarray(prob["goal"]),
+                                  jnp.asarray(cfg["paper"]["eps"]), op)
         report["paper_eps_on_printed_problem"] = {
             "length": np.asarray(ev.metrics.length).tolist(),
             "max_curvature": np.asarray(ev.metrics.max_curvature).tolist(),

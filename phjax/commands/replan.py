@@ -146,11 +146,13 @@ def run(args) -> int:
     from phjax import ph
     from phjax import replan as rp
     from phjax.plot import replan as rplot
+    from phjax.progress import compile_notice, iterate
 
     cfg = load_config(args.config, SCHEMA)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    s, res = _one(cfg)
+    with compile_notice("the nominal planner and the re-planner", prefix="phjax replan"):
+        s, res = _one(cfg)
     sc = cfg["scenario"]
     samples = rp.flown_samples(res, sc["speed"], cfg["output"]["dt"])
     o = s["obstacle"]
@@ -175,12 +177,13 @@ def run(args) -> int:
     }
     if not args.no_study:
         study = []
-        for hd in [math.radians(h) for h in cfg["study"]["headings_deg"] or []]:
-            for km in cfg["study"]["kappa_max"] or [sc["kappa_max"]]:
-                _, r = _one(cfg, km, hd)
-                row = _summary(r)
-                row.update(obstacle_heading_deg=math.degrees(hd), kappa_max=km)
-                study.append(row)
+        cases = [(math.radians(h), km) for h in cfg["study"]["headings_deg"] or []
+                 for km in cfg["study"]["kappa_max"] or [sc["kappa_max"]]]  # fmt: skip
+        for hd, km in iterate(cases, "phjax replan: heading / kappa_max study", "cases", interval=2.0):
+            _, r = _one(cfg, km, hd)
+            row = _summary(r)
+            row.update(obstacle_heading_deg=math.degrees(hd), kappa_max=km)
+            study.append(row)
         report["study"] = study
     (out / "replan.json").write_text(json.dumps(report, indent=1))
     nominal_xy = np.asarray(ph.evaluate(s["nominal"], np.linspace(0, 1, 200)))

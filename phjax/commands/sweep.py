@@ -162,6 +162,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    from phjax.progress import compile_notice
     from phjax.sweep import sweep
 
     kwargs, want_csv = config_to_kwargs(read_toml(args.config))
@@ -170,7 +171,8 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "sweep.csv" if want_csv else None
-    result = sweep(**kwargs, csv=csv_path)
+    with compile_notice("the sweep's chunk function", prefix="phjax sweep"):
+        result = sweep(**kwargs, csv=csv_path)
     if result.data:
         result.to_npz(out / "sweep.npz")
         if sum(n > 1 for n in result.shape) >= 2:
