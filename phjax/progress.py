@@ -135,7 +135,7 @@ def compile_notice(what: str, *, stream: TextIO | None = None, delay: float = 1.
 
     The notice names the cache directory in use (or says the cache is off); after the block a
     second line gives the compile time, or says the executables came from the cache.  Quiet
-    when nothing took ``delay`` seconds.
+    when nothing took ``delay`` seconds, and while every executable so far came from the cache.
 
     Args:
       what: what the block compiles, as a noun phrase (``"the planner for 1 problem"``).
@@ -152,7 +152,8 @@ def compile_notice(what: str, *, stream: TextIO | None = None, delay: float = 1.
 
     def say():
         with lock:
-            if state["said"] or state["depth"] == 0:
+            # quiet while the cache is serving: every executable so far was loaded, none compiled
+            if state["said"] or state["depth"] == 0 or (state["hits"] and not state["misses"]):
                 return
             state["said"] = True
         where = (f"first run only; later runs load it from the cache at {cache}" if cache else

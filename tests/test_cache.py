@@ -85,7 +85,7 @@ def test_cli_uses_the_cache_by_default_and_is_quiet_when_it_hits(tmp_path):
     hits0, misses0 = _counts(first)
     hits1, misses1 = _counts(second)
     assert misses0 > 0 and (hits1, misses1) == (misses0, 0)
-    assert "compiling" not in second.stderr
+    assert "phjax curve: compiled" not in second.stderr  # quiet, or "loaded ... from the cache" under load
     assert (tmp_path / "a" / "curve.json").read_text() == (tmp_path / "b" / "curve.json").read_text()
 
 

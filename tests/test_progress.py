@@ -121,3 +121,14 @@ def test_sweep_progress_hook_gets_done_and_total():
     sweep([0.0, 0.0, 0.0], [600.0, 800.0, 2.0], eps=np.linspace(0.1, 0.6, 10), theta_s=[0.0, 0.5, 1.0],
           relative=True, chunk_size=8, store=False, progress=hook)  # fmt: skip
     assert calls == [(8, 30), (16, 30), (24, 30), (30, 30)]
+
+
+def test_compile_notice_is_quiet_while_the_cache_serves(monkeypatch):
+    monkeypatch.setattr("phjax.runtime.compilation_cache_dir", lambda: "/some/cache")
+    out = io.StringIO()
+    with progress.compile_notice("cached", stream=out, delay=0.1):
+        jax.monitoring.record_event("/jax/compilation_cache/cache_hits")
+        jax.monitoring.record_scalar(PHASE, time.time())
+        time.sleep(0.3)
+        jax.monitoring.record_event_duration_secs(PHASE, 0.3)
+    assert out.getvalue() == ""
