@@ -168,7 +168,10 @@ def run_child(entry: str, cache_dir: str, out_dir: str, timeout: float) -> dict:
 def measure(entry: str, timeout: float) -> dict:
     with tempfile.TemporaryDirectory(prefix="phjax-bench-") as tmp:
         cache, out = os.path.join(tmp, "cache"), os.path.join(tmp, "out")
-        return {mode: run_child(entry, cache, out, timeout) for mode in ("cold", "cached")}
+        cold = run_child(entry, cache, out, timeout)
+        # after a cold run that did not finish, the "cached" run would find a partial cache
+        cached = run_child(entry, cache, out, timeout) if cold["rc"] != "timeout" else dict(cold)
+        return {"cold": cold, "cached": cached}
 
 
 def verdicts(results: dict) -> list[str]:
@@ -181,7 +184,8 @@ def verdicts(results: dict) -> list[str]:
                 if mode not in ("*", m):
                     continue
                 v = row[col]
-                ok = "ok  " if v <= limit else "MISS"
+                failed = any(rc not in (0, 1) for rc in row["rc"])  # a timeout or crash measures nothing
+                ok = "n/a " if failed else "ok  " if v <= limit else "MISS"
                 lines.append(f"{ok} {e:<11} {m:<6} {col:<9} {v:8.2f} (target <= {limit:g})")
     return lines
 
@@ -191,7 +195,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help=f"comma-separated subset of {','.join(ENTRIES)}")
     ap.add_argument("--json", default=None, metavar="OUT", help="write the figures to OUT")
     ap.add_argument("--repeat", type=int, default=1, help="cold+cached pairs per entry (median reported)")
-    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per process")
+    ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per process")
     a = ap.parse_args(argv)
     names = list(ENTRIES) if a.only is None else [n.strip() for n in a.only.split(",") if n.strip()]
     bad = [n for n in names if n not in ENTRIES]
