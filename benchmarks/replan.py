@@ -42,6 +42,7 @@ def main():
         jax.config.update("jax_enable_x64", True)
     from phjax import ph, planner
     from phjax import replan as rp
+    from phjax.progress import compile_notice, iterate
 
     V, S_t, R_s, kmax = 50.0, 100.0, 5.0, 0.02
     start, goal = jnp.array([0.0, 0.0, 0.0]), jnp.array([600.0, 0.0, 0.0])
@@ -59,7 +60,8 @@ def main():
     run = jax.jit(jax.vmap(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params, **sizes)))
     args = (t_d, tau_d, obs, keys)
     t0 = time.perf_counter()
-    res = jax.block_until_ready(run(*args))
+    with compile_notice(f"the batched re-planner for {n} encounters", prefix="replan benchmark"):
+        res = jax.block_until_ready(run(*args))
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     res = jax.block_until_ready(run(*args))
@@ -71,7 +73,7 @@ def main():
     compile1_s = time.perf_counter() - t0
     status = np.asarray(res.status)
     singles = {}  # warm single re-plan time by outcome (an avoidance costs far more than a clear check)
-    for code in (rp.AVOIDED, rp.CLEAR, rp.NO_AVOIDANCE):
+    for code in iterate((rp.AVOIDED, rp.CLEAR, rp.NO_AVOIDANCE), "single re-plan timings", "outcomes", interval=0):
         times = []
         for i in np.flatnonzero(status == code)[:20]:
             a_i = jax.block_until_ready(pick(int(i)))
