@@ -2,33 +2,32 @@
 
 import importlib as _importlib
 
-from phjax.ph import (
-    BRANCHES,
-    CurveMetrics,
-    PHQuintic,
-    arc_length,
-    arc_length_at,
-    bending_energy,
-    control_points,
-    curvature,
-    evaluate,
-    from_poses,
-    hermite,
-    hodograph,
-    max_curvature,
-    metrics,
-    param_at_length,
-    rotation_index,
-    select,
-    speed,
-    take_branch,
-    tangent_angle,
-)
-
 __version__ = "0.1.0"
 
-# Public names of the other parts, imported on first use so that ``import phjax`` stays cheap.
+# Public names, imported on first use so that ``import phjax`` (and ``phjax --help``) does not
+# load JAX.
 _LAZY = {
+    # geometry (planar PH quintics)
+    "BRANCHES": "phjax.ph",
+    "CurveMetrics": "phjax.ph",
+    "PHQuintic": "phjax.ph",
+    "arc_length": "phjax.ph",
+    "arc_length_at": "phjax.ph",
+    "bending_energy": "phjax.ph",
+    "control_points": "phjax.ph",
+    "curvature": "phjax.ph",
+    "evaluate": "phjax.ph",
+    "from_poses": "phjax.ph",
+    "hermite": "phjax.ph",
+    "hodograph": "phjax.ph",
+    "max_curvature": "phjax.ph",
+    "metrics": "phjax.ph",
+    "param_at_length": "phjax.ph",
+    "rotation_index": "phjax.ph",
+    "select": "phjax.ph",
+    "speed": "phjax.ph",
+    "take_branch": "phjax.ph",
+    "tangent_angle": "phjax.ph",
     # timing (constant-speed flight along a PH path)
     "FlightState": "phjax.timing",
     "state_at_time": "phjax.timing",
@@ -37,7 +36,6 @@ _LAZY = {
     # objective and optimiser
     "ObjectiveParams": "phjax.objective",
     "EDAParams": "phjax.eda",
-    "EDAState": "phjax.eda",
     "EDAResult": "phjax.eda",
     "minimize": "phjax.eda",
     # planners
@@ -71,26 +69,8 @@ def __getattr__(name):
     raise AttributeError(f"module 'phjax' has no attribute {name!r}")
 
 
-__all__ = [
-    *_LAZY,
-    "BRANCHES",
-    "CurveMetrics",
-    "PHQuintic",
-    "arc_length",
-    "arc_length_at",
-    "bending_energy",
-    "control_points",
-    "curvature",
-    "evaluate",
-    "from_poses",
-    "hermite",
-    "hodograph",
-    "max_curvature",
-    "metrics",
-    "param_at_length",
-    "rotation_index",
-    "select",
-    "speed",
-    "take_branch",
-    "tangent_angle",
-]
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
+
+__all__ = [*_LAZY]

@@ -3,8 +3,6 @@
 import subprocess
 import sys
 
-import pytest
-
 PROBE = """
 import sys
 before = set(sys.modules)
@@ -31,8 +29,6 @@ def test_building_the_parser_imports_only_the_command_modules():
     assert set(new) <= allowed, sorted(set(new) - allowed)
 
 
-@pytest.mark.xfail(strict=True, reason="phjax/__init__.py imports phjax.ph (and so JAX) eagerly; "
-                   "the CLI cannot avoid it without that module's names moving into _LAZY")  # fmt: skip
 def test_help_does_not_import_jax():
     code = "import sys\nfrom phjax.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n" \
            "print('jax' in sys.modules)"  # fmt: skip
