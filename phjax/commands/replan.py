@@ -38,6 +38,7 @@ SCHEMA = {
         "n_pop": Field(int, 10, lambda v: v >= 2, "must be >= 2"),
         "n_gen": Field(int, 10, lambda v: v >= 1, "must be >= 1"),
         "turn_order": Field(str, "behind", lambda v: v in ("behind", "smallest"), "must be 'behind' or 'smallest'"),
+        "variant": Field(str, "improved", lambda v: v in ("paper", "improved"), "must be 'paper' or 'improved'"),
         "seed": Field(int, 0),
     },
     "study": {
@@ -74,7 +75,7 @@ def scenario(cfg, kappa_max=None, heading=None):
     heading = oc["heading"] if heading is None else heading
     key_plan, key_replan = jax.random.split(jax.random.key(cfg["optimizer"]["seed"]))
     start, goal = jnp.asarray(sc["start"]), jnp.asarray(sc["goal"])
-    nominal = planner.plan(start, goal, kmax, key_plan).curve
+    nominal = planner.plan(start, goal, kmax, key_plan, variant=cfg["optimizer"]["variant"]).curve
     t = jnp.linspace(0.0, 1.0, 4001)
     d = np.linalg.norm(np.asarray(ph.evaluate(nominal, t)) - np.asarray(oc["detect_point"]), axis=-1)
     i = int(np.argmin(d))
