@@ -312,8 +312,8 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
         target = jnp.sign(ends(x, b)) * k
 
         def step(_, e):  # one Newton step; a loop, not unrolled: one copy of the Jacobian to compile
-            jm, value = jax.jacfwd(lambda z: (ends(z, b),) * 2, has_aux=True)(e)
-            r = jnp.where(active, value - target, 0.0)
+            r = jnp.where(active, ends(e, b) - target, 0.0)
+            jm = jax.jacfwd(ends)(e, b)
             det = jm[0, 0] * jm[1, 1] - jm[0, 1] * jm[1, 0]
             ok = jnp.isfinite(det) & (det != 0)
             both = jnp.stack([jm[1, 1] * r[0] - jm[0, 1] * r[1], jm[0, 0] * r[1] - jm[1, 0] * r[0]])

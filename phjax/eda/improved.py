@@ -211,9 +211,10 @@ class ImprovedEDA(Algorithm):
             if proj.vertex is not None and n_g >= 1:
                 xv = proj.vertex(state.best_x)
                 xp = xp.at[n_g - 1].set(jnp.where(state.stall == 0, xv, xp[n_g - 1]))
-            if self.local > n_g:  # the surrogate step and the pattern move, in one vmapped call
-                moved = jax.vmap(proj.onto, in_axes=(None, 0))(state.best_x, xp[n_g:])
-                xp = jnp.concatenate([xp[:n_g], moved])
+            # the surrogate step and the pattern move, one at a time (a vmap over them rounds
+            # differently in float64 and moves the plan)
+            for row in range(n_g, self.local):
+                xp = xp.at[row].set(proj.onto(state.best_x, xp[row]))
         if problem.vaccine is not None:  # every model sample: the vaccine moves only certain failures
             xp = problem.vaccine(xp)
         return xp
