@@ -50,6 +50,8 @@ __all__ = [
     "cpa",
     "collision_cone",
     "avoidance_turns",
+    "offset_polynomial",
+    "min_distance",
     "DEFAULT_CLEARANCE_SAMPLES",
 ]
 
@@ -137,7 +139,7 @@ _M5 = _bernstein_to_power_matrix(5)
 def _offset_control_points(curves: ph.PHQuintic, center, velocity, speed, time0):
     """Bezier control points ``(..., 6, 2)`` of ``q(t) = r(t) - c0 - v (tau0 + s(t)/V)``."""
     pts = ph.control_points(curves)  # batch + (6, 2); NaN if invalid
-    sk = ph._cumulative_bernstein(curves)  # batch + (6,)
+    sk = ph.cumulative_length_coefficients(curves)  # batch + (6,)
     center = jnp.asarray(center, curves.dtype)
     velocity = jnp.asarray(velocity, curves.dtype)
     speed = jnp.asarray(speed, curves.dtype)
@@ -146,33 +148,77 @@ def _offset_control_points(curves: ph.PHQuintic, center, velocity, speed, time0)
     return pts - center[..., None, :] - velocity[..., None, :] * tau[..., :, None]
 
 
-def _horner_vec(a, t):
-    """a: (..., 6, 2) ascending power coefficients; t: (..., k) -> (..., k, 2)."""
-    acc = a[..., -1:, :]
-    for j in range(a.shape[-2] - 2, -1, -1):
-        acc = acc * t[..., :, None] + a[..., j : j + 1, :]
-    return acc
-
-
 def _bezier(q, t):
     """Evaluate Bezier control points q (..., 6, 2) at t (..., k) -> (..., k, 2), stably."""
-    basis = ph._bernstein(5, t)  # (..., k, 6)
+    basis = ph.bernstein(5, t)  # (..., k, 6)
     return jnp.einsum("...kj,...jd->...kd", basis, q)
 
 
-def _min_norm(q, samples: int, minima: int = 3, iterations: int = 12, small: bool = False):
-    """min over t in [0, 1] of |q(t)| for a planar quintic given by Bezier points q (..., 6, 2).
-    ``small`` unrolls the Newton loop (a few curves: each iteration's fixed cost exceeds its work).
+def offset_polynomial(curves: ph.PHQuintic, center, velocity, speed=1.0, time0=0.0):
+    r"""Ascending power coefficients ``(qx, qy)`` (two 6-tuples) of the UAV-to-centre offset
+    ``q(t) = r(t) - c_0 - v_o (tau_0 + s(t)/V)`` (module docstring), batch ``curves``' broadcast with
+    the other arguments'.  ``v_o = 0`` gives ``r(t) - c_0``.  NaN for an invalid curve."""
+    q = _offset_control_points(curves, center, velocity, speed, time0)
+    a = jnp.einsum("km,...kd->...md", jnp.asarray(_M5, q.dtype), q)
+    return tuple(a[..., m, 0] for m in range(6)), tuple(a[..., m, 1] for m in range(6))
 
-    Returns (distance, t).
+
+def min_distance(qx, qy, samples: int = DEFAULT_CLEARANCE_SAMPLES, minima: int = 3, iterations: int = 12,
+                 bracketed: bool = True):
+    r"""Minimum over ``t in [0, 1]`` of ``|q(t)|`` for a planar polynomial ``q = (qx, qy)``.
+
+    The one minimum-distance primitive: with ``q`` from :func:`offset_polynomial` it is the
+    distance between a curve and a point moving linearly in flight time (static for ``v_o = 0``);
+    any polynomial ``q`` works (e.g. the difference of two flown curves).  ``D = |q|^2`` is sampled
+    at ``samples + 1`` uniform ``t`` (Horner); then Newton on ``D'/2 = q . q'`` refines:
+
+    * ``bracketed=True`` (exact, :func:`closest_approach`): the ``minima`` smallest sampled local
+      minima, each in its bracket of one interval, by :func:`phjax.ph.bracketed_newton`
+      (``iterations`` steps), compared with both end points: rounding-level accuracy (tests).
+    * ``bracketed=False`` (the re-planner's fitness): ``iterations`` plain Newton steps from the
+      smallest sample, each clipped to ``[0, 1]`` and kept only if it lowers ``D`` (``minima``
+      unused); cheaper, exact to ~1e-6 m near a smooth minimum.
+
+    Args:
+      qx, qy: ascending power coefficients (tuples of arrays of one broadcast batch shape ``B``).
+      samples, minima, iterations, bracketed: static.
+
+    Returns:
+      ``(distance, t)``, each of shape ``B``; NaN coefficients give ``distance = inf``.
     """
-    dtype = q.dtype
-    a = jnp.einsum("km,...kd->...md", jnp.asarray(_M5, dtype), q)  # power basis
-    da = a[..., 1:, :] * jnp.arange(1, 6, dtype=dtype)[:, None]
-    d2a = da[..., 1:, :] * jnp.arange(1, 5, dtype=dtype)[:, None]
+    dtype = jnp.result_type(*qx, *qy)
     tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
-    tk = jnp.broadcast_to(tk, q.shape[:-2] + tk.shape)
-    dk = jnp.sum(_bezier(q, tk) ** 2, axis=-1)  # (..., samples+1)
+    ex = lambda p: tuple(jnp.asarray(c, dtype)[..., None] for c in p)  # noqa: E731
+    xs, ys = ph.horner(ex(qx), tk), ph.horner(ex(qy), tk)
+    dk = xs * xs + ys * ys
+    dk = jnp.where(jnp.isnan(dk), jnp.inf, dk)
+    dqx, dqy = ph.polynomial_derivative(qx), ph.polynomial_derivative(qy)
+    d2qx, d2qy = ph.polynomial_derivative(dqx), ph.polynomial_derivative(dqy)
+
+    def dist2(t):
+        x, y = ph.horner(qx, t), ph.horner(qy, t)
+        return x * x + y * y
+
+    def fn(t):  # D'/2 and D''/2
+        x, y = ph.horner(qx, t), ph.horner(qy, t)
+        x1, y1 = ph.horner(dqx, t), ph.horner(dqy, t)
+        x2, y2 = ph.horner(d2qx, t), ph.horner(d2qy, t)
+        return x * x1 + y * y1, x1 * x1 + y1 * y1 + x * x2 + y * y2
+
+    if not bracketed:
+        j = jnp.argmin(dk, axis=-1)
+        dmin = jnp.min(dk, axis=-1)
+        t = j.astype(dtype) / samples
+
+        def newton(_, state):
+            t, dmin, tmin = state
+            g, dg = fn(t)
+            t = jnp.clip(t - jnp.where(dg > 0, g / jnp.where(dg > 0, dg, 1.0), 0.0), 0.0, 1.0)
+            d = dist2(t)
+            return t, jnp.minimum(dmin, d), jnp.where(d < dmin, t, tmin)
+
+        _, dmin, tmin = jax.lax.fori_loop(0, iterations, newton, (t, dmin, t))
+        return jnp.sqrt(dmin), tmin
     pad = jnp.full(dk.shape[:-1] + (1,), jnp.inf, dtype)
     left = jnp.concatenate([pad, dk[..., :-1]], axis=-1)
     right = jnp.concatenate([dk[..., 1:], pad], axis=-1)
@@ -181,20 +227,20 @@ def _min_norm(q, samples: int, minima: int = 3, iterations: int = 12, small: boo
     h = 1.0 / samples
     t = idx.astype(dtype) * h
     lo, hi = jnp.clip(t - h, 0.0, 1.0), jnp.clip(t + h, 0.0, 1.0)
+    ex_m = lambda p: tuple(c[..., None] for c in p)  # noqa: E731
+    qx_m, qy_m, dqx_m, dqy_m, d2qx_m, d2qy_m = map(ex_m, (qx, qy, dqx, dqy, d2qx, d2qy))
 
-    def poly(coef, t, n):
-        acc = coef[..., n - 1 : n, :]
-        for j in range(n - 2, -1, -1):
-            acc = acc * t[..., :, None] + coef[..., j : j + 1, :]
-        return acc
+    def fn_m(t):
+        x, y = ph.horner(qx_m, t), ph.horner(qy_m, t)
+        x1, y1 = ph.horner(dqx_m, t), ph.horner(dqy_m, t)
+        x2, y2 = ph.horner(d2qx_m, t), ph.horner(d2qy_m, t)
+        return x * x1 + y * y1, x1 * x1 + y1 * y1 + x * x2 + y * y2
 
-    def fn(t):
-        qv, q1, q2 = poly(a, t, 6), poly(da, t, 5), poly(d2a, t, 4)
-        return jnp.sum(qv * q1, axis=-1), jnp.sum(q1 * q1 + qv * q2, axis=-1)  # D'/2, D''/2
-
-    t = ph._bracketed_newton(fn, t, lo, hi, iterations, iterations if small else 1)
-    cand_t = jnp.concatenate([t, tk[..., :1], tk[..., -1:]], axis=-1)
-    cand_d = jnp.sum(_bezier(q, cand_t) ** 2, axis=-1)
+    t = ph.bracketed_newton(fn_m, t, lo, hi, iterations)
+    ends = jnp.broadcast_to(jnp.asarray([0.0, 1.0], dtype), t.shape[:-1] + (2,))
+    cand_t = jnp.concatenate([t, ends], axis=-1)
+    x, y = ph.horner(qx_m, cand_t), ph.horner(qy_m, cand_t)
+    cand_d = x * x + y * y
     cand_d = jnp.where(jnp.isnan(cand_d), jnp.inf, cand_d)
     j = jnp.argmin(cand_d, axis=-1)[..., None]
     dmin = jnp.take_along_axis(cand_d, j, -1)[..., 0]
@@ -204,7 +250,7 @@ def _min_norm(q, samples: int, minima: int = 3, iterations: int = 12, small: boo
 
 def _s_at(c: ph.PHQuintic, t):
     """Cumulative arc length s(t) with t of the curves' batch shape (elementwise, not outer)."""
-    return jnp.sum(ph._cumulative_bernstein(c) * ph._bernstein(5, t), axis=-1)
+    return jnp.sum(ph.cumulative_length_coefficients(c) * ph.bernstein(5, t), axis=-1)
 
 
 def _broadcast_curves(curves: ph.PHQuintic, shape) -> ph.PHQuintic:
@@ -242,12 +288,6 @@ def closest_approach(
     Returns:
       :class:`Approach` with the broadcast batch shape.
     """
-    return _closest_approach(curves, obs, speed, time0, samples)
-
-
-def _closest_approach(curves, obs, speed=1.0, time0=0.0, samples: int = DEFAULT_CLEARANCE_SAMPLES,
-                      small: bool = False) -> Approach:
-    """:func:`closest_approach`, unjitted; ``small`` unrolls the Newton loop (re-plan checks)."""
     dtype = curves.dtype
     shape = jnp.broadcast_shapes(
         curves.batch_shape, obs.center.shape[:-1], obs.radius.shape, obs.velocity.shape[:-1],
@@ -259,8 +299,7 @@ def _closest_approach(curves, obs, speed=1.0, time0=0.0, samples: int = DEFAULT_
     radius = jnp.broadcast_to(jnp.asarray(obs.radius, dtype), shape)
     speed = jnp.broadcast_to(jnp.asarray(speed, dtype), shape)
     time0 = jnp.broadcast_to(jnp.asarray(time0, dtype), shape)
-    q = _offset_control_points(c, center, velocity, speed, time0)
-    dist, t = _min_norm(q, samples, small=small)
+    dist, t = min_distance(*offset_polynomial(c, center, velocity, speed, time0), samples)
     time = time0 + _s_at(c, t) / speed
     bad = ~c.valid
     return Approach(
@@ -347,7 +386,7 @@ def first_within(
     inside = dk <= dist2[..., None]
     any_sample = jnp.any(inside, axis=-1)
     k = jnp.argmax(inside, axis=-1)
-    dmin, tmin = _min_norm(q, DEFAULT_CLEARANCE_SAMPLES)
+    dmin, tmin = min_distance(*offset_polynomial(c, center, velocity, speed_b, time0_b))
     found = any_sample | (dmin * dmin <= dist2)
     hi = jnp.where(any_sample, k.astype(dtype) / samples, tmin)
     lo_dip = jnp.floor(tmin * samples) / samples

@@ -55,6 +55,25 @@ __all__ = [
     "rotation_index",
     "metrics",
     "select",
+    "take_branch",
+    "subdivide",
+    "bernstein",
+    "cumulative_length_coefficients",
+    "bracketed_newton",
+    "horner",
+    "polynomial_derivative",
+    "preimage",
+    "power_coefficients",
+    "curvature_polynomials",
+    "preimage_roots",
+    "max_abs_curvature_poly",
+    "bending_energy_poly",
+    "hermite_branches",
+    "csqrt_parts",
+    "hermite_branch_parts",
+    "end_curvature_parts",
+    "preimage_power_coefficients",
+    "displacement_polynomials",
 ]
 
 #: Order of the four Hermite interpolants along the trailing branch axis: pairs
@@ -207,10 +226,10 @@ def hermite(p0, p5, d0, d1) -> PHQuintic:
 
 @jax.jit
 def _hermite(p0, p5, d0, d1) -> PHQuintic:
-    return _hermite_branchwise(p0, p5, d0, d1, shared=True)
+    return hermite_branches(p0, p5, d0, d1, shared=True)
 
 
-def _hermite_branchwise(p0, p5, d0, d1, shared: bool = False) -> PHQuintic:
+def hermite_branches(p0, p5, d0, d1, shared: bool = False) -> PHQuintic:
     """Unchecked Hermite interpolants, the four branches (order :data:`BRANCHES`) on a new
     trailing axis.  With ``shared`` all inputs broadcast to ``(..., 2)`` and one ``d0`` serves the
     four branches (:func:`hermite`; the checks and the square root of ``d0`` run once).  Otherwise
@@ -305,7 +324,7 @@ def _expand(c: PHQuintic, ndim: int) -> PHQuintic:
     return PHQuintic(vec(c.p0), vec(c.w0), vec(c.w1), vec(c.w2), c.valid[idx])
 
 
-def _uv_power(c: PHQuintic):
+def power_coefficients(c: PHQuintic):
     """Power-basis coefficients of u(t) = a0 + a1 t + a2 t^2 and v(t) = b0 + b1 t + b2 t^2."""
     u0, v0 = c.w0[..., 0], c.w0[..., 1]
     u1, v1 = c.w1[..., 0], c.w1[..., 1]
@@ -320,10 +339,10 @@ def _curv_polys(c: PHQuintic):
 
     Curvature is kappa = 2 n / sigma^2 (paper eq. 18, Farouki 2008 eq. 17.8).
     """
-    return _curv_polys_uv(_uv_power(c))
+    return curvature_polynomials(power_coefficients(c))
 
 
-def _curv_polys_uv(uv):
+def curvature_polynomials(uv):
     """:func:`_curv_polys` from the power-basis coefficients ``uv`` of u and v."""
     (a0, a1, a2), (b0, b1, b2) = uv
     n = (a0 * b1 - a1 * b0, 2.0 * (a0 * b2 - a2 * b0), a1 * b2 - a2 * b1)
@@ -337,14 +356,14 @@ def _curv_polys_uv(uv):
     return n, s
 
 
-def _horner(coeffs, t):
+def horner(coeffs, t):
     acc = coeffs[-1]
     for k in coeffs[-2::-1]:
         acc = acc * t + k
     return acc
 
 
-def _deriv(coeffs):
+def polynomial_derivative(coeffs):
     return tuple(k * coeffs[k] for k in range(1, len(coeffs)))
 
 
@@ -359,7 +378,7 @@ def _sigma_bernstein(c: PHQuintic):
     return s0, s1, s2, s3, s4
 
 
-def _bernstein(n: int, t):
+def bernstein(n: int, t):
     """Bernstein basis values B_k^n(t), k=0..n, stacked on a new last axis."""
     one_t = 1.0 - t
     return jnp.stack(
@@ -404,11 +423,11 @@ def evaluate(c: PHQuintic, t) -> jax.Array:
     """
     t, ce = _as_t(c, t)
     pts = control_points(ce)  # batch + (1,)*t.ndim + (6, 2)
-    basis = _bernstein(5, t)  # t.shape + (6,)
+    basis = bernstein(5, t)  # t.shape + (6,)
     return jnp.sum(pts * basis[..., :, None], axis=-2)
 
 
-def _w_at(c: PHQuintic, t):
+def preimage(c: PHQuintic, t):
     one_t = 1.0 - t
     b0, b1, b2 = one_t * one_t, 2.0 * one_t * t, t * t
     return c.w0 * b0[..., None] + c.w1 * b1[..., None] + c.w2 * b2[..., None]
@@ -418,7 +437,7 @@ def _w_at(c: PHQuintic, t):
 def hodograph(c: PHQuintic, t) -> jax.Array:
     """Derivatives ``r'(t) = w(t)^2``, shape ``batch + t.shape + (2,)``."""
     t, ce = _as_t(c, t)
-    h = _csq(_w_at(ce, t))
+    h = _csq(preimage(ce, t))
     return jnp.where(ce.valid[..., None], h, jnp.nan)
 
 
@@ -426,7 +445,7 @@ def hodograph(c: PHQuintic, t) -> jax.Array:
 def speed(c: PHQuintic, t) -> jax.Array:
     """Parametric speed ``sigma(t) = |r'(t)| = u(t)^2 + v(t)^2``, shape ``batch + t.shape``."""
     t, ce = _as_t(c, t)
-    w = _w_at(ce, t)
+    w = preimage(ce, t)
     return jnp.where(ce.valid, w[..., 0] ** 2 + w[..., 1] ** 2, jnp.nan)
 
 
@@ -446,8 +465,8 @@ def curvature(c: PHQuintic, t) -> jax.Array:
     """
     t, ce = _as_t(c, t)
     n, s = _curv_polys(ce)
-    num = 2.0 * _horner(n, t)
-    den = _horner(s, t) ** 2
+    num = 2.0 * horner(n, t)
+    den = horner(s, t) ** 2
     k = jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), jnp.inf)
     return jnp.where(ce.valid, k, jnp.nan)
 
@@ -479,7 +498,7 @@ def arc_length(c: PHQuintic) -> jax.Array:
     return _inf_if_invalid(c, (s0 + s1 + s2 + s3 + s4) / 5.0)
 
 
-def _cumulative_bernstein(c: PHQuintic):
+def cumulative_length_coefficients(c: PHQuintic):
     """Bernstein coefficients (degree 5) of s(t) = int_0^t sigma."""
     sig = _sigma_bernstein(c)
     out = [jnp.zeros_like(sig[0])]
@@ -494,8 +513,8 @@ def _cumulative_bernstein(c: PHQuintic):
 def arc_length_at(c: PHQuintic, t) -> jax.Array:
     """Cumulative arc length ``s(t)``, a quintic polynomial; shape ``batch + t.shape``."""
     t, ce = _as_t(c, t)
-    coef = _cumulative_bernstein(ce)
-    s = jnp.sum(coef * _bernstein(5, t), axis=-1)
+    coef = cumulative_length_coefficients(ce)
+    s = jnp.sum(coef * bernstein(5, t), axis=-1)
     return jnp.where(ce.valid, s, jnp.nan)
 
 
@@ -513,7 +532,7 @@ def param_at_length(c: PHQuintic, s, iterations: int = 24) -> jax.Array:
       iterations: fixed number of safeguarded Newton steps (static).
     """
     s, ce = _as_t(c, s)
-    coef = _cumulative_bernstein(ce)
+    coef = cumulative_length_coefficients(ce)
     (sig0, sig1, sig2, sig3, sig4) = _sigma_bernstein(ce)
     sig_b = jnp.stack([sig0, sig1, sig2, sig3, sig4], axis=-1)
     total = coef[..., -1]
@@ -523,9 +542,9 @@ def param_at_length(c: PHQuintic, s, iterations: int = 24) -> jax.Array:
     t0 = jnp.where(total > 0, target / jnp.where(total > 0, total, 1.0), 0.0)
 
     def fn(t):
-        return jnp.sum(coef * _bernstein(5, t), axis=-1) - target, jnp.sum(sig_b * _bernstein(4, t), axis=-1)
+        return jnp.sum(coef * bernstein(5, t), axis=-1) - target, jnp.sum(sig_b * bernstein(4, t), axis=-1)
 
-    t = _bracketed_newton(fn, t0, lo, hi, iterations)
+    t = bracketed_newton(fn, t0, lo, hi, iterations)
     t = jnp.where(target >= total, 1.0, jnp.where(target <= 0, 0.0, t))
     return jnp.where(ce.valid, t, jnp.nan)
 
@@ -536,7 +555,7 @@ def param_at_length(c: PHQuintic, s, iterations: int = 24) -> jax.Array:
 
 def _w_roots_real_parts(uv):
     """Real and imaginary parts of the two roots of the quadratic w(t) = u(t) + i v(t), from the
-    power-basis coefficients ``uv`` (:func:`_uv_power`).
+    power-basis coefficients ``uv`` (:func:`power_coefficients`).
 
     sigma = |w|^2 is smallest near the real parts of these roots, and |kappa| peaks there with a
     width of about |Im z|: a near-cusp peak far narrower than any uniform sampling.  Computed on
@@ -579,7 +598,7 @@ def _cauchy_t(re, im, x):
     return re + im * x * q, im * (1.0 + x * x) * q * q
 
 
-def _fixed_w_roots(uv, floor: float = 0.0):
+def preimage_roots(uv, floor: float = 0.0):
     """The two roots of w as ``(Re z, |Im z|)`` pairs from the power-basis ``uv``; an undefined
     root (linear or constant w, or a root on the real axis) becomes ``(0.5, 1.0)``, and ``|Im z|``
     is floored at ``floor`` (< 1)."""
@@ -601,7 +620,7 @@ def _energy_pieces(roots):
     return ((0.0, mid, ra, ia), (mid, 1.0, rb, ib))
 
 
-def _bracketed_newton(fn, t0, lo, hi, iterations: int, unroll: int = 1):
+def bracketed_newton(fn, t0, lo, hi, iterations: int, unroll: int = 1):
     """Root of an increasing ``f`` in ``[lo, hi]``: ``fn(t) -> (f, f')``.  Each step narrows the
     bracket by the sign of ``f`` and takes the Newton step when it lands inside the bracket with
     ``f' > 0``, else bisects; ``iterations`` steps (static).  Shared by :func:`param_at_length`,
@@ -646,12 +665,12 @@ def _refine_max(uv, t0, lo, hi, iterations, unroll: int = 1):
         sg = jnp.where(n < 0, 1.0, -1.0)  # -sign(n): -sign(n) P increases through a maximum
         return sg * (dn * s - 2.0 * n * ds), sg * (d2n * s - dn * ds - 2.0 * n * d2s)
 
-    return _bracketed_newton(fn, t0, lo, hi, iterations, unroll)
+    return bracketed_newton(fn, t0, lo, hi, iterations, unroll)
 
 
 def _abs_kappa(n, s, t):
-    sv = _horner(s, t)
-    return jnp.where(sv > 0, 2.0 * jnp.abs(_horner(n, t)) / (sv * sv), jnp.inf)
+    sv = horner(s, t)
+    return jnp.where(sv > 0, 2.0 * jnp.abs(horner(n, t)) / (sv * sv), jnp.inf)
 
 
 def _settings(dtype, samples=None, panels=None, nodes=None):
@@ -667,7 +686,7 @@ def _settings(dtype, samples=None, panels=None, nodes=None):
 def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
     """``fn(uv, valid)`` for a large batch of curves, ``chunk`` curves at a time (``lax.map``).
 
-    ``fn`` sees the power-basis coefficients ``uv`` of u and v (:func:`_uv_power`) as separate
+    ``fn`` sees the power-basis coefficients ``uv`` of u and v (:func:`power_coefficients`) as separate
     flat arrays (structure of arrays): the batch is the minor, vectorised axis of every array, with
     no ``(..., 2)`` pairs to de-interleave inside the loops (measured 1.4x the throughput of the
     pair layout for the fused metrics on a 2-core CPU).  Outputs get the curves' batch shape.
@@ -677,7 +696,7 @@ def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
     """
     shape = c.batch_shape
     size = math.prod(shape)
-    tree = (jax.tree.map(lambda a: a.reshape(size), _uv_power(c)), c.valid.reshape(size))
+    tree = (jax.tree.map(lambda a: a.reshape(size), power_coefficients(c)), c.valid.reshape(size))
     out = _flat_map(fn, chunk)(tree)
     return jax.tree.map(lambda o: o.reshape(shape), out)
 
@@ -725,9 +744,9 @@ def _sample_grid(samples: int, dtype) -> np.ndarray:
         return np.asarray(jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype))
 
 
-def _max_abs_curvature(uv, n, s, roots, samples: int, peaks: int = 3, iterations: int = 8, small: bool = False):
-    """max_t |2 n / s^2| on [0, 1]; ``uv`` the power basis of u, v (:func:`_uv_power`), n, s
-    ascending coefficient tuples and ``roots`` the w-roots (:func:`_fixed_w_roots`), all with a
+def max_abs_curvature_poly(uv, n, s, roots, samples: int, peaks: int = 3, iterations: int = 8, small: bool = False):
+    """max_t |2 n / s^2| on [0, 1]; ``uv`` the power basis of u, v (:func:`power_coefficients`), n, s
+    ascending coefficient tuples and ``roots`` the w-roots (:func:`preimage_roots`), all with a
     common batch shape.
 
     Candidate peaks, each bracketed and then refined together by a bracketed Newton iteration
@@ -793,8 +812,8 @@ def max_curvature(c: PHQuintic, samples: int | None = None) -> jax.Array:
     samples, peaks, iters, _, _ = _settings(c.dtype, samples)
 
     def one(uv, valid):
-        n, s = _curv_polys_uv(uv)
-        kmax = _max_abs_curvature(uv, n, s, _fixed_w_roots(uv), samples, peaks, iters)
+        n, s = curvature_polynomials(uv)
+        kmax = max_abs_curvature_poly(uv, n, s, preimage_roots(uv), samples, peaks, iters)
         return jnp.where(valid, kmax, jnp.inf)
 
     return _chunked(one, c)
@@ -809,7 +828,7 @@ def _gauss_legendre(panels: int, nodes: int):
     return t, wt
 
 
-def _energy(n, s, roots, panels: int, nodes: int, small: bool = False):
+def bending_energy_poly(n, s, roots, panels: int, nodes: int, small: bool = False):
     """int_0^1 4 n^2 / s^3 dt by Gauss-Legendre in the rational Cauchy variable of each w-root.
 
     The node loop is a ``fori_loop`` over batch-shaped accumulators: XLA then fuses each node into
@@ -831,16 +850,16 @@ def _energy(n, s, roots, panels: int, nodes: int, small: bool = False):
         dx = _cauchy_x((hi - re) / im) - x0
         if small:
             t, dtdx = _cauchy_t(re[..., None], im[..., None], x0[..., None] + dx[..., None] * u)
-            nv = _horner(tuple(k[..., None] for k in n), t)
-            sv = _horner(tuple(k[..., None] for k in s), t)
+            nv = horner(tuple(k[..., None] for k in n), t)
+            sv = horner(tuple(k[..., None] for k in s), t)
             f = jnp.where(sv > 0, nv * nv / (sv * sv * sv), jnp.inf)
             total = total + jnp.where(dx != 0, jnp.sum(wu * f * dtdx, axis=-1) * dx, 0.0)
             continue
 
         def body(k, acc, re=re, im=im, x0=x0, dx=dx):
             t, dtdx = _cauchy_t(re, im, x0 + dx * u[k])
-            nv = _horner(n, t)
-            sv = _horner(s, t)
+            nv = horner(n, t)
+            sv = horner(s, t)
             f = jnp.where(sv > 0, nv * nv / (sv * sv * sv), jnp.inf)
             # an empty piece (dx = 0) contributes nothing, even where the integrand is infinite
             return acc + jnp.where(dx != 0, wu[k] * f * (dtdx * dx), 0.0)
@@ -867,8 +886,8 @@ def bending_energy(c: PHQuintic, panels: int | None = None, nodes: int | None = 
     _, _, _, panels, nodes = _settings(c.dtype, None, panels, nodes)
 
     def one(uv, valid):
-        n, s = _curv_polys_uv(uv)
-        return jnp.where(valid, _energy(n, s, _fixed_w_roots(uv), panels, nodes), jnp.inf)
+        n, s = curvature_polynomials(uv)
+        return jnp.where(valid, bending_energy_poly(n, s, preimage_roots(uv), panels, nodes), jnp.inf)
 
     return _chunked(one, c)
 
@@ -903,7 +922,7 @@ def _rotation(uv, n):
         cross = ua * vb - va * ub
         dot = ua * ub + va * vb
         delta = jnp.arctan2(cross, dot)  # increment of arg w, modulo 2 pi
-        sgn = jnp.sign(_horner(n, 0.5 * (a + b)))
+        sgn = jnp.sign(horner(n, 0.5 * (a + b)))
         # arg w is monotone between inflections, with the sign of n: undo the modulo.
         # (a |delta| at rounding level is a straight piece whose n is noise: keep it as it is)
         wrong = (delta * sgn < 0) & (jnp.abs(delta) > 1e-6)
@@ -922,35 +941,37 @@ def rotation_index(c: PHQuintic) -> jax.Array:
     exact change follows from ``w`` at the knots.  Farouki & Neff pick the interpolant that
     minimises this quantity.
     """
-    uv = _uv_power(c)
-    n, _ = _curv_polys_uv(uv)
+    uv = power_coefficients(c)
+    n, _ = curvature_polynomials(uv)
     return _inf_if_invalid(c, _rotation(uv, n))
 
 
-@partial(jax.jit, static_argnames=("samples", "panels", "nodes", "small"))
+@partial(jax.jit, static_argnames=("samples", "panels", "nodes", "small", "unroll"))
 def metrics(
     c: PHQuintic,
     samples: int | None = None,
     panels: int | None = None,
     nodes: int | None = None,
     small: bool = False,
+    unroll: bool = True,
 ) -> CurveMetrics:
     """Length, max |curvature|, bending energy and rotation index in one fused pass.
 
     Settings as for :func:`max_curvature` and :func:`bending_energy` (defaults by dtype).
     ``small`` evaluates the same measures (default settings) with the Newton loop unrolled and
     the Gauss nodes summed at once: faster for a few curves per call (at most
-    :data:`SMALL_BATCH`), where each loop iteration's fixed cost dominates.
+    :data:`SMALL_BATCH`), where each loop iteration's fixed cost dominates; ``unroll=False`` keeps
+    that Newton loop rolled (the same steps, compiled once: for callers whose compile time matters).
     """
     if small:
-        return _metrics_small(c)
+        return _metrics_small(c, unroll)
     samples, peaks, iters, panels, nodes = _settings(c.dtype, samples, panels, nodes)
 
     def one(uv, valid):
-        n, s = _curv_polys_uv(uv)
-        roots = _fixed_w_roots(uv)
-        kmax = _max_abs_curvature(uv, n, s, roots, samples, peaks, iters)
-        energy = _energy(n, s, roots, panels, nodes)
+        n, s = curvature_polynomials(uv)
+        roots = preimage_roots(uv)
+        kmax = max_abs_curvature_poly(uv, n, s, roots, samples, peaks, iters)
+        energy = bending_energy_poly(n, s, roots, panels, nodes)
         rot = _rotation(uv, n)
         return tuple(jnp.where(valid, x, jnp.inf) for x in (kmax, energy, rot))
 
@@ -958,15 +979,16 @@ def metrics(
     return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
 
 
-@jax.jit
-def _metrics_small(c: PHQuintic):
-    """``metrics(c, small=True)``: see :func:`metrics` and ``small`` in :func:`_energy`."""
+@partial(jax.jit, static_argnames=("unroll",))
+def _metrics_small(c: PHQuintic, unroll: bool = True):
+    """``metrics(c, small=True)``: see :func:`metrics` and ``small`` in :func:`bending_energy_poly`.  ``unroll``
+    unrolls the Newton loop of the curvature maximum (False: the same steps in a loop, compiled once)."""
     samples, peaks, iters, panels, nodes = _settings(c.dtype)
-    uv = _uv_power(c)
-    n, s = _curv_polys_uv(uv)
-    roots = _fixed_w_roots(uv)
-    kmax = _max_abs_curvature(uv, n, s, roots, samples, peaks, iters, small=True)
-    energy = _energy(n, s, roots, panels, nodes, small=True)
+    uv = power_coefficients(c)
+    n, s = curvature_polynomials(uv)
+    roots = preimage_roots(uv)
+    kmax = max_abs_curvature_poly(uv, n, s, roots, samples, peaks, iters, small=unroll)
+    energy = bending_energy_poly(n, s, roots, panels, nodes, small=True)
     rot = _rotation(uv, n)
     kmax, energy, rot = (_inf_if_invalid(c, x) for x in (kmax, energy, rot))
     return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
@@ -1009,3 +1031,139 @@ def take_branch(c: PHQuintic, idx) -> PHQuintic:
         return jnp.take_along_axis(a, ii, axis=idx.ndim).squeeze(idx.ndim)
 
     return PHQuintic(take(c.p0, 1), take(c.w0, 1), take(c.w1, 1), take(c.w2, 1), take(c.valid, 0))
+
+
+
+# ---------------------------------------------------------------------------------------------
+# pieces of a curve; structure-of-arrays kernels of the re-planner's fitness
+
+
+def subdivide(c: PHQuintic, t0, side: str = "right") -> PHQuintic:
+    r"""The part of ``c`` on ``[t0, 1]`` (``side="right"``) or ``[0, t0]`` (``"left"``), as a PH quintic.
+
+    With ``t = t0 + (1 - t0) tau`` the preimage ``sqrt(1 - t0) w(t)`` is again quadratic, with
+    de Casteljau control points ``w(t0), (1-t0) w1 + t0 w2, w2`` (times ``sqrt(1-t0)``); the left
+    part uses ``w0, (1-t0) w0 + t0 w1, w(t0)`` times ``sqrt(t0)``.  Exact: same points, same
+    geometry.  ``t0`` has the curve's batch shape.
+
+    Example: ``evaluate(subdivide(c, 0.3), 0.5) == evaluate(c, 0.65)`` (to rounding).
+    """
+    t0 = jnp.asarray(t0, c.dtype)
+    wt = preimage(c, t0)
+    tt = t0[..., None]
+    if side == "right":
+        s = jnp.sqrt(1.0 - tt)
+        p0 = jnp.sum(control_points(c) * bernstein(5, t0)[..., :, None], axis=-2)
+        return PHQuintic(p0, s * wt, s * ((1.0 - tt) * c.w1 + tt * c.w2), s * c.w2, c.valid)
+    s = jnp.sqrt(tt)
+    return PHQuintic(c.p0, s * c.w0, s * ((1.0 - tt) * c.w0 + tt * c.w1), s * wt, c.valid)
+
+
+def csqrt_parts(x, y):
+    """Principal square root of ``x + i y`` as ``(re, im)`` on separate arrays (as :func:`_csqrt`).
+
+    Both parts come from one stacked ``sqrt``: XLA runs an expensive op with several consumers as
+    a kernel of its own, and stacked the two roots share one.
+    """
+    r = jnp.hypot(x, y)
+    sg = jnp.asarray([1.0, -1.0], x.dtype).reshape((2,) + (1,) * x.ndim)
+    both = jnp.sqrt(jnp.maximum((r + sg * x) * 0.5, 0.0))
+    re, im = both[0], both[1]
+    return re, jnp.where(y < 0, -im, im)
+
+
+def hermite_branch_parts(start, goal, eps1, extra: int = 0):
+    r"""The Hermite interpolants of :func:`from_poses` as a function of ``eps0``, per branch, on
+    separate real and imaginary parts: ``eps0 -> (w0x, w0y, w1x, w1y, w2x, w2y, ok)``.
+
+    ``w0 = sqrt(5 eps0 e^{i theta_s})``, ``w2 = +-sqrt(5 eps1 e^{i theta_f})`` and
+    ``w1 = -3(w0 + w2)/4 +- sqrt(120 (p5 - p0) - 15 (d0 + d1) + 10 w0 w2)/4`` (Farouki 2008
+    eq. 25.6; the branch order of :data:`BRANCHES`), with no ``(..., 2)`` pairs, stacks or gathers,
+    so XLA fuses a chain of evaluations (a root iteration) into a few kernels.
+
+    Args:
+      start, goal: ``(..., 3)`` poses; eps1: ``(...)``.
+      extra: number of axes between the batch and the branch axis of ``eps0``, whose shape is
+        ``batch + (K,) * extra + (4,)``.
+
+    Returns:
+      The function of ``eps0``; ``ok`` is False where the curve is invalid (non-finite data,
+      coincident end points, ``eps <= 0``), the coefficients there are meaningless.
+    """
+    ex = lambda a: a[(Ellipsis,) + (None,) * (extra + 1)]  # noqa: E731
+    sx, sy, ts = (ex(start[..., k]) for k in range(3))
+    gx, gy, tf = (ex(goal[..., k]) for k in range(3))
+    e1 = ex(eps1)
+    dtype = e1.dtype
+    s2 = jnp.asarray([b[0] for b in BRANCHES], dtype)
+    s1 = jnp.asarray([b[1] for b in BRANCHES], dtype)
+    cs, sn = jnp.cos(ts), jnp.sin(ts)
+    d1x, d1y = 5.0 * e1 * jnp.cos(tf), 5.0 * e1 * jnp.sin(tf)
+    w2x, w2y = csqrt_parts(d1x, d1y)
+    w2x, w2y = s2 * w2x, s2 * w2y
+    base_ok = (jnp.isfinite(sx) & jnp.isfinite(sy) & jnp.isfinite(gx) & jnp.isfinite(gy) & jnp.isfinite(ts)
+               & jnp.isfinite(tf) & ((sx != gx) | (sy != gy)) & (e1 > 0) & jnp.isfinite(e1))
+    cx = 120.0 * (gx - sx) - 15.0 * d1x
+    cy = 120.0 * (gy - sy) - 15.0 * d1y
+
+    def w(eps0):
+        d0x, d0y = 5.0 * eps0 * cs, 5.0 * eps0 * sn
+        w0x, w0y = csqrt_parts(d0x, d0y)
+        qx, qy = csqrt_parts(cx - 15.0 * d0x + 10.0 * (w0x * w2x - w0y * w2y),
+                             cy - 15.0 * d0y + 10.0 * (w0x * w2y + w0y * w2x))
+        w1x = -0.75 * (w0x + w2x) + (0.25 * s1) * qx
+        w1y = -0.75 * (w0y + w2y) + (0.25 * s1) * qy
+        ok = base_ok & (eps0 > 0) & jnp.isfinite(eps0)
+        return w0x, w0y, w1x, w1y, w2x, w2y, ok
+
+    return w
+
+
+def end_curvature_parts(ax, ay, bx, by, ok):
+    r"""``4 Im(conj(a) b)/|a|^4`` on real and imaginary parts, NaN where not ``ok`` or ``a = 0``.
+
+    With ``(a, b) = (w0, w1)`` this is ``kappa(0) = 2 n(0)/sigma(0)^2`` and with ``(w2, w1)`` it is
+    ``-kappa(1)`` (``w'(0) = 2 (w1 - w0)``, ``w'(1) = 2 (w2 - w1)``, paper eq. 18): the end
+    curvatures of :func:`end_curvatures` in the preimage form, for the parts of
+    :func:`hermite_branch_parts`.
+    """
+    sa = ax * ax + ay * ay
+    ok = ok & (sa > 0)
+    return jnp.where(ok, 4.0 * (ax * by - ay * bx) / jnp.where(ok, sa * sa, 1.0), jnp.nan)
+
+
+def preimage_power_coefficients(w0x, w0y, w1x, w1y, w2x, w2y):
+    """Power-basis coefficients ``((a0, a1, a2), (b0, b1, b2))`` of ``u`` and ``v`` from the
+    Bernstein coefficients of ``w = u + i v`` on separate parts (:func:`power_coefficients`)."""
+    a = (w0x, 2.0 * (w1x - w0x), w0x - 2.0 * w1x + w2x)
+    b = (w0y, 2.0 * (w1y - w0y), w0y - 2.0 * w1y + w2y)
+    return a, b
+
+
+def _poly_mul(a, b):
+    out = [0.0] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] = out[i + j] + x * y
+    return tuple(out)
+
+
+def displacement_polynomials(uv, sigma):
+    r"""Ascending power coefficients of ``r(t) - p0`` and of the arc length ``s(t)``.
+
+    ``r' = w^2``: ``x' = u^2 - v^2``, ``y' = 2 u v``, and ``s' = sigma = u^2 + v^2`` (Farouki 2008
+    eqs 17.2, 17.15), integrated term by term.
+
+    Args:
+      uv: :func:`power_coefficients` of ``u, v``; sigma: the 5 coefficients of ``sigma``
+        (:func:`curvature_polynomials`).
+
+    Returns:
+      ``(rx, ry, s)``: 5, 5 and 6 coefficients (``rx, ry`` start at the ``t`` term, ``s`` at 0).
+    """
+    a, b = uv
+    uu, vv, uvp = _poly_mul(a, a), _poly_mul(b, b), _poly_mul(a, b)
+    rx = tuple((x - y) / (k + 1) for k, (x, y) in enumerate(zip(uu, vv)))
+    ry = tuple(2.0 * c / (k + 1) for k, c in enumerate(uvp))
+    s = (0.0,) + tuple(c / (k + 1) for k, c in enumerate(sigma))
+    return rx, ry, s

@@ -192,31 +192,12 @@ class ReplanResult(NamedTuple):
 # geometry helpers
 
 
-def subdivide(c: ph.PHQuintic, t0, side: str = "right") -> ph.PHQuintic:
-    r"""The part of ``c`` on ``[t0, 1]`` (``side="right"``) or ``[0, t0]`` (``"left"``), as a PH quintic.
-
-    With ``t = t0 + (1 - t0) tau`` the preimage ``sqrt(1 - t0) w(t)`` is again quadratic, with
-    de Casteljau control points ``w(t0), (1-t0) w1 + t0 w2, w2`` (times ``sqrt(1-t0)``); the left
-    part uses ``w0, (1-t0) w0 + t0 w1, w(t0)`` times ``sqrt(t0)``.  Exact: same points, same
-    geometry.  ``t0`` has the curve's batch shape.
-    """
-    t0 = jnp.asarray(t0, c.dtype)
-    wt = ph._w_at(c, t0)
-    tt = t0[..., None]
-    if side == "right":
-        s = jnp.sqrt(1.0 - tt)
-        p0 = jnp.sum(ph.control_points(c) * ph._bernstein(5, t0)[..., :, None], axis=-2)
-        return ph.PHQuintic(p0, s * wt, s * ((1.0 - tt) * c.w1 + tt * c.w2), s * c.w2, c.valid)
-    s = jnp.sqrt(tt)
-    return ph.PHQuintic(c.p0, s * c.w0, s * ((1.0 - tt) * c.w0 + tt * c.w1), s * wt, c.valid)
+#: :func:`phjax.ph.subdivide` (the nominal is split at the detection point).
+subdivide = ph.subdivide
 
 
 def _unit(a):
     return jnp.stack([jnp.cos(a), jnp.sin(a)], axis=-1)
-
-
-def _end_curvatures(curves: ph.PHQuintic):
-    return ph.curvature(curves, 0.0), ph.curvature(curves, 1.0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -235,94 +216,27 @@ ROOT_STEPS_FIT = 4
 ROOT_STEPS_FINAL = 30
 
 
-def _start_curvature(c: ph.PHQuintic):
-    r"""``kappa(0) = 2 n(0)/sigma(0)^2 = 4 Im(conj(w0) w1)/|w0|^4`` (``n = u v' - u' v``, ``w'(0) = 2(w1-w0)``)."""
-    im = c.w0[..., 0] * c.w1[..., 1] - c.w0[..., 1] * c.w1[..., 0]
-    s0 = c.w0[..., 0] ** 2 + c.w0[..., 1] ** 2
-    return jnp.where(c.valid & (s0 > 0), 4.0 * im / jnp.where(s0 > 0, s0 * s0, 1.0), jnp.nan)
-
-
-def _end_curvature(c: ph.PHQuintic):
-    r"""``kappa(1) = 2 n(1)/sigma(1)^2 = -4 Im(conj(w2) w1)/|w2|^4`` (``w'(1) = 2(w2 - w1)``)."""
-    im = c.w2[..., 0] * c.w1[..., 1] - c.w2[..., 1] * c.w1[..., 0]
-    s1 = c.w2[..., 0] ** 2 + c.w2[..., 1] ** 2
-    return jnp.where(c.valid & (s1 > 0), -4.0 * im / jnp.where(s1 > 0, s1 * s1, 1.0), jnp.nan)
-
-
-def _csqrt_parts(x, y):
-    """Principal square root of ``x + i y`` as ``(re, im)`` (same arithmetic as :func:`phjax.ph._csqrt`)."""
-    r = jnp.hypot(x, y)
-    # both parts from one stacked sqrt: XLA runs an expensive op with several consumers as a
-    # kernel of its own, and stacked the two roots share one (the re-plan fitness call executes
-    # ~115 kernels instead of 188; no wall-time change measurable on a 2-core CPU, docs/replan.md)
-    sg = jnp.asarray([1.0, -1.0], x.dtype).reshape((2,) + (1,) * x.ndim)
-    both = jnp.sqrt(jnp.maximum((r + sg * x) * 0.5, 0.0))
-    re, im = both[0], both[1]
-    return re, jnp.where(y < 0, -im, im)
-
-
-def _branch_w(start, goal, eps1, extra: int):
-    r"""``eps0 -> (w0x, w0y, w1x, w1y, w2x, w2y, ok)``: the Hermite coefficients of branch ``b`` of
-    :func:`_per_branch` on separate real and imaginary parts, as a plain elementwise function.
-
-    The same arithmetic as :func:`phjax.ph._hermite_branchwise`, with no ``(..., 2)`` pairs, stacks
-    or gathers, so XLA fuses a whole chain of evaluations into a few kernels.  ``eps0`` has shape
-    ``batch + (K,) * extra + (4,)`` (the trailing axis the branches); ``ok`` is False where the
-    curve is invalid (non-finite data, coincident end points, ``eps <= 0``); the coefficients are
-    then meaningless (possibly NaN) and every caller masks them.
-    """
-    ex = lambda a: a[(Ellipsis,) + (None,) * (extra + 1)]  # noqa: E731
-    sx, sy, ts = (ex(start[..., k]) for k in range(3))
-    gx, gy, tf = (ex(goal[..., k]) for k in range(3))
-    e1 = ex(eps1)
-    dtype = e1.dtype
-    s2 = jnp.asarray([b[0] for b in ph.BRANCHES], dtype)
-    s1 = jnp.asarray([b[1] for b in ph.BRANCHES], dtype)
-    cs, sn = jnp.cos(ts), jnp.sin(ts)
-    d1x, d1y = 5.0 * e1 * jnp.cos(tf), 5.0 * e1 * jnp.sin(tf)
-    w2x, w2y = _csqrt_parts(d1x, d1y)
-    w2x, w2y = s2 * w2x, s2 * w2y
-    base_ok = (jnp.isfinite(sx) & jnp.isfinite(sy) & jnp.isfinite(gx) & jnp.isfinite(gy) & jnp.isfinite(ts)
-               & jnp.isfinite(tf) & ((sx != gx) | (sy != gy)) & (e1 > 0) & jnp.isfinite(e1))
-    cx = 120.0 * (gx - sx) - 15.0 * d1x
-    cy = 120.0 * (gy - sy) - 15.0 * d1y
-
-    def w(eps0):
-        d0x, d0y = 5.0 * eps0 * cs, 5.0 * eps0 * sn
-        w0x, w0y = _csqrt_parts(d0x, d0y)
-        qx, qy = _csqrt_parts(cx - 15.0 * d0x + 10.0 * (w0x * w2x - w0y * w2y),
-                              cy - 15.0 * d0y + 10.0 * (w0x * w2y + w0y * w2x))
-        w1x = -0.75 * (w0x + w2x) + (0.25 * s1) * qx
-        w1y = -0.75 * (w0y + w2y) + (0.25 * s1) * qy
-        ok = base_ok & (eps0 > 0) & jnp.isfinite(eps0)
-        return w0x, w0y, w1x, w1y, w2x, w2y, ok
-
-    return w
-
-
-def _kappa_end_parts(ax, ay, bx, by, ok):
-    r"""``4 Im(conj(a) b)/|a|^4`` on real/imaginary parts, NaN where not ``ok`` or ``a = 0``:
-    ``kappa(0)`` with ``(a, b) = (w0, w1)`` and ``-kappa(1)`` with ``(a, b) = (w2, w1)`` (see
-    :func:`_start_curvature`, :func:`_end_curvature`)."""
-    sa = ax * ax + ay * ay
-    ok = ok & (sa > 0)
-    return jnp.where(ok, 4.0 * (ax * by - ay * bx) / jnp.where(ok, sa * sa, 1.0), jnp.nan)
-
-
 def _start_curvature_fn(start, goal, eps1, extra: int):
-    r"""``k0(eps0) = kappa_b(0)`` of branch ``b`` of :func:`_per_branch` as a plain elementwise function.
-
-    ``kappa(0) = 4 Im(conj(w0) w1)/|w0|^4`` from :func:`_branch_w` (separate real and imaginary
-    parts), so XLA fuses a whole root iteration (or an unrolled chain of them) into one kernel.
-    ``eps0`` has shape ``batch + (K,) * extra + (4,)``; NaN where the curve is invalid.
-    """
-    wf = _branch_w(start, goal, eps1, extra)
+    r"""``eps0 -> kappa_b(0)`` of branch ``b`` of :func:`_per_branch`, elementwise:
+    :func:`phjax.ph.end_curvature_parts` of :func:`phjax.ph.hermite_branch_parts` (a whole root
+    iteration fuses into one kernel).  ``eps0``: ``batch + (K,) * extra + (4,)``; NaN where invalid."""
+    wf = ph.hermite_branch_parts(start, goal, eps1, extra)
 
     def k0(eps0):
         w0x, w0y, w1x, w1y, _, _, ok = wf(eps0)
-        return _kappa_end_parts(w0x, w0y, w1x, w1y, ok)
+        return ph.end_curvature_parts(w0x, w0y, w1x, w1y, ok)
 
     return k0
+
+
+def _start_curvature(c: ph.PHQuintic):
+    """``kappa(0)`` of curves in the preimage form of the continuity root (NaN where invalid)."""
+    return ph.end_curvature_parts(c.w0[..., 0], c.w0[..., 1], c.w1[..., 0], c.w1[..., 1], c.valid)
+
+
+def _end_curvature(c: ph.PHQuintic):
+    """``kappa(1)`` likewise."""
+    return -ph.end_curvature_parts(c.w2[..., 0], c.w2[..., 1], c.w1[..., 0], c.w1[..., 1], c.valid)
 
 
 def _per_branch(start, goal, eps0, eps1) -> ph.PHQuintic:
@@ -330,105 +244,20 @@ def _per_branch(start, goal, eps0, eps1) -> ph.PHQuintic:
     ts, tf = start[..., 2], goal[..., 2]
     d0 = (5.0 * eps0)[..., None] * jnp.stack([jnp.cos(ts), jnp.sin(ts)], axis=-1)[..., None, :]
     d1 = (5.0 * eps1)[..., None] * jnp.stack([jnp.cos(tf), jnp.sin(tf)], axis=-1)
-    c = ph._hermite_branchwise(start[..., :2], goal[..., :2], d0, d1)
+    c = ph.hermite_branches(start[..., :2], goal[..., :2], d0, d1)
     ok = (eps0 > 0) & jnp.isfinite(eps0) & ((eps1 > 0) & jnp.isfinite(eps1))[..., None]
     return c._replace(valid=c.valid & ok)
 
 
-def _poly_t(coeffs, t):
-    """Ascending coefficient tuple (batch shape) at t (batch + (K,))."""
-    return ph._horner(tuple(k[..., None] for k in coeffs), t)
-
-
-def _fast_metrics(c: ph.PHQuintic, samples: int = FIT_SAMPLES, nodes: int = FIT_ENERGY_NODES):
-    """Length (exact), max |kappa| (samples + near-cusp samples + 2 Newton steps) and energy
-    (Gauss-Legendre in the Cauchy variable of each w-root, ``nodes`` per piece), vectorised.
-
-    No loops over samples: on a CPU the sequential loops of :func:`phjax.ph.metrics` cost more
-    than the arithmetic at EDA population sizes.  Used for ranking only; the flown segments are
-    re-checked with :func:`phjax.ph.metrics` (exact to ~1e-9).
-    """
-    dtype = c.dtype
-    n, s = ph._curv_polys(c)
-    length = ph.arc_length(c)
-    tu = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
-    roots = ph._fixed_w_roots(ph._uv_power(c))
-    local = []
-    xs = jnp.linspace(-0.95, 0.95, 9, dtype=dtype)
-    for re, im in roots:
-        t, _ = ph._cauchy_t(re[..., None], im[..., None], xs)
-        local.append(jnp.clip(t, 0.0, 1.0))
-    tt = jnp.concatenate([jnp.broadcast_to(tu, c.valid.shape + tu.shape)] + local, axis=-1)
-    sv = _poly_t(s, tt)
-    f = jnp.where(sv > 0, 2.0 * jnp.abs(_poly_t(n, tt)) / (sv * sv), jnp.inf)
-    j = jnp.argmax(f, axis=-1)
-    t0 = jnp.take_along_axis(tt, j[..., None], -1)[..., 0]
-    h = 1.0 / samples
-    tr = ph._refine_max(ph._uv_power(c), t0, jnp.clip(t0 - h, 0.0, 1.0), jnp.clip(t0 + h, 0.0, 1.0), 2)
-    kmax = jnp.maximum(jnp.max(f, axis=-1), ph._abs_kappa(n, s, tr))
-    # energy: int 4 n^2/s^3 dt, two pieces split between the root real parts
-    u, wu = ph._gauss_legendre(1, nodes)
-    u, wu = jnp.asarray(u, dtype), jnp.asarray(4.0 * wu, dtype)
-    energy = jnp.zeros(c.valid.shape, dtype)
-    for lo, hi, re, im in ph._energy_pieces(roots):
-        x0 = ph._cauchy_x((lo - re) / im)
-        dx = ph._cauchy_x((hi - re) / im) - x0
-        t, dtdx = ph._cauchy_t(re[..., None], im[..., None], x0[..., None] + dx[..., None] * u)
-        nv, svq = _poly_t(n, t), _poly_t(s, t)
-        g = jnp.where(svq > 0, nv * nv / (svq * svq * svq), jnp.inf)
-        piece = jnp.sum(wu * g * dtdx, axis=-1) * dx
-        energy = energy + jnp.where(dx != 0, piece, 0.0)
-    bad = ~c.valid
-    return (jnp.where(bad, jnp.inf, length), jnp.where(bad, jnp.inf, kmax), jnp.where(bad, jnp.inf, energy))
-
-
-def _fast_distance(q, samples: int = FIT_SAMPLES, steps: int = 2):
-    """min_t |q(t)| of Bezier quintics ``q (..., 6, 2)``: uniform samples + Newton on ``q.q'``."""
-    dtype = q.dtype
-    tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
-    pts = jnp.einsum("kj,...jd->...kd", ph._bernstein(5, tk), q)
-    dk = jnp.sum(pts * pts, axis=-1)
-    j = jnp.argmin(jnp.where(jnp.isnan(dk), jnp.inf, dk), axis=-1)
-    dmin = jnp.take_along_axis(dk, j[..., None], -1)[..., 0]
-    a = jnp.einsum("km,...kd->...md", jnp.asarray(ob._M5, dtype), q)
-    da = a[..., 1:, :] * jnp.arange(1, 6, dtype=dtype)[:, None]
-    d2a = da[..., 1:, :] * jnp.arange(1, 5, dtype=dtype)[:, None]
-
-    def pv(coef, t):
-        acc = coef[..., -1, :]
-        for k in range(coef.shape[-2] - 2, -1, -1):
-            acc = acc * t[..., None] + coef[..., k, :]
-        return acc
-
-    t = tk[j]
-    for _ in range(steps):
-        qv, q1, q2 = pv(a, t), pv(da, t), pv(d2a, t)
-        g = jnp.sum(qv * q1, axis=-1)
-        dg = jnp.sum(q1 * q1 + qv * q2, axis=-1)
-        t = jnp.clip(t - jnp.where(dg > 0, g / jnp.where(dg > 0, dg, 1.0), 0.0), 0.0, 1.0)
-        qv = pv(a, t)
-        dmin = jnp.minimum(dmin, jnp.sum(qv * qv, axis=-1))
-    return jnp.sqrt(dmin)
-
-
-def _fast_clearance(curves, obstacle, speed, time0, statics):
-    """Approximate moving + static clearance (``>= R_s`` is the constraint), batch of ``curves``."""
-    q = ob._offset_control_points(curves, obstacle.center, obstacle.velocity, speed, time0)
-    cl = _fast_distance(q) - obstacle.radius
-    if statics is not None:
-        pts = ph.control_points(curves)[..., None, :, :] - statics[0][:, None, :]
-        cs = _fast_distance(pts) - statics[1]
-        cl = jnp.minimum(cl, jnp.min(cs, axis=-1))
-    return jnp.where(curves.valid, cl, -jnp.inf)
-
-
 def _exact_measures(c: ph.PHQuintic):
-    m = ph._metrics_small(c)
+    """Length, max |kappa| and energy of the final check (:func:`phjax.ph.metrics`, a few curves)."""
+    m = ph.metrics(c, small=True, unroll=False)
     return m.length, m.max_curvature, m.energy
 
 
 def _exact_clearance(curves, obstacle, speed, time0, statics):
-    cl = ob._closest_approach(curves, obstacle, speed, time0, small=True).clearance
+    """Exact moving + static clearance (:func:`phjax.obstacles.closest_approach`)."""
+    cl = ob.closest_approach(curves, obstacle, speed, time0).clearance
     if statics is not None:
         cs = ob.clearance(jax.tree.map(lambda a: a[..., None, :] if a.ndim > curves.valid.ndim else a[..., None],
                                        curves), statics[0], statics[1])
@@ -502,7 +331,7 @@ def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps, stop=N
     side0 = jnp.zeros(a.shape, jnp.int32)
     if stop is None:
         # each step is one elementwise chain: unrolled, XLA fuses the steps into a few kernels
-        a, b, fa, fb, _ = jax.lax.fori_loop(0, steps, body, (a, b, fa, fb, side0), unroll=min(steps, 5))
+        a, b, fa, fb, _ = jax.lax.fori_loop(0, steps, body, (a, b, fa, fb, side0))
         return jnp.where(jnp.abs(fa) <= jnp.abs(fb), a, b), found
 
     def step2(st):
@@ -523,7 +352,8 @@ def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps, stop=N
     return jnp.where(rl <= stop, xl, jnp.where(jnp.abs(fa) <= jnp.abs(fb), a, b)), found
 
 
-def _decode_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: ReplanParams, exact: bool):
+def _decode_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: ReplanParams, exact: bool,
+                    measures=None):
     """Decode genes ``(..., 2)`` into the best branch of one avoidance segment.
 
     ``genes[..., 1]`` is ``eps1``; ``eps0`` solves the curvature-continuity equation on each
@@ -547,10 +377,10 @@ def _decode_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p:
     curves = _per_branch(start, goal, eps0, e1)
     gap = jnp.abs(_start_curvature(curves) - kappa_join[..., None])
     gap = jnp.where(jnp.isfinite(gap), gap, jnp.inf)
-    length, kap, energy = (_exact_measures if exact else _fast_measures_alias)(curves)
-    cl = (_exact_clearance if exact else _fast_clearance)(curves, obstacle, p.speed, time0[..., None], statics)
-    raw = p.objective.lam1 * length + p.objective.lam2 * energy
-    raw = jnp.where(jnp.isfinite(raw), raw, jnp.inf)
+    measure, clear = (_exact_measures, _exact_clearance) if measures is None else measures
+    length, kap, energy = measure(curves)
+    cl = clear(curves, obstacle, p.speed, time0[..., None], statics)
+    raw = obj.path_cost(length, energy, p.objective)
     pen = jnp.where(ok_root, 0.0, p.curvature_weight * jnp.minimum(gap / kmax, 1e3))
     feas = curves.valid & (kap <= kmax) & (cl >= rs) & jnp.isfinite(raw)
     score = jnp.where(feas, raw + pen, jnp.inf)
@@ -566,41 +396,12 @@ class _FastSeg(NamedTuple):
     feasible: jax.Array
     end_curvature: jax.Array  # kappa(1) of the chosen branch (0 if undefined)
     length: jax.Array
+    violation: jax.Array  # 0 if feasible, else kappa excess / kappa_max + clearance deficit / max(R_s, 1)
 
 
-def _pmul(a, b):
-    """Product of two ascending power-coefficient tuples."""
-    out = [0.0] * (len(a) + len(b) - 1)
-    for i, x in enumerate(a):
-        for j, y in enumerate(b):
-            out[i + j] = out[i + j] + x * y
-    return tuple(out)
-
-
-def _min_dist2(qx, qy, samples: int = FIT_SAMPLES, steps: int = 2):
-    """min over t in [0, 1] of ``qx(t)^2 + qy(t)^2`` for power-coefficient tuples (degree 5) of
-    any common batch shape: uniform samples on a trailing axis, then ``steps`` Newton steps on
-    ``q.q' = 0`` from the best sample (as :func:`_fast_distance`, on separate x and y arrays)."""
-    dtype = qx[0].dtype
-    tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
-    ex = lambda p: tuple(c[..., None] for c in p)  # noqa: E731
-    xs, ys = ph._horner(ex(qx), tk), ph._horner(ex(qy), tk)
-    dk = xs * xs + ys * ys
-    j = jnp.argmin(jnp.where(jnp.isnan(dk), jnp.inf, dk), axis=-1)
-    dmin = jnp.min(jnp.where(jnp.isnan(dk), jnp.inf, dk), axis=-1)
-    dqx, dqy = ph._deriv(qx), ph._deriv(qy)
-    d2qx, d2qy = ph._deriv(dqx), ph._deriv(dqy)
-    t = j.astype(dtype) / samples
-    for _ in range(steps):
-        x, y = ph._horner(qx, t), ph._horner(qy, t)
-        x1, y1 = ph._horner(dqx, t), ph._horner(dqy, t)
-        x2, y2 = ph._horner(d2qx, t), ph._horner(d2qy, t)
-        g = x * x1 + y * y1
-        dg = x1 * x1 + y1 * y1 + x * x2 + y * y2
-        t = jnp.clip(t - jnp.where(dg > 0, g / jnp.where(dg > 0, dg, 1.0), 0.0), 0.0, 1.0)
-        x, y = ph._horner(qx, t), ph._horner(qy, t)
-        dmin = jnp.minimum(dmin, x * x + y * y)
-    return dmin
+def _fit_distance(qx, qy):
+    """The fitness's minimum distance: :func:`phjax.obstacles.min_distance`, unbracketed (2 Newton steps)."""
+    return ob.min_distance(qx, qy, FIT_SAMPLES, iterations=2, bracketed=False)[0]
 
 
 def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: ReplanParams, lo0, hi0) -> _FastSeg:
@@ -608,9 +409,9 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     separate real and imaginary parts (structure of arrays).
 
     The same continuity root, branch choice and penalty; the measures from the power-basis
-    coefficients of ``u, v``: exact length, max |kappa| by :func:`phjax.ph._max_abs_curvature`
+    coefficients of ``u, v``: exact length, max |kappa| by :func:`phjax.ph.max_abs_curvature_poly`
     (:data:`FIT_SAMPLES` samples, the :data:`FIT_PEAKS` largest local maxima and the two near-cusp
-    candidates, :data:`FIT_NEWTON` unrolled Newton steps), energy by :func:`phjax.ph._energy`
+    candidates, :data:`FIT_NEWTON` unrolled Newton steps), energy by :func:`phjax.ph.bending_energy_poly`
     (1 x :data:`FIT_ENERGY_NODES` Gauss nodes per piece in the Cauchy variable), clearance from the
     power basis of ``q(t) = r(t) - c - v (tau0 + s(t)/V)`` (:func:`_min_dist2`).  No ``(..., 2)``
     pairs, stacks or gathers: one fitness call executes ~115 XLA kernels instead of ~280 with the
@@ -626,52 +427,48 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     hi = jnp.broadcast_to(hi0, e1.shape)
     tol = 1e-4 * kmax
     root, found = _continuity_root(start, goal, e0g, e1, kappa_join, lo, hi, ROOT_STEPS_FIT)
-    wf = _branch_w(start, goal, e1, 0)
+    wf = ph.hermite_branch_parts(start, goal, e1, 0)
     k0f = _start_curvature_fn(start, goal, e1, 0)
     ok_root = found & (jnp.abs(k0f(root) - kappa_join[..., None]) <= tol)
     eps0 = jnp.where(ok_root, root, e0g[..., None])
     w0x, w0y, w1x, w1y, w2x, w2y, ok = wf(eps0)
-    gap = jnp.abs(_kappa_end_parts(w0x, w0y, w1x, w1y, ok) - kappa_join[..., None])
+    gap = jnp.abs(ph.end_curvature_parts(w0x, w0y, w1x, w1y, ok) - kappa_join[..., None])
     gap = jnp.where(jnp.isfinite(gap), gap, jnp.inf)
-    k1 = -_kappa_end_parts(w2x, w2y, w1x, w1y, ok)
+    k1 = -ph.end_curvature_parts(w2x, w2y, w1x, w1y, ok)
     k1 = jnp.where(jnp.isfinite(k1), k1, 0.0)  # as _decode: an undefined join curvature is 0
-    a = (w0x, 2.0 * (w1x - w0x), w0x - 2.0 * w1x + w2x)
-    b = (w0y, 2.0 * (w1y - w0y), w0y - 2.0 * w1y + w2y)
-    n, sig = ph._curv_polys_uv((a, b))
-    roots = ph._fixed_w_roots((a, b))
-    kap = ph._max_abs_curvature((a, b), n, sig, roots, FIT_SAMPLES, FIT_PEAKS, FIT_NEWTON, small=True)
-    energy = ph._energy(n, sig, roots, 1, FIT_ENERGY_NODES, small=True)
-    # s(t) = int sigma, r(t) = p0 + int w^2 (x' = u^2 - v^2, y' = 2 u v): power coefficients
-    arc = (0.0,) + tuple(c / (k + 1) for k, c in enumerate(sig))
+    a, b = ph.preimage_power_coefficients(w0x, w0y, w1x, w1y, w2x, w2y)
+    n, sig = ph.curvature_polynomials((a, b))
+    roots = ph.preimage_roots((a, b))
+    kap = ph.max_abs_curvature_poly((a, b), n, sig, roots, FIT_SAMPLES, FIT_PEAKS, FIT_NEWTON, small=False)
+    energy = ph.bending_energy_poly(n, sig, roots, 1, FIT_ENERGY_NODES, small=True)
+    rx, ry, arc = ph.displacement_polynomials((a, b), sig)
     length = sum(arc[1:])
-    uu, vv, uv = _pmul(a, a), _pmul(b, b), _pmul(a, b)
-    rx = tuple((x - y) / (k + 1) for k, (x, y) in enumerate(zip(uu, vv)))
-    ry = tuple(2.0 * c / (k + 1) for k, c in enumerate(uv))
     sx, sy = start[..., 0, None], start[..., 1, None]
     t0 = time0[..., None]
     cen, vel = obstacle.center, obstacle.velocity
     vx, vy = vel[..., 0, None] / speed, vel[..., 1, None] / speed
     qx = (sx - cen[..., 0, None] - vel[..., 0, None] * t0,) + tuple(x - vx * c for x, c in zip(rx, arc[1:]))
     qy = (sy - cen[..., 1, None] - vel[..., 1, None] * t0,) + tuple(y - vy * c for y, c in zip(ry, arc[1:]))
-    cl = jnp.sqrt(_min_dist2(qx, qy)) - obstacle.radius[..., None]
+    cl = _fit_distance(qx, qy) - obstacle.radius[..., None]
     if statics is not None:
         cxs, cys, rad = statics[0][:, 0], statics[0][:, 1], statics[1]
         ex = lambda c: c[..., None]  # noqa: E731
         px = (ex(sx) - cxs,) + tuple(ex(x) for x in rx)
         py = (ex(sy) - cys,) + tuple(ex(y) for y in ry)
-        cl = jnp.minimum(cl, jnp.min(jnp.sqrt(_min_dist2(px, py)) - rad, axis=-1))
+        cl = jnp.minimum(cl, jnp.min(_fit_distance(px, py) - rad, axis=-1))
     bad = ~ok
     length, kap, energy = (jnp.where(bad, jnp.inf, x) for x in (length, kap, energy))
     cl = jnp.where(bad, -jnp.inf, cl)
-    raw = p.objective.lam1 * length + p.objective.lam2 * energy
-    raw = jnp.where(jnp.isfinite(raw), raw, jnp.inf)
+    raw = obj.path_cost(length, energy, p.objective)
     pen = jnp.where(ok_root, 0.0, p.curvature_weight * jnp.minimum(gap / kmax, 1e3))
     feas = ok & (kap <= kmax) & (cl >= rs) & jnp.isfinite(raw)
     score = jnp.where(feas, raw + pen, jnp.inf)
     bi = jnp.argmin(jnp.where(feas, score, jnp.where(jnp.isfinite(raw), raw + 1e30, jnp.inf)), axis=-1)
     pick = jnp.arange(4) == bi[..., None]  # one-hot select: no gathers
     tk = lambda x: jnp.sum(jnp.where(pick, x, jnp.zeros((), x.dtype)), axis=-1)  # noqa: E731
-    return _FastSeg(tk(score), tk(raw), jnp.any(pick & feas, axis=-1), tk(k1), tk(length))
+    excess = jnp.maximum(kap / kmax - 1.0, 0.0) + jnp.maximum(rs - cl, 0.0) / jnp.maximum(rs, 1.0)
+    violation = jnp.where(feas, 0.0, jnp.where(jnp.isfinite(raw) & jnp.isfinite(excess), excess, jnp.inf))
+    return _FastSeg(tk(score), tk(raw), jnp.any(pick & feas, axis=-1), tk(k1), tk(length), tk(violation))
 
 
 def _decode_fast(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanParams, lower, upper):
@@ -687,19 +484,15 @@ def _decode_fast(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: Repl
         kappa_join, time0 = carry
         st, gl, gn, lo0, hi0 = x
         seg = _fast_segment(st, gl, gn, kappa_join, time0, obstacle, statics, p, lo0, hi0)
-        return (seg.end_curvature, time0 + seg.length / speed), (seg.J, seg.raw, seg.feasible)
+        return (seg.end_curvature, time0 + seg.length / speed), (seg.J, seg.raw, seg.feasible, seg.violation)
 
     xs = (jnp.stack([start_d, pose_i]), jnp.stack([pose_i, goal]),
           jnp.stack([genes[..., :2], genes[..., 2:]]), jnp.stack([lower[0], lower[2]]), jnp.stack([upper[0], upper[2]]))
-    _, (J, raw, feas) = jax.lax.scan(leg, (kap_d + zero, zero), xs)
-    return jnp.where(feas[0] & feas[1], J[0] + J[1], jnp.inf), raw[0] + raw[1]
+    _, (J, raw, feas, viol) = jax.lax.scan(leg, (kap_d + zero, zero), xs)
+    return jnp.where(feas[0] & feas[1], J[0] + J[1], jnp.inf), raw[0] + raw[1], viol[0] + viol[1]
 
 
-def _fast_measures_alias(c):
-    return _fast_metrics(c)
-
-
-def _decode(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanParams, exact: bool):
+def _decode(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanParams, exact: bool, measures=None):
     """Genes ``(..., 4)`` = (eps0 selector, eps1) of segment 1 and of segment 2 -> both segments.
 
     The two segments run as a ``lax.scan`` of length 2 (segment 2's join curvature and start time
@@ -711,7 +504,7 @@ def _decode(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanPar
     def leg(carry, x):
         kappa_join, time0 = carry
         st, gl, gn = x
-        seg = _decode_segment(st, gl, gn, kappa_join, time0, obstacle, statics, p, exact)
+        seg = _decode_segment(st, gl, gn, kappa_join, time0, obstacle, statics, p, exact, measures)
         k1 = _end_curvature(seg.curve)
         return (jnp.where(jnp.isfinite(k1), k1, 0.0), time0 + seg.length / speed), seg
 
@@ -722,7 +515,263 @@ def _decode(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: ReplanPar
 
 
 # ---------------------------------------------------------------------------------------------
-# the re-plan at a known detection
+# the re-plan at a known detection, in stages: detection, conflict test, candidate turns,
+# optimise, verify, choose (docs/replan.md)
+
+#: Weight of the heading change in the score ``TURN_WEIGHT |alpha| + J`` of a feasible candidate
+#: turn: a turn smaller by a milliradian beats any difference of the objectives.
+TURN_WEIGHT = 1e3
+
+
+class Detection(NamedTuple):
+    """Stage 1: the UAV's state at detection.
+
+    Attributes:
+      before, rest: the nominal path up to and after the detection point.
+      start: ``(3,)`` pose at detection ``(p_d, theta_d)``.  curvature: ``kappa_d`` there.
+      goal: ``(3,)`` the nominal's end pose.
+    """
+
+    before: ph.PHQuintic
+    rest: ph.PHQuintic
+    start: jax.Array
+    curvature: jax.Array
+    goal: jax.Array
+
+
+def detection(nominal: ph.PHQuintic, t_detect) -> Detection:
+    """The nominal path split at the detection parameter ``t_detect`` and the state there."""
+    t_detect = jnp.asarray(t_detect, nominal.dtype)
+    rest = subdivide(nominal, t_detect, "right")
+    head_d = ph.tangent_angle(nominal, t_detect)
+    goal = jnp.concatenate([ph.control_points(nominal)[-1], ph.tangent_angle(nominal, 1.0)[None]])
+    return Detection(subdivide(nominal, t_detect, "left"), rest, jnp.concatenate([rest.p0, head_d[None]]),
+                     ph.curvature(nominal, t_detect), goal)  # fmt: skip
+
+
+class Conflict(NamedTuple):
+    """Stage 2: is an avoidance needed?  ``needed = cpa | path``; ``overlap``: the obstacle
+    covers the UAV at detection (the emergency status)."""
+
+    cpa: jax.Array
+    path: jax.Array
+    needed: jax.Array
+    overlap: jax.Array
+
+
+def conflict_test(det: Detection, obstacle: ob.Obstacle, p: ReplanParams) -> Conflict:
+    """The velocity-obstacle test and the exact closest approach of the rest of the nominal path."""
+    dtype = det.start.dtype
+    speed, rs = jnp.asarray(p.speed, dtype), jnp.asarray(p.safety_radius, dtype)
+    p_d = det.start[:2]
+    t_star, d_min = ob.cpa(p_d, speed * _unit(det.start[2]), obstacle.center, obstacle.velocity)
+    cpa_conflict = (t_star > 0) & (d_min < obstacle.radius + rs)
+    path_conflict = ob.closest_approach(det.rest, obstacle, speed, 0.0).clearance < rs
+    overlap = jnp.linalg.norm(obstacle.center - p_d) <= obstacle.radius
+    return Conflict(cpa_conflict, path_conflict, cpa_conflict | path_conflict, overlap)
+
+
+def candidate_turns(det: Detection, obstacle: ob.Obstacle, p: ReplanParams):
+    """Stage 3: the two minimal cone-leaving turns plus their :data:`TURN_MARGINS`.
+
+    Returns ``(alphas (2 len(TURN_MARGINS),), turn_angle)``: ``alphas[0::2]`` counter-clockwise,
+    ``alphas[1::2]`` clockwise, clipped to ``+-0.9 pi``; ``turn_angle`` the smaller minimal turn.
+    """
+    dtype = det.start.dtype
+    speed, rs = jnp.asarray(p.speed, dtype), jnp.asarray(p.safety_radius, dtype)
+    a_ccw, a_cw, _ = ob.avoidance_turns(det.start[:2], det.start[2], speed, obstacle.center, obstacle.velocity,
+                                        obstacle.radius + rs)  # fmt: skip
+    # when only the path test fires the straight heading is outside the cone: a margin turn then
+    base = jnp.stack([a_ccw, a_cw])
+    alphas = jnp.concatenate([base + m * jnp.array([1.0, -1.0], dtype) for m in TURN_MARGINS])
+    return jnp.clip(alphas, -0.9 * jnp.pi, 0.9 * jnp.pi), jnp.where(jnp.abs(a_ccw) <= jnp.abs(a_cw), a_ccw, a_cw)
+
+
+def first_turn(det: Detection, obstacle: ob.Obstacle, alphas, turn_order: str):
+    """Which minimal turn is evaluated first (module docstring, "Turn order") -> ``(first, together)``:
+    ``together`` (``"smallest"`` only) evaluates both minimal turns before deciding."""
+    r_los = obstacle.center - det.start[:2]
+    drift = r_los[0] * obstacle.velocity[1] - r_los[1] * obstacle.velocity[0]  # > 0: obstacle moves CCW
+    front = jnp.sign(alphas[:2]) * jnp.sign(drift) > 0  # the turn would pass in front of the obstacle
+    smaller = jnp.where(jnp.abs(alphas[0]) <= jnp.abs(alphas[1]), 0, 1)
+    if turn_order == "smallest":
+        return smaller, front[smaller]
+    first = jnp.where(front[0] & ~front[1], 1, jnp.where(front[1] & ~front[0], 0, smaller))
+    return first, jnp.zeros((), bool)
+
+
+def interrupt_pose(det: Detection, obstacle: ob.Obstacle, speed, alpha):
+    """``(p_I, theta_a)`` of a turn ``alpha``: flying ``theta_a = theta_d + alpha`` from ``p_d`` for
+    the time of closest approach ``t_c = r.w_a/|w_a|^2`` (clipped to ``[0.5, 4] |r|/V``)."""
+    p_d = det.start[:2]
+    head_a = det.start[2] + alpha
+    w_a = speed * _unit(head_a) - obstacle.velocity
+    r = obstacle.center - p_d
+    t_c = jnp.sum(r * w_a) / jnp.maximum(jnp.sum(w_a * w_a), 1e-12)
+    t_c = jnp.clip(t_c, 0.5 * jnp.linalg.norm(r) / speed, 4.0 * jnp.linalg.norm(r) / speed)
+    return jnp.concatenate([p_d + speed * t_c * _unit(head_a), head_a[None]])
+
+
+class AvoidanceProblem(NamedTuple):
+    """The two avoidance segments of one candidate turn as a box-constrained problem.
+
+    Attributes:
+      fitness: genes ``(n, 4)`` = (eps0 selector, eps1) of segment 1 and of segment 2 ->
+        ``(f (n,), v (n,))``: ``f`` the score (:func:`_decode_fast`, ``inf`` if infeasible), ``v``
+        the graded violation (:class:`_FastSeg`), ``0`` where feasible.
+      lower, upper: ``(4,)`` the paper's box ``eps in [d/15, 2d/3]`` of each segment.
+    """
+
+    fitness: object
+    lower: jax.Array
+    upper: jax.Array
+
+
+def avoidance_problem(det: Detection, pose_i, obstacle: ob.Obstacle, statics, p: ReplanParams) -> AvoidanceProblem:
+    """The problem of the segments ``det.start -> pose_i -> det.goal`` (module docstring, step 4)."""
+    lo1, hi1 = obj.eps_bounds(det.start, pose_i)
+    lo2, hi2 = obj.eps_bounds(pose_i, det.goal)
+    lower, upper = jnp.concatenate([lo1, lo2]), jnp.concatenate([hi1, hi2])
+
+    def fitness(genes):
+        score, _, violation = _decode_fast(genes, det.start, pose_i, det.goal, det.curvature, obstacle, statics, p,
+                                           lower, upper)  # fmt: skip
+        return score, violation
+
+    return AvoidanceProblem(fitness, lower, upper)
+
+
+def optimise(problem: AvoidanceProblem, key, n_pop: int, n_gen: int, stall: int | None):
+    """Stage 4: the EDA run of one candidate turn -> the pool ``(n_pop + 1, 4)``: its best, then its
+    final population.  The one call of :func:`phjax.eda.minimize` in the re-planner (the score alone
+    ranks: the violation ``v`` is not passed on, so infeasible individuals stay unranked)."""
+    res = eda.minimize(lambda genes: problem.fitness(genes)[0], problem.lower, problem.upper, key, n_pop=n_pop,
+                       n_gen=n_gen, stall=stall)  # fmt: skip
+    return jnp.concatenate([res.x[None], res.history_x[-1]])
+
+
+def verify(pool, det: Detection, pose_i, obstacle: ob.Obstacle, statics, p: ReplanParams):
+    """Stage 5: exact check of a pool of genes ``(m, 4)`` -> the segments ``(_Seg, _Seg)`` of its
+    best exactly feasible member (of the smallest finite objective when none is feasible)."""
+    e1, e2 = _decode(pool, det.start, pose_i, det.goal, det.curvature, obstacle, statics, p, True)
+    ok = e1.feasible & e2.feasible
+    tot = e1.raw + e2.raw
+    j = jnp.where(jnp.any(ok), jnp.argmin(jnp.where(ok, e1.J + e2.J, jnp.inf)),
+                  jnp.argmin(jnp.where(jnp.isfinite(tot), tot, jnp.inf)))  # fmt: skip
+    return jax.tree.map(lambda a: a[j], (e1, e2))
+
+
+class TurnResult(NamedTuple):
+    """One candidate turn: ``best`` its EDA best exactly checked, ``pool`` the best exactly
+    feasible member of its final population (both ``(_Seg, _Seg)``), ``interrupt`` ``p_I (2,)``."""
+
+    best: tuple
+    pool: tuple
+    interrupt: jax.Array
+
+
+def evaluate_turn(alpha, key, det: Detection, obstacle, statics, p: ReplanParams, sizes) -> TurnResult:
+    """Stages 4-5 for one candidate turn: optimise its segments, check the best and the pool exactly.
+
+    The best and the pool are checked in one vmapped call (the best repeated to the pool's size),
+    so the exact decoder is compiled once; each lane's result is that of checking it alone.
+    """
+    pose_i = interrupt_pose(det, obstacle, jnp.asarray(p.speed, det.start.dtype), alpha)
+    pool = optimise(avoidance_problem(det, pose_i, obstacle, statics, p), key, *sizes)
+    both = jnp.stack([jnp.broadcast_to(pool[:1], pool.shape), pool])
+    checked = jax.vmap(lambda g: verify(g, det, pose_i, obstacle, statics, p))(both)
+    lane = lambda k: jax.tree.map(lambda a: a[k], checked)  # noqa: E731
+    return TurnResult(lane(0), lane(1), pose_i[:2])
+
+
+def _unevaluated(result: TurnResult) -> TurnResult:
+    """What a candidate turn that is not evaluated reports: infeasible, infinite objective, NaN eps."""
+    z = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), result)
+    inf = jnp.full(z.best[0].J.shape, jnp.inf, z.interrupt.dtype)
+    fix = lambda seg: seg._replace(J=inf, raw=inf, eps=jnp.full(seg.eps.shape, jnp.nan, inf.dtype))  # noqa: E731
+    return TurnResult(tuple(map(fix, z.best)), tuple(map(fix, z.pool)), z.interrupt)
+
+
+def _turn_scores(segs, alphas):
+    """``TURN_WEIGHT |alpha| + J`` of the feasible turns, ``inf`` elsewhere."""
+    ok = segs[0].feasible & segs[1].feasible
+    return jnp.where(ok, TURN_WEIGHT * jnp.abs(alphas) + segs[0].raw + segs[1].raw, jnp.inf)
+
+
+def settle(turns: TurnResult, alphas, first, together):
+    """Each evaluated turn's segments: its best, or its pool's best where the best fails the exact
+    check and the turn (or, in a group checked together, any turn) could still win the score.
+
+    Groups: the first minimal turn alone, then the other with the first's score as the bound (or
+    both together, ``together``), then the margin turns together.  A turn whose ``TURN_WEIGHT |alpha|``
+    alone exceeds a verified score cannot win (its objective is ``>= 0``) and is not re-checked.
+    """
+    a = jnp.abs(alphas)
+    score_b = _turn_scores(turns.best, alphas)
+    fails = ~jnp.isfinite(score_b)
+
+    def group_recheck(sel):  # a group checked together: one decision for all its turns
+        verified = jnp.min(jnp.where(sel, score_b, jnp.inf))
+        return jnp.any(sel & fails & (TURN_WEIGHT * a < verified))
+
+    idx = jnp.arange(alphas.shape[0])
+    pair, margins = idx < 2, idx >= 2
+    pick = lambda r: jax.tree.map(lambda x, y: jnp.where(r.reshape(r.shape + (1,) * (x.ndim - 1)), y, x),  # noqa: E731
+                                  turns.best, turns.pool)
+    first_alone = pick(fails & (idx == first))
+    score_1 = jnp.min(jnp.where(idx == first, _turn_scores(first_alone, alphas), jnp.inf))
+    alone = jnp.where(idx == first, fails, fails & (TURN_WEIGHT * a < score_1))
+    recheck = jnp.where(pair, jnp.where(together, group_recheck(pair), alone), group_recheck(margins))
+    return pick(recheck)
+
+
+def _wanted(k, turns: TurnResult, alphas, first, together, avoid, turn_order: str):
+    """Is the ``k``-th turn of the schedule (first minimal, other minimal, margins) evaluated?"""
+    segs = settle(turns, alphas, first, together)
+    pair_score = jnp.min(_turn_scores(segs, alphas)[:2])
+    score_1 = jnp.min(jnp.where(jnp.arange(alphas.shape[0]) == first, _turn_scores(segs, alphas), jnp.inf))
+    if turn_order == "smallest":  # the other one could still win the score
+        go_other = together | (TURN_WEIGHT * jnp.abs(alphas[1 - first]) <= score_1)
+    else:  # the preferred turn wins whenever it is feasible
+        go_other = ~jnp.isfinite(score_1)
+    return avoid & jnp.where(k == 0, True, jnp.where(k == 1, go_other, ~jnp.isfinite(pair_score)))
+
+
+def search_turns(det: Detection, obstacle, statics, p: ReplanParams, alphas, key, avoid, turn_order: str, sizes):
+    """Stages 4-5 over the candidate turns, in the schedule of the turn order: one turn per step of
+    one ``lax.while_loop``, so the EDA and the exact check are compiled once (docs/replan.md).
+
+    Returns the settled segments ``(_Seg, _Seg)`` with a leading axis of the turns and the
+    interrupt points ``(n, 2)``; unevaluated turns are infeasible with infinite objective.
+    """
+    keys = jax.random.split(key, alphas.shape[0])
+    first, together = first_turn(det, obstacle, alphas, turn_order)
+    order = jnp.concatenate([jnp.stack([first, 1 - first]), jnp.arange(2, alphas.shape[0])])
+    one = lambda a, k: evaluate_turn(a, k, det, obstacle, statics, p, sizes)  # noqa: E731
+    blank = _unevaluated(jax.eval_shape(one, alphas[0], keys[0]))
+    turns = jax.tree.map(lambda a: jnp.broadcast_to(a, alphas.shape + a.shape), blank)
+
+    def cond(state):
+        k, turns = state
+        return (k < alphas.shape[0]) & _wanted(k, turns, alphas, first, together, avoid, turn_order)
+
+    def body(state):
+        k, turns = state
+        i = order[k]
+        new = one(alphas[i], keys[i])
+        return k + 1, jax.tree.map(lambda all_, x: all_.at[i].set(x), turns, new)
+
+    _, turns = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), turns))
+    return settle(turns, alphas, first, together), turns.interrupt
+
+
+def choose(segs, alphas):
+    """Stage 6: the feasible turn of smallest ``TURN_WEIGHT |alpha| + J``; when none is feasible the
+    one of smallest ``|alpha| + J`` (the best infeasible one)."""
+    s1, s2 = segs
+    feas = s1.feasible & s2.feasible
+    fallback = jnp.where(jnp.isfinite(s1.raw + s2.raw), jnp.abs(alphas) + s1.raw + s2.raw, jnp.inf)
+    return jnp.where(jnp.any(feas), jnp.argmin(_turn_scores(segs, alphas)), jnp.argmin(fallback))
 
 
 @partial(jax.jit, static_argnames=("n_pop", "n_gen", "stall", "turn_order"))
@@ -742,6 +791,10 @@ def replan_at(
 ) -> ReplanResult:
     """Re-plan at a known detection (unchecked, traceable, vmappable; see module docstring).
 
+    Stages: :func:`detection`, :func:`conflict_test`, :func:`candidate_turns`,
+    :func:`search_turns` (:func:`optimise` and :func:`verify` per turn), :func:`choose`, then the
+    exact check of the flown path (:func:`_flown_result`).
+
     Args:
       nominal: the nominal path (one curve, no batch axes).
       t_detect: curve parameter of the detection point; detect_time: its flight time.
@@ -758,148 +811,30 @@ def replan_at(
       :class:`ReplanResult`; times in it are absolute (the nominal leaves at time 0).
     """
     _check_turn_order(turn_order)
-    dtype = nominal.dtype
     p = ReplanParams() if params is None else params
-    speed = jnp.asarray(p.speed, dtype)
-    rs = jnp.asarray(p.safety_radius, dtype)
-    t_detect = jnp.asarray(t_detect, dtype)
-    before = subdivide(nominal, t_detect, "left")
-    rest = subdivide(nominal, t_detect, "right")
-    p_d = rest.p0
-    head_d = ph.tangent_angle(nominal, t_detect)
-    kap_d = ph.curvature(nominal, t_detect)
-    pts = ph.control_points(nominal)
-    goal_xy = pts[-1]
-    goal = jnp.concatenate([goal_xy, ph.tangent_angle(nominal, 1.0)[None]])
-    start_d = jnp.concatenate([p_d, head_d[None]])
-    R = obstacle.radius + rs
-    v_u = speed * _unit(head_d)
-    t_star, d_min = ob.cpa(p_d, v_u, obstacle.center, obstacle.velocity)
-    cpa_conflict = (t_star > 0) & (d_min < R)
-    nominal_clear = ob._closest_approach(rest, obstacle, speed, 0.0, small=True).clearance
-    path_conflict = nominal_clear < rs
-    needed = cpa_conflict | path_conflict
-    overlap = jnp.linalg.norm(obstacle.center - p_d) <= obstacle.radius
-    a_ccw, a_cw, cone_ok = ob.avoidance_turns(p_d, head_d, speed, obstacle.center, obstacle.velocity, R)
-    # when only the path test fires the straight heading is outside the cone: use a margin turn
-    base = jnp.stack([a_ccw, a_cw])
-    alphas = jnp.concatenate([base + m * jnp.array([1.0, -1.0], dtype) for m in TURN_MARGINS])
-    alphas = jnp.clip(alphas, -0.9 * jnp.pi, 0.9 * jnp.pi)
-    keys = jax.random.split(key, alphas.shape[0])
+    det = detection(nominal, t_detect)
+    conflict = conflict_test(det, obstacle, p)
+    alphas, turn_angle = candidate_turns(det, obstacle, p)
+    avoid = conflict.needed & ~conflict.overlap
+    segs, interrupts = search_turns(det, obstacle, statics, p, alphas, key, avoid, turn_order, (n_pop, n_gen, stall))
+    i = choose(segs, alphas)
+    chosen = jax.tree.map(lambda a: a[i], segs)
+    return _flown_result(det, conflict, chosen, detect_time, obstacle, statics, p, turn_angle,
+                         jnp.where(avoid, alphas[i], 0.0), jnp.where(avoid, interrupts[i], jnp.nan))  # fmt: skip
 
-    def candidate(alpha, k):
-        head_a = head_d + alpha
-        w_a = speed * _unit(head_a) - obstacle.velocity
-        r = obstacle.center - p_d
-        t_c = jnp.sum(r * w_a) / jnp.maximum(jnp.sum(w_a * w_a), 1e-12)
-        t_c = jnp.clip(t_c, 0.5 * jnp.linalg.norm(r) / speed, 4.0 * jnp.linalg.norm(r) / speed)
-        p_i = p_d + speed * t_c * _unit(head_a)
-        pose_i = jnp.concatenate([p_i, head_a[None]])
-        lo1, hi1 = obj.eps_bounds(start_d, pose_i)
-        lo2, hi2 = obj.eps_bounds(pose_i, goal)
-        lower, upper = jnp.concatenate([lo1, lo2]), jnp.concatenate([hi1, hi2])
 
-        def fitness(genes):
-            return _decode_fast(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p, lower, upper)[0]
-
-        res = eda.minimize(fitness, lower, upper, k, n_pop=n_pop, n_gen=n_gen, stall=stall)
-        return jnp.concatenate([res.x[None], res.history_x[-1]]), pose_i, p_i
-
-    def exact(pool, pose_i):
-        # exact check of a pool of genes: the best exactly feasible one is kept
-        e1, e2 = _decode(pool, start_d, pose_i, goal, kap_d, obstacle, statics, p, True)
-        ok = e1.feasible & e2.feasible
-        tot = e1.raw + e2.raw
-        j = jnp.where(jnp.any(ok), jnp.argmin(jnp.where(ok, e1.J + e2.J, jnp.inf)),
-                      jnp.argmin(jnp.where(jnp.isfinite(tot), tot, jnp.inf)))
-        pick1 = lambda tree: jax.tree.map(lambda a: a[j], tree)  # noqa: E731
-        return pick1(e1), pick1(e2)
-
-    def run(idx, bound):
-        # the candidate turns alphas[idx] (idx a static tuple or a traced index array); ``bound``
-        # the best verified score of an earlier stage
-        if isinstance(idx, tuple):  # a static run of turns: a slice
-            a_sel, k_sel = alphas[idx[0]:idx[-1] + 1], keys[idx[0]:idx[-1] + 1]
-        else:
-            a_sel, k_sel = alphas[idx], keys[idx]
-        pools, poses, p_is = jax.vmap(candidate)(a_sel, k_sel)
-        # exact check of each EDA's best; the final populations only when a best fails it and
-        # that turn could still win the score below (its objective is >= 0, so a turn whose
-        # 1e3 |alpha| alone exceeds a verified turn's score cannot)
-        b1, b2 = jax.vmap(exact)(pools[:, :1], poses)
-        ok = b1.feasible & b2.feasible
-        a = jnp.abs(a_sel)
-        verified = jnp.minimum(bound, jnp.min(jnp.where(ok, 1e3 * a + b1.raw + b2.raw, jnp.inf)))
-        recheck = jnp.any(~ok & (1e3 * a < verified))
-        e1, e2 = jax.lax.cond(recheck, lambda: jax.vmap(exact)(pools, poses), lambda: (b1, b2))
-        return e1, e2, p_is
-
-    def blank(idx):
-        # what an unevaluated candidate reports: infeasible, infinite objective, NaN eps
-        z = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(lambda: run(idx, jnp.inf)))
-        inf = jnp.full(z[0].J.shape, jnp.inf, dtype)
-        fix = lambda seg: seg._replace(J=inf, raw=inf, eps=jnp.full(seg.eps.shape, jnp.nan, dtype))  # noqa: E731
-        return fix(z[0]), fix(z[1]), z[2]
-
-    def stage(go, idx, bound):
-        return jax.lax.cond(go, lambda: run(idx, bound), lambda: blank(idx))
-
-    def best_score(st, a_sel):
-        ok = st[0].feasible & st[1].feasible
-        return jnp.min(jnp.where(ok, 1e3 * jnp.abs(a_sel) + st[0].raw + st[1].raw, jnp.inf))
-
-    def put(slot, one, two):  # a one-turn result into slot 0 or 1 of a two-turn result
-        return jax.tree.map(lambda x, y: jnp.where(jnp.arange(2).reshape((2,) + (1,) * (y.ndim - 1)) == slot,
-                                                   x, y), one, two)
-
-    # The schedule of the candidate turns (see the module docstring, "Turn order"): the first
-    # minimal turn alone, the other one only when it is still needed, the four margin turns only
-    # when neither minimal turn is feasible, nothing when no avoidance is needed.  Under vmap every
-    # stage runs.
-    r_los = obstacle.center - p_d
-    drift = r_los[0] * obstacle.velocity[1] - r_los[1] * obstacle.velocity[0]  # > 0: obstacle moves CCW
-    front = jnp.sign(alphas[:2]) * jnp.sign(drift) > 0  # the turn would pass in front of the obstacle
-    smaller = jnp.where(jnp.abs(alphas[0]) <= jnp.abs(alphas[1]), 0, 1)
-    if turn_order == "smallest":
-        first_i = smaller
-    else:  # "behind": the minimal turn passing behind the obstacle first
-        first_i = jnp.where(front[0] & ~front[1], 1, jnp.where(front[1] & ~front[0], 0, smaller))
-    other_i = 1 - first_i
-    n_all = alphas.shape[0]
-
-    def staged():
-        # the first minimal turn alone; the other one when it is still needed
-        pair = put(first_i, run(first_i[None], jnp.inf), blank((0, 1)))
-        score_1 = best_score(pair, alphas[:2])
-        if turn_order == "smallest":  # the other one could still win the score
-            go_2 = 1e3 * jnp.abs(alphas[other_i]) <= score_1
-        else:  # the preferred turn wins whenever it is feasible
-            go_2 = ~jnp.isfinite(score_1)
-        return put(other_i, stage(go_2, other_i[None], score_1), pair)
-
-    def schedule():
-        if turn_order == "smallest":
-            # the smaller minimal turn wins whenever it is feasible; when it would pass in front
-            # of the obstacle it mostly fails, so both minimal turns are then evaluated as a pair
-            pair = jax.lax.cond(front[first_i], lambda: run((0, 1), jnp.inf), staged)
-        else:
-            pair = staged()
-        first_ok = jnp.isfinite(best_score(pair, alphas[:2]))
-        margins = stage(~first_ok, tuple(range(2, n_all)), jnp.inf)
-        return jax.tree.map(lambda a, b: jnp.concatenate([a, b]), pair, margins)
-
-    s1, s2, p_i = jax.lax.cond(needed & ~overlap, schedule, lambda: blank(tuple(range(n_all))))
-    feas = s1.feasible & s2.feasible
-    score = jnp.where(feas, 1e3 * jnp.abs(alphas) + s1.raw + s2.raw, jnp.inf)
-    fallback = jnp.where(jnp.isfinite(s1.raw + s2.raw), jnp.abs(alphas) + s1.raw + s2.raw, jnp.inf)
-    i = jnp.where(jnp.any(feas), jnp.argmin(score), jnp.argmin(fallback))
-    pick = lambda tree: jax.tree.map(lambda a: a[i], tree)  # noqa: E731
-    c1, c2 = pick(s1), pick(s2)
-    avoid = needed & ~overlap
+def _flown_result(det: Detection, conflict: Conflict, chosen, detect_time, obstacle, statics, p: ReplanParams,
+                  turn_angle, flown_turn, interrupt) -> ReplanResult:
+    """The flown path (nominal to detection, the chosen segments or the rest of the nominal) and its
+    exact check: clearance from the moving and the static obstacles, maximum curvature, joins."""
+    dtype = det.start.dtype
+    speed, rs = jnp.asarray(p.speed, dtype), jnp.asarray(p.safety_radius, dtype)
+    c1, c2 = chosen
+    avoid = conflict.needed & ~conflict.overlap
     seg1 = jax.tree.map(lambda a: jnp.where(avoid, a, jnp.zeros_like(a)), c1.curve)
     seg1 = seg1._replace(valid=c1.curve.valid & avoid)
-    seg2 = jax.tree.map(lambda a, b: jnp.where(avoid, a, b), c2.curve, rest)
-    segments = jax.tree.map(lambda *xs: jnp.stack(xs), before, seg1, seg2)
+    seg2 = jax.tree.map(lambda a, b: jnp.where(avoid, a, b), c2.curve, det.rest)
+    segments = jax.tree.map(lambda *xs: jnp.stack(xs), det.before, seg1, seg2)
     durations = jnp.stack(
         [
             detect_time * jnp.ones((), dtype),
@@ -907,10 +842,9 @@ def replan_at(
             ph.arc_length(seg2) / speed,
         ]
     )
-    # exact verification of the flown path after detection
     t_off = jnp.stack([jnp.zeros((), dtype), durations[1]])
     flown = jax.tree.map(lambda a: a[1:], segments)
-    cl_move = ob._closest_approach(flown, obstacle, speed, t_off, small=True).clearance
+    cl_move = ob.closest_approach(flown, obstacle, speed, t_off).clearance
     cl_move = jnp.where(jnp.array([True, False]) & ~avoid, jnp.inf, cl_move)
     cl = jnp.min(cl_move)
     if statics is not None:
@@ -918,34 +852,30 @@ def replan_at(
         cl_s = ob.clearance(segs_all, statics[0], statics[1])
         cl_s = jnp.where(segments.valid[:, None], cl_s, jnp.inf)
         cl = jnp.minimum(cl, jnp.min(cl_s))
-    kmax_seg = jnp.where(segments.valid, ph._metrics_small(segments).max_curvature, 0.0)
-    feasible = jnp.where(avoid, c1.feasible & c2.feasible, cl >= rs)
-    status = jnp.where(
-        overlap,
-        OVERLAP,
-        jnp.where(~needed, CLEAR, jnp.where(c1.feasible & c2.feasible, AVOIDED, NO_AVOIDANCE)),
-    )
+    kmax_seg = jnp.where(segments.valid, ph.metrics(segments, small=True).max_curvature, 0.0)
+    both = c1.feasible & c2.feasible
+    status = jnp.where(conflict.overlap, OVERLAP,
+                       jnp.where(~conflict.needed, CLEAR, jnp.where(both, AVOIDED, NO_AVOIDANCE)))  # fmt: skip
     gaps = jnp.where(
         avoid,
         jnp.stack([c1.gap, jnp.abs(ph.curvature(c1.curve, 1.0) - ph.curvature(c2.curve, 0.0))]),
         jnp.zeros(2, dtype),
     )
-    cont = jnp.where(avoid, jnp.stack([c1.continuous, c2.continuous]), jnp.array([True, True]))
     return ReplanResult(
         status=status.astype(jnp.int32),
         segments=segments,
         durations=durations,
         detect_time=jnp.asarray(detect_time, dtype),
-        detect_point=p_d,
-        detect_heading=head_d,
-        turn_angle=jnp.where(jnp.abs(a_ccw) <= jnp.abs(a_cw), a_ccw, a_cw),
-        flown_turn=jnp.where(avoid, alphas[i], 0.0),
-        interrupt_point=jnp.where(avoid, p_i[i], jnp.nan),
-        needed=needed,
-        cpa_conflict=cpa_conflict,
-        path_conflict=path_conflict,
-        feasible=feasible,
-        curvature_continuous=cont,
+        detect_point=det.start[:2],
+        detect_heading=det.start[2],
+        turn_angle=turn_angle,
+        flown_turn=flown_turn,
+        interrupt_point=interrupt,
+        needed=conflict.needed,
+        cpa_conflict=conflict.cpa,
+        path_conflict=conflict.path,
+        feasible=jnp.where(avoid, both, cl >= rs),
+        curvature_continuous=jnp.where(avoid, jnp.stack([c1.continuous, c2.continuous]), jnp.array([True, True])),
         join_curvature_gap=gaps,
         min_clearance=cl,
         max_curvature=jnp.max(kmax_seg),

@@ -8,6 +8,7 @@ import pytest
 from phjax import obstacles as ob
 from phjax import ph
 from phjax import replan as rp
+from replan_reference import REFERENCE_MEASURES, _fast_clearance, _fast_metrics
 
 START = jnp.array([0.0, 0.0, 0.0])
 GOAL = jnp.array([600.0, 0.0, 0.0])
@@ -180,14 +181,14 @@ def test_fast_measures_close_to_exact():
     start, goal = jnp.array([0.0, 0.0, 0.3]), jnp.array([250.0, 120.0, -0.5])
     eps = jnp.array([[40.0, 60.0], [90.0, 30.0], [120.0, 120.0]])
     c = ph._from_poses(start, goal, eps[:, 0], eps[:, 1])
-    length, kap, energy = rp._fast_metrics(c)
+    length, kap, energy = _fast_metrics(c)
     m = ph.metrics(c)
     fine = np.asarray(m.max_curvature) < 0.1  # ranking-relevant curves (no near-cusp ones)
     np.testing.assert_allclose(np.asarray(length), np.asarray(m.length), rtol=1e-12)
     np.testing.assert_allclose(np.asarray(kap)[fine], np.asarray(m.max_curvature)[fine], rtol=1e-6)
     np.testing.assert_allclose(np.asarray(energy)[fine], np.asarray(m.energy)[fine], rtol=1e-3)
     o = ob.Obstacle(jnp.array([120.0, 40.0]), jnp.asarray(10.0), jnp.array([-5.0, 8.0]))
-    cl = rp._fast_clearance(c, o, 50.0, 0.0, None)
+    cl = _fast_clearance(c, o, 50.0, 0.0, None)
     ref = ob.closest_approach(c, o, 50.0, 0.0).clearance
     np.testing.assert_allclose(np.asarray(cl)[fine], np.asarray(ref)[fine], atol=1e-6)
 
@@ -232,9 +233,9 @@ def test_fast_decoder_equals_reference_decoder():
         lo2, hi2 = obj.eps_bounds(pose_i, goal)
         lo, hi = jnp.concatenate([lo1, lo2]), jnp.concatenate([hi1, hi2])
         genes = lo + (hi - lo) * jax.random.uniform(jax.random.key(trial), (200, 4), jnp.float64)
-        s1, s2 = rp._decode(genes, start_d, pose_i, goal, kap_d, obs, statics, p, False)
+        s1, s2 = rp._decode(genes, start_d, pose_i, goal, kap_d, obs, statics, p, False, REFERENCE_MEASURES)
         ref = np.asarray(jnp.where(s1.feasible & s2.feasible, s1.J + s2.J, jnp.inf))
-        got, raw = rp._decode_fast(genes, start_d, pose_i, goal, kap_d, obs, statics, p, lo, hi)
+        got, raw, _ = rp._decode_fast(genes, start_d, pose_i, goal, kap_d, obs, statics, p, lo, hi)
         got = np.asarray(got)
         assert np.array_equal(np.isfinite(got), np.isfinite(ref))
         ok = np.isfinite(ref)
