@@ -27,9 +27,9 @@ sensor sees the obstacle centre within the detect distance ``S_t``
    (no loops over samples) on separate real/imaginary power-basis arrays (:func:`_fast_segment`):
    exact length, |kappa| on uniform samples (two largest local maxima) and the two near-cusp
    candidates refined by three Newton steps, energy by 2 x 8 Gauss-Legendre nodes, clearance by
-   uniform samples of the distance quintic + two Newton steps.  (:func:`_fast_metrics` and
-   :func:`_fast_clearance` are the same measures on :class:`phjax.ph.PHQuintic` curves, kept as
-   the tests' reference decoder, ``_decode(..., exact=False)``.)  Each
+   uniform samples of the distance quintic + two Newton steps (:func:`phjax.obstacles.min_distance`).
+   (``tests/replan_reference.py`` has the same measures on :class:`phjax.ph.PHQuintic` curves,
+   the tests' reference decoder.)  Each
    candidate turn's best is then re-decoded with the **exact** measures
    (:func:`phjax.ph.metrics`, :func:`phjax.obstacles.closest_approach`); only when one of them
    fails are the final populations re-decoded too and the best exactly feasible individual kept,
@@ -52,7 +52,7 @@ sensor sees the obstacle centre within the detect distance ``S_t``
 
 Candidate turns: the two minimal turns (counter-clockwise and clockwise) and, when neither is
 feasible, those two plus 15 and 30 degree margins (:data:`TURN_MARGINS`); the feasible one of
-smallest score ``1e3 |alpha| + J`` is flown.  If none is feasible the result says so
+smallest score ``TURN_WEIGHT |alpha| + J`` is flown (:data:`TURN_WEIGHT` = 1e3).  If none is feasible the result says so
 (``status = NO_AVOIDANCE``) and the flown path is the best infeasible one.
 
 **Turn order** (:data:`TURN_ORDER`).  Each minimal turn leaves the collision cone by one of its
@@ -207,7 +207,7 @@ def _unit(a):
 FIT_SAMPLES = 32
 #: Gauss-Legendre nodes per piece of the bending-energy quadrature inside the fitness.
 FIT_ENERGY_NODES = 8
-#: Largest sampled local maxima of |kappa| and (unrolled) Newton steps refining them in the fitness.
+#: Largest sampled local maxima of |kappa| and Newton steps (a rolled loop: compiled once) refining them in the fitness.
 FIT_PEAKS = 2
 FIT_NEWTON = 3
 #: Grid points bracketing the roots of the curvature-continuity equation; refinement steps.
@@ -330,7 +330,7 @@ def _continuity_root(start, goal, e0_gene, e1, kappa_join, lo, hi, steps, stop=N
 
     side0 = jnp.zeros(a.shape, jnp.int32)
     if stop is None:
-        # each step is one elementwise chain: unrolled, XLA fuses the steps into a few kernels
+        # a rolled loop: its body (one elementwise chain) is compiled once, not once per step
         a, b, fa, fb, _ = jax.lax.fori_loop(0, steps, body, (a, b, fa, fb, side0))
         return jnp.where(jnp.abs(fa) <= jnp.abs(fb), a, b), found
 
@@ -411,9 +411,9 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     The same continuity root, branch choice and penalty; the measures from the power-basis
     coefficients of ``u, v``: exact length, max |kappa| by :func:`phjax.ph.max_abs_curvature_poly`
     (:data:`FIT_SAMPLES` samples, the :data:`FIT_PEAKS` largest local maxima and the two near-cusp
-    candidates, :data:`FIT_NEWTON` unrolled Newton steps), energy by :func:`phjax.ph.bending_energy_poly`
+    candidates, :data:`FIT_NEWTON` Newton steps), energy by :func:`phjax.ph.bending_energy_poly`
     (1 x :data:`FIT_ENERGY_NODES` Gauss nodes per piece in the Cauchy variable), clearance from the
-    power basis of ``q(t) = r(t) - c - v (tau0 + s(t)/V)`` (:func:`_min_dist2`).  No ``(..., 2)``
+    power basis of ``q(t) = r(t) - c - v (tau0 + s(t)/V)`` (:func:`_fit_distance`).  No ``(..., 2)``
     pairs, stacks or gathers: one fitness call executes ~115 XLA kernels instead of ~280 with the
     :class:`phjax.ph.PHQuintic`-based reference decoder ``_decode(..., exact=False)``, which it
     equals (J to 1e-12, same feasibility; tested); on a 2-core CPU the wall time is the same.
@@ -476,7 +476,7 @@ def _decode_fast(genes, start_d, pose_i, goal, kap_d, obstacle, statics, p: Repl
     :func:`_fast_segment` in a ``lax.scan`` of length 2 (segment 2's join curvature and start time
     come from segment 1), so the decoder is compiled once (straight-line code was measured: the
     same warm time within this machine's noise, single re-plan compile 55-58 s instead of 43 s)
-    -> ``(J, raw)``, ``J = inf`` if infeasible."""
+    -> ``(J, raw, violation)``, ``J = inf`` if infeasible (``violation`` of :class:`_FastSeg`, summed)."""
     speed = jnp.asarray(p.speed, genes.dtype)
     zero = jnp.zeros(genes.shape[:-1], genes.dtype)
 
@@ -852,7 +852,7 @@ def _flown_result(det: Detection, conflict: Conflict, chosen, detect_time, obsta
         cl_s = ob.clearance(segs_all, statics[0], statics[1])
         cl_s = jnp.where(segments.valid[:, None], cl_s, jnp.inf)
         cl = jnp.minimum(cl, jnp.min(cl_s))
-    kmax_seg = jnp.where(segments.valid, ph.metrics(segments, small=True).max_curvature, 0.0)
+    kmax_seg = jnp.where(segments.valid, ph.metrics(segments, small=True, unroll=False).max_curvature, 0.0)
     both = c1.feasible & c2.feasible
     status = jnp.where(conflict.overlap, OVERLAP,
                        jnp.where(~conflict.needed, CLEAR, jnp.where(both, AVOIDED, NO_AVOIDANCE)))  # fmt: skip
