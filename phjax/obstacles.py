@@ -158,13 +158,17 @@ def offset_polynomial(curves: ph.PHQuintic, center, velocity, speed=1.0, time0=0
     r"""Ascending power coefficients ``(qx, qy)`` (two 6-tuples) of the UAV-to-centre offset
     ``q(t) = r(t) - c_0 - v_o (tau_0 + s(t)/V)`` (module docstring), batch ``curves``' broadcast with
     the other arguments'.  ``v_o = 0`` gives ``r(t) - c_0``.  NaN for an invalid curve."""
-    q = _offset_control_points(curves, center, velocity, speed, time0)
+    return _power_parts(_offset_control_points(curves, center, velocity, speed, time0))
+
+
+def _power_parts(q):
+    """Bezier control points ``(..., 6, 2)`` -> ascending power coefficients ``(qx, qy)``."""
     a = jnp.einsum("km,...kd->...md", jnp.asarray(_M5, q.dtype), q)
     return tuple(a[..., m, 0] for m in range(6)), tuple(a[..., m, 1] for m in range(6))
 
 
 def min_distance(qx, qy, samples: int = DEFAULT_CLEARANCE_SAMPLES, minima: int = 3, iterations: int = 12,
-                 bracketed: bool = True):
+                 bracketed: bool = True, points=None):
     r"""Minimum over ``t in [0, 1]`` of ``|q(t)|`` for a planar polynomial ``q = (qx, qy)``.
 
     The one minimum-distance primitive: with ``q`` from :func:`offset_polynomial` it is the
@@ -182,15 +186,21 @@ def min_distance(qx, qy, samples: int = DEFAULT_CLEARANCE_SAMPLES, minima: int =
     Args:
       qx, qy: ascending power coefficients (tuples of arrays of one broadcast batch shape ``B``).
       samples, minima, iterations, bracketed: static.
+      points: optional Bezier control points ``B + (6, 2)`` of the same ``q``
+        (:func:`_offset_control_points`); with ``bracketed`` the samples and the final candidates
+        are then evaluated in the Bernstein form, stabler than the power basis in float32.
 
     Returns:
       ``(distance, t)``, each of shape ``B``; NaN coefficients give ``distance = inf``.
     """
     dtype = jnp.result_type(*qx, *qy)
     tk = jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype)
-    ex = lambda p: tuple(jnp.asarray(c, dtype)[..., None] for c in p)  # noqa: E731
-    xs, ys = ph.horner(ex(qx), tk), ph.horner(ex(qy), tk)
-    dk = xs * xs + ys * ys
+    if bracketed and points is not None:
+        dk = jnp.sum(_bezier(points, jnp.broadcast_to(tk, points.shape[:-2] + tk.shape)) ** 2, axis=-1)
+    else:
+        ex = lambda p: tuple(jnp.asarray(c, dtype)[..., None] for c in p)  # noqa: E731
+        xs, ys = ph.horner(ex(qx), tk), ph.horner(ex(qy), tk)
+        dk = xs * xs + ys * ys
     dk = jnp.where(jnp.isnan(dk), jnp.inf, dk)
     dqx, dqy = ph.polynomial_derivative(qx), ph.polynomial_derivative(qy)
     d2qx, d2qy = ph.polynomial_derivative(dqx), ph.polynomial_derivative(dqy)
@@ -234,13 +244,16 @@ def min_distance(qx, qy, samples: int = DEFAULT_CLEARANCE_SAMPLES, minima: int =
         x, y = ph.horner(qx_m, t), ph.horner(qy_m, t)
         x1, y1 = ph.horner(dqx_m, t), ph.horner(dqy_m, t)
         x2, y2 = ph.horner(d2qx_m, t), ph.horner(d2qy_m, t)
-        return x * x1 + y * y1, x1 * x1 + y1 * y1 + x * x2 + y * y2
+        return x * x1 + y * y1, (x1 * x1 + x * x2) + (y1 * y1 + y * y2)
 
     t = ph.bracketed_newton(fn_m, t, lo, hi, iterations)
     ends = jnp.broadcast_to(jnp.asarray([0.0, 1.0], dtype), t.shape[:-1] + (2,))
     cand_t = jnp.concatenate([t, ends], axis=-1)
-    x, y = ph.horner(qx_m, cand_t), ph.horner(qy_m, cand_t)
-    cand_d = x * x + y * y
+    if points is not None:
+        cand_d = jnp.sum(_bezier(points, cand_t) ** 2, axis=-1)
+    else:
+        x, y = ph.horner(qx_m, cand_t), ph.horner(qy_m, cand_t)
+        cand_d = x * x + y * y
     cand_d = jnp.where(jnp.isnan(cand_d), jnp.inf, cand_d)
     j = jnp.argmin(cand_d, axis=-1)[..., None]
     dmin = jnp.take_along_axis(cand_d, j, -1)[..., 0]
@@ -299,7 +312,8 @@ def closest_approach(
     radius = jnp.broadcast_to(jnp.asarray(obs.radius, dtype), shape)
     speed = jnp.broadcast_to(jnp.asarray(speed, dtype), shape)
     time0 = jnp.broadcast_to(jnp.asarray(time0, dtype), shape)
-    dist, t = min_distance(*offset_polynomial(c, center, velocity, speed, time0), samples)
+    q = _offset_control_points(c, center, velocity, speed, time0)
+    dist, t = min_distance(*_power_parts(q), samples, points=q)
     time = time0 + _s_at(c, t) / speed
     bad = ~c.valid
     return Approach(
@@ -386,7 +400,7 @@ def first_within(
     inside = dk <= dist2[..., None]
     any_sample = jnp.any(inside, axis=-1)
     k = jnp.argmax(inside, axis=-1)
-    dmin, tmin = min_distance(*offset_polynomial(c, center, velocity, speed_b, time0_b))
+    dmin, tmin = min_distance(*_power_parts(q), points=q)
     found = any_sample | (dmin * dmin <= dist2)
     hi = jnp.where(any_sample, k.astype(dtype) / samples, tmin)
     lo_dip = jnp.floor(tmin * samples) / samples
