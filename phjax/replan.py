@@ -52,8 +52,9 @@ sensor sees the obstacle centre within the detect distance ``S_t``
 
 Candidate turns: the two minimal turns (counter-clockwise and clockwise) and, when neither is
 feasible, those two plus 15 and 30 degree margins (:data:`TURN_MARGINS`); the feasible one of
-smallest score ``TURN_WEIGHT |alpha| + J`` is flown (:data:`TURN_WEIGHT` = 1e3).  If none is feasible the result says so
-(``status = NO_AVOIDANCE``) and the flown path is the best infeasible one.
+smallest score ``TURN_WEIGHT |alpha| + J`` is flown (:data:`TURN_WEIGHT` = 1e3).  If none is
+feasible the result says so (``status = NO_AVOIDANCE``) and the flown path is the best
+infeasible one.
 
 **Turn order** (:data:`TURN_ORDER`).  Each minimal turn leaves the collision cone by one of its
 edges: one passes *behind* the moving obstacle (turning away from the side it moves to), the
@@ -214,6 +215,8 @@ FIT_NEWTON = 3
 ROOT_GRID = 12
 ROOT_STEPS_FIT = 4
 ROOT_STEPS_FINAL = 30
+#: Cap of ``|kappa(0) - kappa_join|/kappa_max`` in the curvature-continuity penalty.
+GAP_CAP = 1e3
 
 
 def _start_curvature_fn(start, goal, eps1, extra: int):
@@ -381,7 +384,7 @@ def _decode_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p:
     length, kap, energy = measure(curves)
     cl = clear(curves, obstacle, p.speed, time0[..., None], statics)
     raw = obj.path_cost(length, energy, p.objective)
-    pen = jnp.where(ok_root, 0.0, p.curvature_weight * jnp.minimum(gap / kmax, 1e3))
+    pen = jnp.where(ok_root, 0.0, p.curvature_weight * jnp.minimum(gap / kmax, GAP_CAP))
     feas = curves.valid & (kap <= kmax) & (cl >= rs) & jnp.isfinite(raw)
     score = jnp.where(feas, raw + pen, jnp.inf)
     b = jnp.argmin(jnp.where(feas, score, jnp.where(jnp.isfinite(raw), raw + 1e30, jnp.inf)), axis=-1)
@@ -460,7 +463,7 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     length, kap, energy = (jnp.where(bad, jnp.inf, x) for x in (length, kap, energy))
     cl = jnp.where(bad, -jnp.inf, cl)
     raw = obj.path_cost(length, energy, p.objective)
-    pen = jnp.where(ok_root, 0.0, p.curvature_weight * jnp.minimum(gap / kmax, 1e3))
+    pen = jnp.where(ok_root, 0.0, p.curvature_weight * jnp.minimum(gap / kmax, GAP_CAP))
     feas = ok & (kap <= kmax) & (cl >= rs) & jnp.isfinite(raw)
     score = jnp.where(feas, raw + pen, jnp.inf)
     bi = jnp.argmin(jnp.where(feas, score, jnp.where(jnp.isfinite(raw), raw + 1e30, jnp.inf)), axis=-1)
