@@ -6,11 +6,9 @@ loads them instead of compiling again (the CLI turns it on; docs/runtime.md says
 XLA sizes its CPU thread pool once, from the process's CPU affinity, when JAX first starts its
 CPU backend (the JAX maintainers' recommended way to limit it, jax-ml/jax#1539).  On a small
 machine the hand-offs between threads can cost more than they save for the small calls of a
-single plan or re-plan: measured on a 2-core VM, one warm ``phjax.plan`` 0.80-0.83 ms pinned to
-one core against 1.03-1.05 ms on both, the re-plan fitness call 324-349 us against 618-664 us
-median.  Large batches and compilation are faster on all cores (10^4 plans in one call: 2 900-
-4 200 plans/s pinned against 6 700-7 900), and so is running several processes side by side,
-each pinned to its own core, for a parameter sweep.
+single plan or re-plan (``docs/performance.md``).  Large batches and compilation are faster on
+all cores, and so is running several processes side by side, each pinned to its own core, for a
+parameter sweep.
 """
 
 from __future__ import annotations

@@ -111,7 +111,7 @@ def _one(cfg, kappa_max=None, heading=None):
     res = rp.replan(
         s["start"], s["goal"], s["obstacle"], speed=sc["speed"], detect_distance=sc["detect_distance"],
         safety_radius=sc["safety_radius"], kappa_max=s["kappa_max"], key=s["key"], nominal=s["nominal"],
-        n_pop=opt["n_pop"], n_gen=opt["n_gen"], turn_order=opt["turn_order"],
+        n_pop=opt["n_pop"], n_gen=opt["n_gen"], turn_order=opt["turn_order"], variant=opt["variant"],
     )  # fmt: skip
     return s, res
 
