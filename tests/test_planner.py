@@ -63,10 +63,12 @@ def test_batch_equals_loop_and_kappa_broadcast():
     goal = np.c_[rng.uniform(300, 600, (n, 2)), rng.uniform(-np.pi, np.pi, n)]
     kmax = np.array([0.01, 0.02, 0.05])
     keys = jax.random.split(jax.random.key(3), n)
-    rb = phjax.plan(start, goal, kmax, keys, **SMALL)
+    # the paper's EDA: batched and single plans agree to 1e-12 (the improved variant's batched
+    # linear algebra rounds differently, 3e-11 relative here: tests/test_eda.py)
+    rb = phjax.plan(start, goal, kmax, keys, variant="paper", **SMALL)
     assert rb.eps.shape == (n, 2) and rb.history_x.shape == (n, 5, 6, 2)
     for i in range(n):
-        ri = phjax.plan(start[i], goal[i], kmax[i], keys[i], **SMALL)
+        ri = phjax.plan(start[i], goal[i], kmax[i], keys[i], variant="paper", **SMALL)
         np.testing.assert_allclose(np.asarray(rb.history_f[i]), np.asarray(ri.history_f), rtol=1e-12)
         np.testing.assert_allclose(np.asarray(rb.eps[i]), np.asarray(ri.eps), rtol=1e-12)
         assert bool(rb.feasible[i]) == bool(ri.feasible)
