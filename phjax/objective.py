@@ -40,6 +40,7 @@ __all__ = [
     "curvature_violation",
     "boundary_vaccine",
     "end_curvature_projection",
+    "end_curvature_branches",
     "check_objective_params",
     "path_cost",
     "EPS_LOW",
@@ -191,19 +192,24 @@ def eps_bounds(start, goal, low: float = EPS_LOW, high: float = EPS_HIGH):
 
 
 def fitness_function(start, goal, params: ObjectiveParams, constraint=None, small: bool = False,
-                     graded: bool = False) -> Callable:
+                     graded: bool = False, aux: bool = False) -> Callable:  # fmt: skip
     """``eps (n_pop, 2) -> J (n_pop,)`` for one problem (what :func:`phjax.eda.minimize` takes).
 
     With ``graded`` it returns ``(J, v)``: ``v`` (:func:`curvature_violation`) ranks the
     infeasible candidates, so that ``variant="improved"`` can walk toward a feasible set too
-    small for its samples to hit (Deb's feasibility rules).
+    small for its samples to hit (Deb's feasibility rules).  With ``aux`` it returns
+    ``(J, v or None, (branch, metrics))``: the chosen branch and its
+    :class:`phjax.ph.CurveMetrics` as the fitness's auxiliary data (:class:`phjax.eda.Problem`),
+    which the optimiser returns for its best, so the planner does not evaluate it again.
     """
 
     def fitness(eps):
-        if not graded:
-            return candidate_fitness(start, goal, eps, params, constraint, small)[0]
         ev = branch_objective(start, goal, eps, params, constraint, small)
-        return best_branch(ev)[0], curvature_violation(ev, params)
+        J, _, branch, metrics, _ = best_branch(ev)
+        v = curvature_violation(ev, params) if graded else None
+        if aux:
+            return J, v, (branch, metrics)
+        return (J, v) if graded else J
 
     return fitness
 
@@ -215,11 +221,12 @@ def planning_problem(start, goal, params: ObjectiveParams, *, bounds=(EPS_LOW, E
     ``goal`` of shape ``(3,)``; traceable).
 
     The box is :func:`eps_bounds` (``bounds`` as fractions of ``d``), the fitness
-    :func:`fitness_function` (``graded``: ``(J, v)`` with the curvature excess ``v``), the vaccine
+    :func:`fitness_function` (``graded``: with the curvature excess ``v``; the chosen branch and
+    its measures as auxiliary data), the vaccine
     :func:`boundary_vaccine` and, with ``projection``, :func:`end_curvature_projection`.
     """
     lower, upper = eps_bounds(start, goal, *bounds)
-    fitness = fitness_function(start, goal, params, constraint, small, graded=graded)
+    fitness = fitness_function(start, goal, params, constraint, small, graded=graded, aux=True)
     vac = boundary_vaccine(start, goal, params, lower, upper) if vaccine else None
     proj = end_curvature_projection(start, goal, params, lower, upper) if projection else None
     return eda.Problem(lower, upper, fitness, vac, proj)
@@ -243,23 +250,32 @@ def curvature_violation(ev, params: ObjectiveParams):
     return jnp.where(jnp.any(ev.feasible, axis=-1), 0.0, v)
 
 
-def _end_curvatures(start, goal, eps):
-    """``(kappa(0), kappa(1))`` of the four branches for ``eps (..., 2)``, each ``(..., 4)``, from the
-    power-basis coefficients (``kappa = 2 n / sigma^2``, closed form), and the curves."""
+def end_curvature_branches(start, goal, eps):
+    """Signed ``(kappa(0), kappa(1))`` of the four branches for ``eps (..., 2)``, each ``(..., 4)``
+    (order :data:`phjax.ph.BRANCHES`), NaN where the curve is invalid.
+
+    Closed forms of the preimage at the ends (:func:`phjax.ph.hermite_branch_parts`,
+    :func:`phjax.ph.end_curvature_parts`): a few complex square roots per branch, no curve
+    sampling, so the vaccine and the projection's Newton steps (with their Jacobian) stay small
+    for the compiler as well as at run time.
+    """
+    eps = jnp.asarray(eps)
     st = jnp.asarray(start, eps.dtype)
     gl = jnp.asarray(goal, eps.dtype)
-    curves = ph.from_poses(st, gl, eps[..., 0], eps[..., 1])
-    return (*ph.end_curvatures(curves), curves)
+    w0x, w0y, w1x, w1y, w2x, w2y, ok = ph.hermite_branch_parts(st, gl, eps[..., 1])(eps[..., 0, None])
+    k0 = ph.end_curvature_parts(w0x, w0y, w1x, w1y, ok)
+    k1 = -ph.end_curvature_parts(w2x, w2y, w1x, w1y, ok)
+    return k0, k1
 
 
 def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_factor: float = 2.0):
     r"""The vaccine from system information (Sec. 2.3, 6)): raise ``eps`` at a violating end.
 
-    The curvature at each end of each of the four branches is a closed form of the curve's
-    coefficients (no search), so it is cheap system information.  When **every** branch has
-    :math:`|\kappa| > \kappa_{max}` at the start (end), the candidate is certainly infeasible and
-    the end curvature of a PH quintic falls as its tangent leg grows (roughly
-    :math:`|\kappa(0)| \propto 1/\varepsilon_0^2` for a fixed turn), so the vaccine scales
+    The curvature at each end of each of the four branches is a closed form of ``eps``
+    (:func:`end_curvature_branches`, no search), so it is cheap system information.  When
+    **every** branch has :math:`|\kappa| > \kappa_{max}` at the start (end), the candidate is
+    certainly infeasible and the end curvature of a PH quintic falls as its tangent leg grows
+    (roughly :math:`|\kappa(0)| \propto 1/\varepsilon_0^2` for a fixed turn), so the vaccine scales
     ``eps0`` (``eps1``) by :math:`\min(\sqrt{\min_b|\kappa_b|/\kappa_{max}},\ \text{max\_factor})`
     and clips to the box.  Other genes are left unchanged, so a vaccinated ``eps`` is never
     smaller than the original (tested).
@@ -269,9 +285,8 @@ def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_fac
     """
 
     def vaccine(eps):
-        k0, k1, curves = _end_curvatures(start, goal, eps)
-        k_end = jnp.stack([k0, k1], axis=-1)  # (n, 4, 2)
-        k_end = jnp.where(jnp.isfinite(k_end) & curves.valid[..., None], jnp.abs(k_end), 0.0)
+        k_end = jnp.stack(end_curvature_branches(start, goal, eps), axis=-1)  # (n, 4, 2)
+        k_end = jnp.where(jnp.isfinite(k_end), jnp.abs(k_end), 0.0)  # invalid curves: NaN
         k_min = jnp.min(k_end, axis=-2)  # (n, 2): the most lenient branch at each end
         kmax = jnp.asarray(params.kappa_max, eps.dtype)[..., None]
         factor = jnp.clip(jnp.sqrt(k_min / kmax), 1.0, max_factor)
@@ -283,16 +298,17 @@ def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_fac
 def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper, steps: int = 8):
     r"""System information for ``variant="improved"``: the closed-form end curvatures.
 
-    On the branch that is best at the current best ``x_b`` (:func:`branch_objective`), the
-    curvatures :math:`\kappa(0), \kappa(1)` are closed forms of ``eps`` (as in
-    :func:`boundary_vaccine`).  A constrained optimum of eq. (19) usually has one or both of
-    them at the bound, and there the EDA's surrogate (Newton) step and pattern move overshoot
-    into the infeasible set.  ``onto(x_b, x)`` moves such a step ``x`` back onto the bounds it
+    On the branch that is best at the current best ``x_b`` (the anchor,
+    :func:`branch_objective`), the curvatures :math:`\kappa(0), \kappa(1)` are closed forms of
+    ``eps`` (:func:`end_curvature_branches`).  A constrained optimum of eq. (19) usually has one
+    or both of them at the bound, and there the EDA's surrogate (Newton) step and pattern move
+    overshoot into the infeasible set.  ``project`` moves such a step back onto the bounds it
     violates (``steps`` Newton steps on :math:`|\kappa(0)| = \kappa_{max}` and/or
     :math:`|\kappa(1)| = \kappa_{max}`, the minimum-norm step for one bound, the 2 x 2 step for
-    both, clipped to the box); ``vertex(x_b)`` is the point where both bind.  Neither counts as
+    both, clipped to the box); a vertex row goes to the point where both bind.  Neither counts as
     an evaluation of the objective (no curve sampling, as for the vaccine); a step that is not
-    finite leaves the point where it is.
+    finite leaves the point where it is.  The rows run in one loop: one copy of the Newton step
+    (and its Jacobian) for the compiler.
 
     Returns:
       :class:`phjax.eda.Projection` for one problem (``start``, ``goal`` of shape ``(3,)``).
@@ -300,10 +316,12 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
     kmax = jnp.asarray(params.kappa_max)
 
     def ends(e, b):  # (kappa(0), kappa(1)) of branch b at e (2,)
-        k0, k1, _ = _end_curvatures(start, goal, e)
+        k0, k1 = end_curvature_branches(start, goal, e)
         return jnp.stack([k0[b], k1[b]])
 
-    def branch(xb):
+    def anchor(xb, aux):  # the branch the best uses: from the fitness's aux, or evaluated
+        if aux is not None:
+            return aux[0]
         ev = branch_objective(start, goal, xb, params, small=True)
         return jnp.where(jnp.any(ev.feasible), jnp.argmin(ev.J), jnp.argmin(ev.raw))
 
@@ -326,14 +344,15 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
 
         return jax.lax.fori_loop(0, steps, step, x)
 
-    def onto(xb, x):
-        b = branch(xb)
-        return newton(x, b, jnp.abs(ends(x, b)) > kmax.astype(x.dtype))
+    def project(b, x, vertex):
+        def row(r, xs):  # one row at a time (a vmap over rows rounds differently in float64)
+            xr = xs[r]
+            active = vertex[r] | (jnp.abs(ends(xr, b)) > kmax.astype(xr.dtype))
+            return xs.at[r].set(newton(xr, b, active))
 
-    def vertex(xb):
-        return newton(xb, branch(xb), jnp.array([True, True]))
+        return jax.lax.fori_loop(0, x.shape[0], row, x)
 
-    return eda.Projection(onto, vertex)
+    return eda.Projection(project, anchor)
 
 
 def _describe_pose(x) -> str:  # pragma: no cover - used in messages

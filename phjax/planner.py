@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from functools import cache, lru_cache, partial
+from functools import cache, lru_cache
 from typing import NamedTuple
 
 import jax
@@ -21,6 +21,7 @@ import numpy as np
 from phjax import _validate as V
 from phjax import eda, ph
 from phjax import objective as obj
+from phjax._entry import entry_point
 
 __all__ = ["PlanResult", "PlanSettings", "plan", "plan_one"]
 
@@ -94,16 +95,16 @@ def plan_one(start, goal, key, objective: obj.ObjectiveParams, params, settings:
     """
     problem = settings.problem(start, goal, objective, small)
     res = eda.minimize(key, problem, settings.algorithm, params, predraw=small)
-    ev = obj.branch_objective(start, goal, res.x, objective, settings.constraint, small)
-    J, feasible, branch, m, curve = obj.best_branch(ev)
-    feasible = feasible & res.feasible & (m.max_curvature <= objective.kappa_max)
+    branch, m = res.aux  # the best's branch and measures as the optimiser evaluated them
+    curve = ph.take_branch(ph.from_poses(start, goal, res.x[0], res.x[1]), branch)
+    feasible = res.feasible & (m.max_curvature <= objective.kappa_max)
     return PlanResult(
-        res.x, curve, branch, jnp.where(feasible, J, jnp.inf), m.length, m.max_curvature,
+        res.x, curve, branch, jnp.where(feasible, res.f, jnp.inf), m.length, m.max_curvature,
         m.energy, feasible, res.history_f, res.history_x, res.n_evals, start, goal, objective,
     )  # fmt: skip
 
 
-@partial(jax.jit, static_argnames=("settings", "batch", "split_key"))
+@entry_point(static_argnames=("settings", "batch", "split_key"))
 def _plan_batch(start, goal, weights, key, params, *, settings: PlanSettings, batch, split_key):
     """Broadcast to ``batch``, derive the keys, vmap :func:`plan_one`, reshape back: one compiled
     call, so a warm :func:`plan` pays a single dispatch (the boundary checks run on the host).

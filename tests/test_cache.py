@@ -30,7 +30,8 @@ import json, math
 import jax.numpy as jnp
 import numpy as np
 import phjax
-used = phjax.enable_compilation_cache()
+import sys
+used = phjax.enable_compilation_cache() if "--plain" not in sys.argv else None
 r = phjax.plan(jnp.array([0.0, 0.0, math.pi / 6]), jnp.array([200.0, 500.0, 5 * math.pi / 4]), 0.02,
                jax.random.key(3))
 out = {k: np.asarray(getattr(r, k)).tobytes().hex() for k in ("eps", "J", "length", "max_curvature")}
@@ -56,9 +57,15 @@ def test_second_process_loads_the_plan_from_the_cache_bit_for_bit(tmp_path):
     second = _child(PLAN, cache)
     assert second.returncode == 0, second.stderr
     warm = json.loads(second.stdout.splitlines()[-1])
-    assert warm["misses"] == 0 and warm["hits"] == cold["misses"]  # nothing compiled again
+    # nothing compiled again; the traced program is loaded too (phjax/_entry.py), so the small
+    # executables that only tracing needs are not even looked up
+    assert warm["misses"] == 0 and 1 <= warm["hits"] <= cold["misses"]
+    assert any((cache / "programs").glob("_plan_batch-*.pkl"))
+    plain = _child(PLAN, tmp_path / "unused", "--plain")  # no cache at all: the plain jit
+    assert plain.returncode == 0, plain.stderr
+    plain = json.loads(plain.stdout.splitlines()[-1])
     for k in ("eps", "J", "length", "max_curvature"):
-        assert warm[k] == cold[k], k  # the loaded executables give the same bits
+        assert warm[k] == cold[k] == plain[k], k  # the loaded program and executables give the same bits
 
 
 CLI = COUNT + """

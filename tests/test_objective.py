@@ -113,11 +113,15 @@ def _end_curvatures(start, goal, eps, b):
 
 
 def test_end_curvature_projection_lands_on_the_violated_bounds():
-    """onto() moves a step that violates an end bound onto |kappa| = kappa_max (only that bound),
+    """project() moves a step that violates an end bound onto |kappa| = kappa_max (only that bound),
     leaves a step that violates none exactly where it is."""
     p = O.ObjectiveParams(0.008, 40.0, 0.02)
     lo, hi = O.eps_bounds(START, GOAL)
-    proj = jax.jit(lambda xb, x: O.end_curvature_projection(START, GOAL, p, lo, hi).onto(xb, x))
+    def onto(xb, x):  # one model step projected, the anchor (best's branch) evaluated from xb
+        pj = O.end_curvature_projection(START, GOAL, p, lo, hi)
+        return pj.project(pj.anchor_of(xb), x[None], jnp.zeros((1,), bool))[0]
+
+    proj = jax.jit(onto)
     xb = jnp.array([150.0, 110.0])
     b = int(O.candidate_fitness(START, GOAL, xb, p)[2])
     moved = 0
@@ -151,11 +155,15 @@ def test_improved_planner_reaches_a_vertex_optimum():
     np.testing.assert_allclose(ends, 0.02, rtol=1e-8)
     assert float(with_p[0].max_curvature) <= 0.02
     assert all(float(r.J) > J[0] * (1 + 1e-4) for r in without)
-    # vertex() from a point 5 % away meets both bounds on the optimum's branch
+    # a vertex row from a point 5 % away meets both bounds on the optimum's branch
     p = O.ObjectiveParams(0.008, 40.0, 0.02)
     lo, hi = O.eps_bounds(jnp.asarray(start), jnp.asarray(goal))
     xb = with_p[0].eps * jnp.array([1.05, 0.95])
-    v = jax.jit(lambda x: O.end_curvature_projection(start, goal, p, lo, hi).vertex(x))(xb)
+    def vertex(xb):  # the vertex row, started at the best
+        pj = O.end_curvature_projection(start, goal, p, lo, hi)
+        return pj.project(pj.anchor_of(xb), xb[None], jnp.ones((1,), bool))[0]
+
+    v = jax.jit(vertex)(xb)
     b = int(with_p[0].branch)
     np.testing.assert_allclose(np.abs(_end_curvatures(start, goal, v, b)), 0.02, rtol=1e-9)
     np.testing.assert_allclose(np.asarray(v), np.asarray(with_p[0].eps), rtol=1e-7)

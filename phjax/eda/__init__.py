@@ -8,8 +8,10 @@ phjax's improved variant: generic, jit/vmap-safe minimisers of a box-constrained
   :class:`~phjax.eda.paper.PaperEDA` (the paper's operators, faithful) and
   :class:`~phjax.eda.improved.ImprovedEDA` (the paper's operators plus a local model: the default),
   built by :func:`make` from their static sizes;
-* one loop, :func:`minimize` ``(key, problem, algorithm, params)``: ``init`` then ``step`` over
-  PRNG keys in one ``lax.scan`` (a ``while_loop`` with a stall stop);
+* one loop, :func:`minimize` ``(key, problem, algorithm, params)``: the initialisation and the
+  generations over PRNG keys in one ``lax.scan`` (a ``while_loop`` with a stall stop), each an
+  ``ask`` (candidates), one vaccine and fitness call, and a ``tell`` (the new state), so the
+  problem is compiled once; ``init`` and ``step`` compose the same parts for a hand-written loop;
 * the operators, each a pure function tested on its own.
 
 Example:
@@ -22,7 +24,7 @@ Example:
 """
 
 from phjax.eda import improved, paper
-from phjax.eda._base import Algorithm, Draws, check_params, draw
+from phjax.eda._base import Algorithm, Ask, Draws, check_params, draw
 from phjax.eda._local_model import (
     archive_size,
     elite_shape,
@@ -49,7 +51,7 @@ from phjax.eda._operators import (
     sample_intervals,
     vaccinate,
 )
-from phjax.eda._problem import Problem, Projection, check_problem, evaluate_fitness
+from phjax.eda._problem import Problem, Projection, check_problem, evaluate_fitness, evaluate_with_aux
 from phjax.eda.improved import ImprovedEDA
 from phjax.eda.paper import PaperEDA
 
@@ -61,6 +63,7 @@ __all__ = [
     "Problem",
     "Projection",
     "Algorithm",
+    "Ask",
     "PaperEDA",
     "ImprovedEDA",
     "EDAParams",
@@ -74,6 +77,7 @@ __all__ = [
     "check_problem",
     "check_params",
     "evaluate_fitness",
+    "evaluate_with_aux",
     "draw",
     "Draws",
     "paper",

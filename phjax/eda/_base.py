@@ -11,10 +11,35 @@ import jax.numpy as jnp
 import numpy as np
 
 from phjax import _validate as V
-from phjax.eda._operators import _chaotic_sequence, _vaccinate
-from phjax.eda._problem import Problem, best_index, evaluate_fitness
+from phjax.eda._operators import _chaotic_sequence
+from phjax.eda._problem import Problem, evaluate_with_aux
 
-__all__ = ["Algorithm", "Draws", "draw", "check_params", "initial_population"]
+__all__ = ["Algorithm", "Ask", "Draws", "draw", "check_params", "vaccinated", "take_rows", "set_row"]
+
+
+def take_rows(tree, idx):
+    """Rows ``idx`` of every leaf of a population pytree (e.g. the fitness's ``aux``)."""
+    return jax.tree.map(lambda a: a[idx], tree)
+
+
+def set_row(tree, where, i, value):
+    """Every leaf with row ``i`` set to ``value``'s leaf where the scalar ``where`` holds."""
+    return jax.tree.map(lambda a, b: jnp.where(where, a.at[i].set(b), a), tree, value)
+
+
+class Ask(NamedTuple):
+    """The candidates one generation evaluates, before the problem's vaccine, and which of them
+    the vaccine acts on (one vaccine call and one fitness call per generation)."""
+
+    x: jax.Array  # (n, D)
+    vaccinate: jax.Array  # (n, 1) bool
+
+
+def vaccinated(ask: Ask, problem: Problem):
+    """``ask.x`` with the problem's vaccine applied where ``ask.vaccinate`` (Sec. 2.3, 6))."""
+    if problem.vaccine is None:
+        return ask.x
+    return jnp.where(ask.vaccinate, problem.vaccine(ask.x), ask.x)
 
 
 class Draws(NamedTuple):
@@ -90,7 +115,9 @@ class Algorithm:
     """Static configuration of an EDA run (hashable: a jit static argument), built once.
 
     Subclasses (:class:`phjax.eda.paper.PaperEDA`, :class:`phjax.eda.improved.ImprovedEDA`) add
-    ``init(key, problem, params)`` and ``step(key, state, problem, params)``.
+    their ``tell_init``, ``ask`` and ``tell``; this class composes them into
+    ``init(key, problem, params)`` and ``step(key, state, problem, params)``, and
+    :func:`phjax.eda.minimize` into one loop with one fitness call.
 
     Attributes:
       n_pop, n_gen, n_intervals: the population size ``N``, the generations ``G`` and the
@@ -154,12 +181,52 @@ class Algorithm:
         """One generation's random numbers (:func:`draw`)."""
         return draw(key, self.n_pop, d, dtype, self.n_gauss)
 
-    # -- the generation
-    def init(self, key, problem: Problem, params=None):
+    # -- the generation: ask (candidates), the problem (vaccine, fitness), tell (new state)
+    @property
+    def n_ask(self) -> int:
+        """Candidates evaluated per generation."""
+        return self.n_pop + self.local
+
+    def init_uniforms(self, key, problem: Problem):
+        """The initialisation's one draw: the chaotic seeds and the vaccination uniforms."""
+        return jax.random.uniform(key, (problem.dim + self.n_pop,), problem.dtype)
+
+    def ask_init(self, u, problem: Problem, params) -> Ask:
+        """The chaotic initial population (eqs 20-21) from :meth:`init_uniforms` ``u``, to be
+        vaccinated with ``p_u``."""
+        lower, upper, d = problem.lower, problem.upper, problem.dim
+        x = lower + (upper - lower) * _chaotic_sequence(u[:d], self.n_pop, params.mu)
+        return Ask(x, u[d:, None] < params.p_u)
+
+    def tell_init(self, x, f, v, aux, problem: Problem, params):
+        """The first state from the evaluated initial population (``aux``: the fitness's
+        auxiliary data, or None)."""
         raise NotImplementedError
 
-    def step_drawn(self, draws: Draws, state, problem: Problem, params):
+    def ask(self, draws: Draws, state, problem: Problem, params) -> Ask:
+        """The :attr:`n_ask` candidates of one generation."""
         raise NotImplementedError
+
+    def tell(self, state, x, f, v, aux, graded: bool, problem: Problem, params):
+        """The next state from the evaluated candidates ``x (n_ask, D)``, ``f``, ``v``, ``aux``."""
+        raise NotImplementedError
+
+    def evaluate(self, ask: Ask, problem: Problem):
+        """``(x, f, v, aux, graded)``: the candidates vaccinated and evaluated."""
+        x = vaccinated(ask, problem)
+        return (x, *evaluate_with_aux(problem.fitness, x))
+
+    def init(self, key, problem: Problem, params=None):
+        """The first state: chaotic population, vaccinated with ``p_u``, evaluated."""
+        params = self.params_of(params, problem.dtype)
+        x, f, v, aux, _ = self.evaluate(self.ask_init(self.init_uniforms(key, problem), problem, params), problem)
+        return self.tell_init(x, f, v, aux, problem, params)
+
+    def step_drawn(self, draws: Draws, state, problem: Problem, params):
+        """One generation with its random numbers drawn: ask, evaluate, tell."""
+        params = self.params_of(params, problem.dtype)
+        x, f, v, aux, graded = self.evaluate(self.ask(draws, state, problem, params), problem)
+        return self.tell(state, x, f, v, aux, graded, problem, params)
 
     def step(self, key, state, problem: Problem, params=None):
         """One generation from its ``key``; a state with ``done`` set is returned unchanged."""
@@ -174,20 +241,3 @@ class Algorithm:
         if self.stall is not None:
             done = done | ((stall_count >= self.stall) & jnp.isfinite(best_f))
         return done
-
-
-def initial_population(key, problem: Problem, params, n_pop: int):
-    """The chaotic initial population (eqs 20-21), vaccinated with ``p_u``, evaluated.
-
-    ``key`` is consumed by one draw (the chaotic seeds and the vaccination).
-
-    Returns:
-      ``(x (n_pop, D), f, v, i)``: population, fitness, violation and the best's index.
-    """
-    lower, upper = problem.lower, problem.upper
-    d = lower.shape[0]
-    u = jax.random.uniform(key, (d + n_pop,), lower.dtype)
-    x = lower + (upper - lower) * _chaotic_sequence(u[:d], n_pop, params.mu)
-    x = _vaccinate(u[d:, None], x, problem.vaccine, params.p_u)
-    f, v, _ = evaluate_fitness(problem.fitness, x)
-    return x, f, v, best_index(f, v)

@@ -1,5 +1,6 @@
-"""The one loop every EDA algorithm runs in: ``init`` then ``step`` over PRNG keys, in one
-``lax.scan`` (or a ``while_loop`` with a stall stop) inside one compiled call."""
+"""The one loop every EDA algorithm runs in: the initialisation and ``n_gen`` generations over PRNG
+keys, in one ``lax.scan`` (or a ``while_loop`` with a stall stop) inside one compiled call, each
+iteration an ask, one vaccine and fitness call, and a tell."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from phjax.eda._base import Algorithm
+from phjax.eda._base import Algorithm, Ask, take_rows
 from phjax.eda._problem import Problem, check_problem
 from phjax.eda.improved import ImprovedEDA
 from phjax.eda.paper import PaperEDA
@@ -32,6 +33,7 @@ class EDAResult(NamedTuple):
       n_evals: ``()`` fitness evaluations spent.  feasible: ``()`` ``f`` is finite.
       n_gen: ``()`` generations actually run (fewer than ``n_gen`` after a stall stop; the
         history then repeats the final state).
+      aux: the fitness's auxiliary data of ``x`` as evaluated (None when it returns none).
     """
 
     x: jax.Array
@@ -41,6 +43,7 @@ class EDAResult(NamedTuple):
     n_evals: jax.Array
     feasible: jax.Array
     n_gen: jax.Array
+    aux: object = None
 
 
 def make(variant: str = DEFAULT_VARIANT, **config) -> Algorithm:
@@ -65,10 +68,12 @@ def minimize(key, problem: Problem, algorithm: Algorithm | None = None, params=N
              predraw: bool = True) -> EDAResult:  # fmt: skip
     """Minimise ``problem`` with ``algorithm`` (default ``make()``, the improved variant).
 
-    The run is ``algorithm.init`` (key ``split(key, n_gen + 1)[0]``) followed by one ``lax.scan``
-    of ``algorithm.step`` over the other ``n_gen`` keys; it is traceable, so ``jit`` makes it one
-    compiled call and ``vmap`` over problems, keys or ``params`` works.  The same key gives the
-    same result bit for bit.
+    The run is the initialisation (key ``split(key, n_gen + 1)[0]``) and one generation for each
+    of the other ``n_gen`` keys, the same as ``algorithm.init`` followed by ``algorithm.step``,
+    in one ``lax.scan`` whose body asks, evaluates and tells (the problem's vaccine and fitness
+    appear once in the compiled program); it is traceable, so ``jit`` makes it one compiled call
+    and ``vmap`` over problems, keys or ``params`` works.  The same key gives the same result bit
+    for bit.
 
     Args:
       key: PRNG key.
@@ -97,52 +102,86 @@ def minimize(key, problem: Problem, algorithm: Algorithm | None = None, params=N
     algorithm.check_params(params)
     n_gen = algorithm.n_gen
     keys = jax.random.split(key, n_gen + 1)  # initialisation, then one key per generation
-    state = algorithm.init(keys[0], problem, params)
+    generation = _generation(algorithm, problem, algorithm.params_of(params, problem.dtype), keys[0], predraw)
+    if predraw:  # every generation's numbers in one batched draw; slot 0 (the initialisation) unused
+        rnd = jax.vmap(lambda k: algorithm.draw(k, problem.dim, problem.dtype))(keys[1:])
+        rnd = jax.tree.map(lambda a: jnp.concatenate([jnp.zeros_like(a[:1]), a]), rnd)
+    else:
+        rnd = keys
+    state = _empty_state(algorithm, problem, params)
+    steps = jnp.arange(n_gen + 1, dtype=jnp.int32)
+    if algorithm.stall is None:  # exactly n_gen generations after the initialisation
 
-    def drawer(k):
-        return algorithm.draw(k, problem.dim, problem.dtype)
-
-    rnd = jax.vmap(drawer)(keys[1:]) if predraw else keys[1:]
-
-    def advance(s, r):  # one generation; ``r`` its predrawn numbers or its key
-        return algorithm.step_drawn(r if predraw else drawer(r), s, problem, params)
-
-    if algorithm.stall is None:  # exactly n_gen generations: no step starts from a finished state
-
-        def body(s, r):
-            s = advance(s, r)
+        def body(s, ir):
+            s = generation(ir[0], s, ir[1])
             return s, (s.best_f, s.x)
 
-        final, (hist_f, hist_x) = jax.lax.scan(body, state, rnd)
+        final, (hist_f, hist_x) = jax.lax.scan(body, state, (steps, rnd))
     else:
-        final, hist_f, hist_x = _run_until_stall(advance, state, rnd, n_gen)
-    return EDAResult(
-        final.best_x,
-        final.best_f,
-        jnp.concatenate([state.best_f[None], hist_f]),
-        jnp.concatenate([state.x[None], hist_x]),
-        final.n_evals,
-        jnp.isfinite(final.best_f),
-        final.gen,
-    )
+        final, hist_f, hist_x = _run_until_stall(generation, state, rnd, n_gen)
+    return EDAResult(final.best_x, final.best_f, hist_f, hist_x, final.n_evals, jnp.isfinite(final.best_f),
+                     final.gen, final.best_aux)  # fmt: skip
 
 
-def _run_until_stall(advance, state, rnd, n_gen: int):
+def _generation(algorithm: Algorithm, problem: Problem, params, init_key, predraw: bool):
+    """``(i, state, r) -> state``: the initialisation at ``i = 0``, else one generation with its
+    predrawn numbers or key ``r``.  Both ask their candidates (a ``lax.cond``), then ONE vaccine
+    and ONE fitness call serve both, so the problem's functions are compiled once per run; the
+    initialisation's ``n_pop`` candidates are padded to the generation's ``n_ask`` (the padding
+    is evaluated and dropped)."""
+    u0 = algorithm.init_uniforms(init_key, problem)
+    n_pop, pad = algorithm.n_pop, algorithm.n_ask - algorithm.n_pop
+
+    def ask_init():
+        a = algorithm.ask_init(u0, problem, params)
+        x = jnp.concatenate([a.x, jnp.broadcast_to(a.x[:1], (pad, problem.dim))])
+        return Ask(x, jnp.concatenate([a.vaccinate, jnp.zeros((pad, 1), bool)]))
+
+    def generation(i, s, r):
+        def ask_step():
+            rnd = r if predraw else algorithm.draw(r, problem.dim, problem.dtype)
+            return algorithm.ask(rnd, s, problem, params)
+
+        x, f, v, aux, graded = algorithm.evaluate(jax.lax.cond(i == 0, ask_init, ask_step), problem)
+        first = (x[:n_pop], f[:n_pop], v[:n_pop], take_rows(aux, slice(0, n_pop)))
+        return jax.lax.cond(
+            i == 0,
+            lambda: algorithm.tell_init(*first, problem, params),
+            lambda: algorithm.tell(s, x, f, v, aux, graded, problem, params),
+        )
+
+    return generation
+
+
+def _empty_state(algorithm: Algorithm, problem: Problem, params):
+    """A state of the right structure (zeros) that the initialisation replaces: the loop's
+    carry before generation 0."""
+    p = algorithm.params_of(params, problem.dtype)
+    x = jax.ShapeDtypeStruct((algorithm.n_pop, problem.dim), problem.dtype)
+
+    def first(x):
+        return algorithm.tell_init(*algorithm.evaluate(Ask(x, jnp.zeros((x.shape[0], 1), bool)), problem)[:4],
+                                   problem, p)  # fmt: skip
+
+    return jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(first, x))
+
+
+def _run_until_stall(generation, state, rnd, n_gen: int):
     """A stall stop ends the loop (a ``while_loop``; under ``vmap`` it runs until every run
     stopped, a stopped run's state held); the history after the stop repeats the final state."""
 
     def cond(c):
-        return (c[1] < n_gen) & ~c[0].done
+        return (c[1] <= n_gen) & ~c[0].done
 
     def body(c):
         s, i, hf, hx = c
-        s = advance(s, jax.tree.map(lambda a: a[i], rnd))
+        s = generation(i, s, jax.tree.map(lambda a: a[i], rnd))
         return s, i + 1, hf.at[i].set(s.best_f), hx.at[i].set(s.x)
 
-    hf0 = jnp.zeros((n_gen,), state.best_f.dtype)
-    hx0 = jnp.zeros((n_gen,) + state.x.shape, state.x.dtype)
+    hf0 = jnp.zeros((n_gen + 1,), state.best_f.dtype)
+    hx0 = jnp.zeros((n_gen + 1,) + state.x.shape, state.x.dtype)
     final, n_run, hist_f, hist_x = jax.lax.while_loop(cond, body, (state, jnp.zeros((), jnp.int32), hf0, hx0))
-    ran = jnp.arange(n_gen, dtype=jnp.int32) < n_run
+    ran = jnp.arange(n_gen + 1, dtype=jnp.int32) < n_run
     hist_f = jnp.where(ran, hist_f, final.best_f)
     hist_x = jnp.where(ran[:, None, None], hist_x, final.x)
     return final, hist_f, hist_x

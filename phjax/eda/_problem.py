@@ -19,23 +19,34 @@ import numpy as np
 
 from phjax import _validate as V
 
-__all__ = ["Problem", "Projection", "evaluate_fitness", "check_problem"]
+__all__ = ["Problem", "Projection", "evaluate_fitness", "evaluate_with_aux", "check_problem"]
 
 
 class Projection(NamedTuple):
     """System information for the local candidates of the improved variant (problem-specific,
-    e.g. :func:`phjax.objective.end_curvature_projection`); pure JAX callables on one point.
+    e.g. :func:`phjax.objective.end_curvature_projection`); pure JAX callables.
 
     Attributes:
-      onto: ``(x_best (D,), x (D,)) -> x' (D,)``: moves a model step ``x`` (the surrogate step
-        and the pattern move) onto the constraints it is known to violate, as seen from the best.
-      vertex: ``x_best (D,) -> x' (D,)`` or None: a candidate where all those constraints bind
-        at once; it takes the place of the last Gaussian sample after a generation in which the
-        best improved (or the first), since from an unchanged best it would repeat a known point.
+      project: ``(anchor, x (k, D), vertex (k,) bool) -> x' (k, D)``: moves each model step
+        ``x[j]`` (the surrogate step and the pattern move) onto the constraints it is known to
+        violate, as seen from the best; a row with ``vertex[j]`` (started at the best) becomes
+        instead a candidate where all those constraints bind at once.  One call for all rows, so
+        the problem's projection is compiled once per generation.
+      anchor: optional ``(x_best (D,), aux_best) -> anchor``: what ``project`` needs to know of
+        the best (e.g. its branch, from the fitness's ``aux``), computed once per generation;
+        None: the anchor is ``x_best`` itself.
+      vertex: ``project`` proposes vertices.  The vertex takes the place of the last Gaussian
+        sample after a generation in which the best improved (or the first), since from an
+        unchanged best it would repeat a known point.
     """
 
-    onto: Callable
-    vertex: Callable | None = None
+    project: Callable
+    anchor: Callable | None = None
+    vertex: bool = True
+
+    def anchor_of(self, x_best, aux_best=None):
+        """The anchor of the best (:attr:`anchor`, or ``x_best`` itself)."""
+        return x_best if self.anchor is None else self.anchor(x_best, aux_best)
 
 
 @jax.tree_util.register_dataclass
@@ -48,7 +59,11 @@ class Problem:
       fitness: pure JAX callable ``x (n, D) -> (f (n,), v (n,))``: the objective (``+inf`` =
         infeasible, NaN read as ``+inf``) and the constraint violation ``v >= 0`` (ignored
         where ``f`` is finite, NaN read as ``+inf``).  It may return ``f`` alone: then the
-        infeasible individuals are not ranked among themselves.
+        infeasible individuals are not ranked among themselves.  It may return
+        ``(f, v, aux)`` (``v`` None: not graded): ``aux`` a pytree of arrays ``(n, ...)`` that the optimiser carries
+        with each individual, opaque to it; the best's ``aux`` is in the result (e.g. the
+        planner's chosen branch and curve measures, so nothing is evaluated twice) and is the
+        second argument of the :class:`Projection` anchor.
       vaccine: optional ``x (n, D) -> x' (n, D)``: a proposal from system information (Sec. 2.3,
         6)) that moves certainly infeasible individuals.
       projection: optional :class:`Projection` (used by the improved variant).
@@ -104,23 +119,38 @@ def check_problem(problem: Problem) -> Problem:
 def evaluate_fitness(fitness: Callable, x):
     """``(f, v, graded)``: the fitness (NaN -> inf), the violation (0 where ``f`` is finite, NaN ->
     inf; zeros when ``fitness`` returns ``f`` alone) and whether ``fitness`` graded (static)."""
+    f, v, _, graded = evaluate_with_aux(fitness, x)
+    return f, v, graded
+
+
+def evaluate_with_aux(fitness: Callable, x):
+    """``(f, v, aux, graded)`` as :func:`evaluate_fitness`, with the fitness's auxiliary data
+    ``aux`` (None when it returns ``f`` or ``(f, v)``)."""
     out = fitness(x)
     graded = isinstance(out, tuple)
-    if graded and len(out) != 2:
-        raise ValueError(f"fitness must return f or (f, v), got a tuple of {len(out)}")
-    f, v = out if graded else (out, None)
+    if graded and len(out) not in (2, 3):
+        raise ValueError(f"fitness must return f or (f, v) (or (f, v, aux)), got a tuple of {len(out)}")
+    f, v, aux = (*out, None)[:3] if graded else (out, None, None)
+    graded = v is not None  # (f, None, aux): auxiliary data without a grading
+    n = x.shape[0]
+    for leaf in jax.tree.leaves(aux):
+        if jnp.ndim(leaf) < 1 or jnp.shape(leaf)[0] != n:
+            raise ValueError(
+                f"fitness must return f or (f, v) (or (f, v, aux) with every aux leaf of shape ({n}, ...)), "
+                f"got an aux leaf of shape {jnp.shape(leaf)}"
+            )
     f = jnp.asarray(f)
     if f.shape != x.shape[:1]:
         raise ValueError(f"fitness must map (n_pop, D) -> (n_pop,), got output shape {f.shape}")
     f = f.astype(x.dtype)
     f = jnp.where(jnp.isnan(f), jnp.inf, f)  # a NaN is never a best
     if not graded:
-        return f, jnp.zeros(f.shape, x.dtype), False
+        return f, jnp.zeros(f.shape, x.dtype), aux, False
     v = jnp.asarray(v)
     if v.shape != f.shape:
         raise ValueError(f"fitness must return a violation v of shape {f.shape}, got {v.shape}")
     v = jnp.where(jnp.isnan(v), jnp.inf, jnp.maximum(v.astype(x.dtype), 0.0))
-    return f, jnp.where(jnp.isfinite(f), 0.0, v), True
+    return f, jnp.where(jnp.isfinite(f), 0.0, v), aux, True
 
 
 def best_index(f, v):

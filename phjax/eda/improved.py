@@ -31,7 +31,7 @@ from typing import ClassVar, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from phjax.eda._base import Algorithm, Draws, initial_population
+from phjax.eda._base import Algorithm, Ask, Draws, take_rows
 from phjax.eda._local_model import (
     _gaussian_model_sample,
     archive_size,
@@ -44,13 +44,12 @@ from phjax.eda._local_model import (
 from phjax.eda._operators import (
     _chaos_substitution,
     _sample_intervals,
-    _vaccinate,
     diversity_threshold,
     elite_mask,
     interval_entropy,
     interval_probabilities,
 )
-from phjax.eda._problem import Problem, evaluate_fitness
+from phjax.eda._problem import Problem, best_index
 
 __all__ = ["Params", "State", "ImprovedEDA"]
 
@@ -95,6 +94,8 @@ class State(NamedTuple):
       path: ``(D,)`` the best's last improving step in box widths, halved after each generation
         without improvement (the pattern move).
       probe: ``(D,)`` the last surrogate candidate when it was infeasible (NaN otherwise).
+      aux, best_aux: the fitness's auxiliary data of the population and of the best (None when
+        the fitness returns none).
     """
 
     x: jax.Array
@@ -113,6 +114,8 @@ class State(NamedTuple):
     archive_f: jax.Array
     path: jax.Array
     probe: jax.Array
+    aux: object = None
+    best_aux: object = None
 
 
 class _Local(NamedTuple):
@@ -146,11 +149,10 @@ class ImprovedEDA(Algorithm):
     def n_gauss(self) -> int:
         return (self.split.gauss + 1) // 2  # mirrored pairs
 
-    def init(self, key, problem: Problem, params=None) -> State:
-        """Chaotic population (eqs 20-21), vaccinated with ``p_u``, evaluated; identity shape,
-        step size ``sigma``, the archive (the population sorted, ``inf``-padded), a zero path."""
-        params = self.params_of(params, problem.dtype)
-        x, f, v, i = initial_population(key, problem, params, self.n_pop)
+    def tell_init(self, x, f, v, aux, problem: Problem, params) -> State:
+        """The evaluated chaotic population; identity shape, step size ``sigma``, the archive
+        (the population sorted, ``inf``-padded), a zero path."""
+        i = best_index(f, v)
         d, dtype = problem.dim, problem.dtype
         zero = jnp.zeros((), jnp.int32)
         k = archive_size(d, self.n_pop)
@@ -161,20 +163,25 @@ class ImprovedEDA(Algorithm):
         return State(
             x, f, v, x[i], f[i], v[i], zero, zero, jnp.asarray(self.n_pop, jnp.int32), jnp.zeros((), bool),
             jnp.eye(d, dtype=dtype), params.sigma, archive_x, archive_f,
-            jnp.zeros((d,), dtype), jnp.full((d,), jnp.nan, dtype),
+            jnp.zeros((d,), dtype), jnp.full((d,), jnp.nan, dtype), aux, take_rows(aux, i),
         )  # fmt: skip
 
-    def step_drawn(self, rnd: Draws, state: State, problem: Problem, params) -> State:
-        """One generation with its random numbers drawn (see the module docstring)."""
-        params = self.params_of(params, problem.dtype)
+    def ask(self, rnd: Draws, state: State, problem: Problem, params) -> Ask:
+        """The ``n_pop`` global candidates (vaccinated with ``P_i``) and the ``n_local`` local
+        ones (all vaccinated; see the module docstring)."""
         x = self._global(rnd, state, problem, params)
         xp = self._local(rnd, state, problem)
-        f_all, v_all, graded = evaluate_fitness(problem.fitness, jnp.concatenate([x, xp]))
-        return self._update(state, problem, params, x, xp, f_all, v_all, graded)
+        mask = jnp.concatenate([rnd.vacc < params.P_i, jnp.ones((self.local, 1), bool)])
+        return Ask(jnp.concatenate([x, xp]), mask)
+
+    def tell(self, state: State, x_all, f_all, v_all, aux_all, graded: bool, problem: Problem, params) -> State:
+        """(mu + lambda) selection and the local model's update (:meth:`_update`)."""
+        x, xp = x_all[: self.n_pop], x_all[self.n_pop :]
+        return self._update(state, problem, params, x, xp, f_all, v_all, aux_all, graded)
 
     def _global(self, rnd: Draws, state: State, problem: Problem, params):
         """The paper's interval model on the elites' bounding box (uniform while nothing feasible
-        is known), chaos substitution and vaccination."""
+        is known) and chaos substitution."""
         lower, upper, n_int, n_pop = problem.lower, problem.upper, self.n_intervals, self.n_pop
         t = (state.gen + 1).astype(lower.dtype)
         elite = elite_mask(state.f, params.p_e)
@@ -188,11 +195,11 @@ class ImprovedEDA(Algorithm):
         low = interval_entropy(p_new) < diversity_threshold(t, self.n_gen, n_int, params.A, params.B)
         x, _ = _chaos_substitution(rnd.chosen, rnd.gene, x, low, lower, upper, params.P_a, params.p_c,
                                    params.mu)  # fmt: skip
-        return _vaccinate(rnd.vacc, x, problem.vaccine, params.P_i)
+        return x
 
     def _local(self, rnd: Draws, state: State, problem: Problem):
         """The local candidates: Gaussian-model samples, the surrogate step, the pattern move
-        (projected, vaccinated)."""
+        (projected)."""
         lower, upper = problem.lower, problem.upper
         n_g, n_sur, n_pat = self.split
         xp = _gaussian_model_sample(rnd.gauss, state.best_x, state.cov, state.scale, lower, upper, n_g)
@@ -206,20 +213,28 @@ class ImprovedEDA(Algorithm):
         if n_pat:
             xq = jnp.clip(state.best_x + PATTERN * state.path * (upper - lower), lower, upper)
             xp = jnp.concatenate([xp, xq[None]])
-        proj = problem.projection
-        if proj is not None:  # system information (see :class:`phjax.eda.Projection`)
-            if proj.vertex is not None and n_g >= 1:
-                xv = proj.vertex(state.best_x)
-                xp = xp.at[n_g - 1].set(jnp.where(state.stall == 0, xv, xp[n_g - 1]))
-            # the surrogate step and the pattern move, one at a time (a vmap over them rounds
-            # differently in float64 and moves the plan)
-            for row in range(n_g, self.local):
-                xp = xp.at[row].set(proj.onto(state.best_x, xp[row]))
-        if problem.vaccine is not None:  # every model sample: the vaccine moves only certain failures
-            xp = problem.vaccine(xp)
+        if problem.projection is not None:  # system information (see :class:`phjax.eda.Projection`)
+            xp = self._project(problem.projection, state, xp)
         return xp
 
-    def _update(self, state: State, problem: Problem, params, x, xp, f_all, v_all, graded) -> State:
+    def _project(self, proj, state: State, xp):
+        """The surrogate step and the pattern move moved onto the constraints they violate, and
+        the vertex in place of the last Gaussian sample after an improving generation: one call
+        of the problem's projection for all rows."""
+        n_g = self.split.gauss
+        first = n_g - 1 if (proj.vertex and n_g >= 1) else n_g
+        if first >= self.local:
+            return xp
+        rows = xp[first:]
+        vertex = jnp.zeros((rows.shape[0],), bool)
+        if first < n_g:  # the vertex row starts at the best
+            rows, vertex = rows.at[0].set(state.best_x), vertex.at[0].set(True)
+        moved = proj.project(proj.anchor_of(state.best_x, state.best_aux), rows, vertex)
+        if first < n_g:  # from an unchanged best the vertex would repeat a known point
+            moved = moved.at[0].set(jnp.where(state.stall == 0, moved[0], xp[first]))
+        return xp.at[first:].set(moved)
+
+    def _update(self, state: State, problem: Problem, params, x, xp, f_all, v_all, aux_all, graded) -> State:
         """(mu + lambda) selection, the archive, the success rule, the shape and the path."""
         lower, upper, n_pop = problem.lower, problem.upper, self.n_pop
         n_g, n_sur, n_pat = self.split
@@ -236,6 +251,8 @@ class ImprovedEDA(Algorithm):
         v_pool = jnp.concatenate([state.v, v_all])
         order = jnp.lexsort((v_pool, f_pool)) if graded else jnp.argsort(f_pool, stable=True)
         x, f, v = x_pool[order[:n_pop]], f_pool[order[:n_pop]], v_pool[order[:n_pop]]
+        aux_pool = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), state.aux, aux_all)
+        aux = take_rows(aux_pool, order[:n_pop])
         k = state.archive_f.shape[0]
         a_pool_x = jnp.concatenate([state.archive_x, x_pool[n_pop:]])
         a_pool_f = jnp.concatenate([state.archive_f, f_all])
@@ -269,4 +286,4 @@ class ImprovedEDA(Algorithm):
         gen = state.gen + 1
         return State(x, f, v, best_x, best_f, best_v, gen, stall_count,
                      state.n_evals + n_pop + self.local, self.stopped(gen, stall_count, best_f),
-                     cov, scale, archive_x, archive_f, path, probe)  # fmt: skip
+                     cov, scale, archive_x, archive_f, path, probe, aux, take_rows(aux, 0))  # fmt: skip

@@ -1,6 +1,6 @@
 r"""The improved EDA as the paper states it (Zhang, Yang & Zhou 2014, Sec. 2.3).
 
-One generation (:meth:`PaperEDA.step`): the ``max(1, p_e N)`` elites build the interval histogram
+One generation (:meth:`PaperEDA.ask`, :meth:`PaperEDA.tell`): the ``max(1, p_e N)`` elites build the interval histogram
 (eq. 22), ``N`` individuals are sampled by interval, loci whose interval entropy (eq. 23) is below
 ``phi(t) = A log(n) exp(-B t / G)`` (eq. 24) get chaos substitution (``P_a``, ``p_c``), the
 vaccine acts with ``P_i``, and the best so far is perturbed (eq. 25, ``sigma`` in box widths) in
@@ -16,18 +16,17 @@ from typing import ClassVar, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from phjax.eda._base import Algorithm, Draws, initial_population
+from phjax.eda._base import Algorithm, Ask, Draws, set_row, take_rows
 from phjax.eda._operators import (
     _chaos_substitution,
     _gaussian_perturbation,
     _sample_intervals,
-    _vaccinate,
     diversity_threshold,
     elite_mask,
     interval_entropy,
     interval_probabilities,
 )
-from phjax.eda._problem import Problem, best_index, evaluate_fitness
+from phjax.eda._problem import Problem, best_index
 
 __all__ = ["Params", "State", "PaperEDA"]
 
@@ -63,6 +62,8 @@ class State(NamedTuple):
         fitness does not grade).  best_x: ``(D,)``; best_f, best_v: ``()`` the best so far
         (``best_f = inf``: none feasible).  gen: generations run.  stall: generations since
         the best last improved.  n_evals: fitness evaluations spent.  done: stop criterion met.
+      aux, best_aux: the fitness's auxiliary data of the population and of the best (None when
+        the fitness returns none).
     """
 
     x: jax.Array
@@ -75,6 +76,8 @@ class State(NamedTuple):
     stall: jax.Array
     n_evals: jax.Array
     done: jax.Array
+    aux: object = None
+    best_aux: object = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,24 +95,26 @@ class PaperEDA(Algorithm):
     def n_gauss(self) -> int:
         return self.local
 
-    def init(self, key, problem: Problem, params=None) -> State:
-        """Chaotic population (eqs 20-21), vaccinated with ``p_u``, evaluated."""
-        params = self.params_of(params, problem.dtype)
-        x, f, v, i = initial_population(key, problem, params, self.n_pop)
+    def tell_init(self, x, f, v, aux, problem: Problem, params) -> State:
+        """The evaluated chaotic population and its best."""
+        i = best_index(f, v)
         zero = jnp.zeros((), jnp.int32)
         return State(x, f, v, x[i], f[i], v[i], zero, zero, jnp.asarray(self.n_pop, jnp.int32),
-                     jnp.zeros((), bool))  # fmt: skip
+                     jnp.zeros((), bool), aux, take_rows(aux, i))  # fmt: skip
 
-    def step_drawn(self, rnd: Draws, state: State, problem: Problem, params) -> State:
-        """One generation (Sec. 2.3, 9b-d) with its random numbers drawn."""
-        params = self.params_of(params, problem.dtype)
+    def ask(self, rnd: Draws, state: State, problem: Problem, params) -> Ask:
+        """Sec. 2.3, 9b-c: the sampled population (vaccinated with ``P_i``) and, in the same
+        fitness call, the perturbed best (eq. 25, not vaccinated)."""
         lower, upper = problem.lower, problem.upper
         x = self._sample(rnd, state, lower, upper, params)
-        x = _vaccinate(rnd.vacc, x, problem.vaccine, params.P_i)
-        # the perturbed best (eq. 25) is evaluated in the same fitness call as the new population
         xp = _gaussian_perturbation(rnd.gauss, state.best_x, params.sigma, lower, upper)
-        f_all, v_all, graded = evaluate_fitness(problem.fitness, jnp.concatenate([x, xp]))
-        x, f, v = self._select(state, x, f_all, v_all, xp, graded)
+        mask = jnp.concatenate([rnd.vacc < params.P_i, jnp.zeros((self.local, 1), bool)])
+        return Ask(jnp.concatenate([x, xp]), mask)
+
+    def tell(self, state: State, x_all, f_all, v_all, aux_all, graded: bool, problem: Problem, params) -> State:
+        """Sec. 2.3, 9d: elitism (:meth:`_select`), the best, the stall count."""
+        x, xp = x_all[: self.n_pop], x_all[self.n_pop :]
+        x, f, v, aux = self._select(state, x, f_all, v_all, xp, aux_all, graded)
         i = best_index(f, v) if graded else jnp.argmin(f)
         best_x, best_f = x[i], f[i]
         improved = best_f < state.best_f
@@ -117,7 +122,8 @@ class PaperEDA(Algorithm):
         gen = state.gen + 1
         best_v = v[i] if graded else state.best_v
         return State(x, f, v, best_x, best_f, best_v, gen, stall_count,
-                     state.n_evals + self.n_pop + self.local, self.stopped(gen, stall_count, best_f))  # fmt: skip
+                     state.n_evals + self.n_pop + self.local, self.stopped(gen, stall_count, best_f),
+                     aux, take_rows(aux, i))  # fmt: skip
 
     def _sample(self, rnd: Draws, state: State, lower, upper, params):
         """Elites -> interval model (eq. 22) -> sample; low entropy (eqs 23-24) -> chaos."""
@@ -132,18 +138,20 @@ class PaperEDA(Algorithm):
                                    params.mu)  # fmt: skip
         return x
 
-    def _select(self, state: State, x, f_all, v_all, xp, graded):
+    def _select(self, state: State, x, f_all, v_all, xp, aux_all, graded):
         """Elitism: the best so far replaces the worst new individual when nothing new beats it;
         the best perturbation replaces the worst when it beats every other individual."""
         n_pop = self.n_pop
         f, fp = f_all[:n_pop], f_all[n_pop:]
         v = v_all[:n_pop] if graded else state.v  # without grading: zeros throughout
+        aux = take_rows(aux_all, slice(0, n_pop))
         worst = jnp.argmax(f)
         keep = state.best_f < jnp.min(f)
         x = jnp.where(keep, x.at[worst].set(state.best_x), x)
         f = jnp.where(keep, f.at[worst].set(state.best_f), f)
         if graded:
             v = jnp.where(keep, v.at[worst].set(state.best_v), v)
+        aux = set_row(aux, keep, worst, state.best_aux)
         j = jnp.argmin(fp)
         better = fp[j] < jnp.min(f)
         worst = jnp.argmax(f)
@@ -151,4 +159,5 @@ class PaperEDA(Algorithm):
         f = jnp.where(better, f.at[worst].set(fp[j]), f)
         if graded:  # the paper's operators rank by f; a grading only picks the best while none is feasible
             v = jnp.where(better, v.at[worst].set(v_all[n_pop + j]), v)
-        return x, f, v
+        aux = set_row(aux, better, worst, take_rows(aux_all, n_pop + j))
+        return x, f, v, aux
