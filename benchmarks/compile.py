@@ -46,9 +46,6 @@ import math
 import numpy as np
 import jax.numpy as jnp
 import phjax
-def api(name):  # phjax.sweep / phjax.replan resolve to their modules: take the function either way
-    obj = getattr(phjax, name)
-    return getattr(obj, name, obj)
 """
 
 # One tiny script per entry point, through the public API only (README, phjax/__init__.py).
@@ -68,14 +65,14 @@ K = np.array([0.01, 0.02, 0.05], np.float32)[np.arange(n) % 3]
 jax.block_until_ready(phjax.plan(S, G, K, jax.random.key(0)).J)
 """,
     "sweep": """
-api("sweep")([0.0, 0.0, 0.0], [600.0, 800.0, 2 * math.pi / 3], theta_s=np.linspace(-np.pi, np.pi, 60),
+phjax.sweep([0.0, 0.0, 0.0], [600.0, 800.0, 2 * math.pi / 3], theta_s=np.linspace(-np.pi, np.pi, 60),
             eps=np.linspace(1 / 15, 2 / 3, 100), relative=True, kappa_max=0.02, store=False)
 """,
     # the paper's simulation 2 (configs/paper_sim2.toml): the obstacle at time 0 that the config's
     # detection geometry gives (phjax replan's scenario())
     "replan": """
 obstacle = phjax.Obstacle(jnp.array([301.5767, 240.4714]), jnp.array(20.0), jnp.array([-32.7661, -22.9431]))
-r = api("replan")(jnp.array([0.0, 0.0, math.radians(20.0)]), jnp.array([200.0, 500.0, math.radians(170.0)]),
+r = phjax.replan(jnp.array([0.0, 0.0, math.radians(20.0)]), jnp.array([200.0, 500.0, math.radians(170.0)]),
                  obstacle, speed=50.0, detect_distance=100.0, safety_radius=5.0, kappa_max=0.02,
                  key=jax.random.key(0))
 jax.block_until_ready(r.min_clearance)

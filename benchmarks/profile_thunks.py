@@ -49,7 +49,7 @@ def main():
     import phjax
     from phjax import obstacles as ob
     from phjax import ph
-    from phjax import replan as rp
+    from phjax import replanning as rp
 
     start, goal = np.array([0, 0, np.pi / 6], np.float32), np.array([200, 500, 5 * np.pi / 4], np.float32)
     total, top = count(lambda: phjax.plan(start, goal, 0.02, jax.random.key(1)).J, a.calls)

@@ -41,7 +41,7 @@ def main():
     if a.x64:
         jax.config.update("jax_enable_x64", True)
     from phjax import ph, planner
-    from phjax import replan as rp
+    from phjax import replanning as rp
     from phjax.progress import compile_notice, iterate
 
     V, S_t, R_s, kmax = 50.0, 100.0, 5.0, 0.02

@@ -21,7 +21,7 @@ import textwrap
 CODE = """
 import json, math, time, jax, numpy as np
 jax.config.update("jax_enable_x64", True)
-from phjax.sweep import sweep
+from phjax.sweeps import sweep
 n = {n}
 th = np.linspace(0, 150, 10) * math.pi / 180
 eps = np.linspace(1 / 15, 2 / 3, n // 10)

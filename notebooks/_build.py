@@ -26,7 +26,7 @@ import matplotlib
 matplotlib.use("Agg")
 from IPython.display import Image, display
 from phjax import ph
-from phjax.sweep import sweep
+from phjax import sweep
 from phjax.plot import curves as pc
 FAST = os.environ.get("PHJAX_FAST", "") not in ("", "0")
 ROOT = Path.cwd().parent if Path.cwd().name == "notebooks" else Path.cwd()

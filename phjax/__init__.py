@@ -41,10 +41,10 @@ _LAZY = {
     # planners
     "plan": "phjax.planner",
     "PlanResult": "phjax.planner",
-    "sweep": "phjax.sweep",
-    "SweepResult": "phjax.sweep",
-    "replan": "phjax.replan",
-    "ReplanResult": "phjax.replan",
+    "sweep": "phjax.sweeps",
+    "SweepResult": "phjax.sweeps",
+    "replan": "phjax.replanning",
+    "ReplanResult": "phjax.replanning",
     "Obstacle": "phjax.obstacles",
     "plan_fleet": "phjax.fleet",
     "FleetParams": "phjax.fleet",
@@ -53,10 +53,20 @@ _LAZY = {
     "write_mission": "phjax.export",
     "limit_cpu_threads": "phjax.runtime",
     "enable_compilation_cache": "phjax.runtime",
-    # submodules
+    # submodules (no submodule shares a name with a function: ``phjax.replan`` is the function,
+    # ``phjax.replanning`` its module)
+    "ph": "phjax.ph",
+    "eda": "phjax.eda",
+    "obstacles": "phjax.obstacles",
+    "timing": "phjax.timing",
+    "planner": "phjax.planner",
+    "replanning": "phjax.replanning",
+    "fleet": "phjax.fleet",
+    "sweeps": "phjax.sweeps",
     "plot": "phjax.plot",
     "config": "phjax.config",
     "export": "phjax.export",
+    "runtime": "phjax.runtime",
 }
 
 

@@ -1,6 +1,6 @@
 """Reference fitness measures of the re-planner on :class:`phjax.ph.PHQuintic` curves (test-only).
 
-The re-planner's fitness (:func:`phjax.replan._fast_segment`) computes these measures on separate
+The re-planner's fitness (:func:`phjax.replanning._fast_segment`) computes these measures on separate
 real/imaginary power-basis arrays; the tests check it against this decoder
 (``replan._decode(..., exact=False, measures=REFERENCE_MEASURES)``).
 """

@@ -114,7 +114,7 @@ def test_compile_notice_on_a_real_compilation():
 
 
 def test_sweep_progress_hook_gets_done_and_total():
-    from phjax.sweep import sweep
+    from phjax.sweeps import sweep
 
     calls = []
     hook = lambda done, total: calls.append((done, total))  # noqa: E731

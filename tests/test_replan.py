@@ -8,7 +8,7 @@ from replan_reference import REFERENCE_MEASURES, _fast_clearance, _fast_metrics
 
 from phjax import obstacles as ob
 from phjax import ph
-from phjax import replan as rp
+from phjax import replanning as rp
 
 START = jnp.array([0.0, 0.0, 0.0])
 GOAL = jnp.array([600.0, 0.0, 0.0])

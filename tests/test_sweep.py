@@ -17,7 +17,7 @@ import pytest
 from phjax import ph
 from phjax.cli import main
 from phjax.commands.sweep import config_to_kwargs
-from phjax.sweep import FIELDS, sweep
+from phjax.sweeps import FIELDS, sweep
 
 START = [0.0, 0.0, 0.0]
 GOAL = [600.0, 800.0, 2 * math.pi / 3]
@@ -234,7 +234,7 @@ def test_four_devices_equal_single_device(table, tmp_path):
     import math, jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     assert len(jax.devices()) == 4, jax.devices()
-    from phjax import sweep as S
+    from phjax import sweeps as S
     flat = S._put(np.arange(12), S._mesh())
     assert len(flat.sharding.device_set) == 4
     r = S.sweep({START}, {GOAL}, theta_s={THETA.tolist()}, eps={FRAC.tolist()}, relative=True,
@@ -254,7 +254,7 @@ def test_bounded_memory_huge_grid():
     code = """
     import resource, jax, jax.numpy as jnp, numpy as np
     jax.config.update("jax_enable_x64", True)
-    from phjax.sweep import sweep
+    from phjax.sweeps import sweep
 
     def bowl(start, goal, kappa_max, lambda1, lambda2, a, b):
         return {"y": (a - 0.3) ** 2 + (b + 0.1) ** 2}

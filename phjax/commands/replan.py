@@ -104,7 +104,7 @@ def scenario(cfg, kappa_max=None, heading=None):
 
 
 def _one(cfg, kappa_max=None, heading=None):
-    from phjax import replan as rp
+    from phjax import replanning as rp
 
     s = scenario(cfg, kappa_max, heading)
     sc, opt = cfg["scenario"], cfg["optimizer"]
@@ -119,7 +119,7 @@ def _one(cfg, kappa_max=None, heading=None):
 def _summary(res):
     import numpy as np
 
-    from phjax import replan as rp
+    from phjax import replanning as rp
 
     ip = np.asarray(res.interrupt_point)
     return {
@@ -145,7 +145,7 @@ def run(args) -> int:
     import numpy as np
 
     from phjax import ph
-    from phjax import replan as rp
+    from phjax import replanning as rp
     from phjax.plot import replan as rplot
     from phjax.progress import compile_notice, iterate
 

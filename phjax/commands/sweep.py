@@ -116,7 +116,7 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
 
 
 def config_to_kwargs(data: dict) -> tuple[dict, bool]:
-    """Check a parsed TOML dict; return :func:`phjax.sweep.sweep` kwargs and ``run.csv``."""
+    """Check a parsed TOML dict; return :func:`phjax.sweeps.sweep` kwargs and ``run.csv``."""
     if not isinstance(data, dict):
         raise ValueError("config must be a table")
     data = dict(data)
@@ -163,7 +163,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from phjax.progress import compile_notice
-    from phjax.sweep import sweep
+    from phjax.sweeps import sweep
 
     kwargs, want_csv = config_to_kwargs(read_toml(args.config))
     if args.no_progress:

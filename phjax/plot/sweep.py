@@ -1,4 +1,4 @@
-"""Figures of :class:`phjax.sweep.SweepResult`: a field over two axes (heat map) or one axis."""
+"""Figures of :class:`phjax.sweeps.SweepResult`: a field over two axes (heat map) or one axis."""
 
 from __future__ import annotations
 
