@@ -23,6 +23,7 @@ __all__ = [
     "check_finite",
     "check_positive",
     "check_nonnegative",
+    "prng_key",
 ]
 
 
@@ -128,3 +129,35 @@ def check_nonnegative(name: str, x: Any) -> None:
         bad = bool((~((arr >= 0) & np.isfinite(arr))).any())
     if bad:
         raise ValueError(f"{name} must be non-negative and finite, got {_describe(arr)}")
+
+
+def prng_key(key: Any, seed: Any):
+    """The PRNG key of an entry point that takes ``key=`` or ``seed=`` (at most one of them).
+
+    ``seed`` (a Python or NumPy integer) gives ``jax.random.key(seed)``; ``key`` must be a JAX key:
+    a typed key array (``jax.random.key``) or raw ``uint32`` key data with a trailing axis of 2
+    (``jax.random.PRNGKey``).  An integer passed as ``key`` (``key=0``) is the usual slip: the
+    error names ``key`` and suggests ``seed=``.  Returns ``key`` unchanged when ``seed`` is None
+    (None included: the caller's default applies), so the common path costs two checks.
+    """
+    if seed is None:
+        if key is None or (isinstance(key, jax.Array) and jnp.issubdtype(key.dtype, jax.dtypes.prng_key)):
+            return key
+    elif key is not None:
+        raise ValueError("give key= or seed=, not both")
+    else:
+        if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+            raise ValueError(f"seed must be an integer, got {seed!r}")
+        return jax.random.key(int(seed))
+    if isinstance(key, (bool, np.bool_)) or isinstance(key, (int, np.integer)):
+        raise ValueError(f"key must be a JAX PRNG key such as jax.random.key({int(key)}), got the integer "
+                         f"{int(key)}; pass seed={int(key)} instead")  # fmt: skip
+    dtype, shape = getattr(key, "dtype", None), getattr(key, "shape", None)
+    if dtype is not None and np.dtype(dtype) == np.uint32 and shape and shape[-1] == 2:
+        return key  # raw key data (jax.random.PRNGKey)
+    if dtype is not None and np.dtype(dtype).kind in "iu" and shape == ():
+        seed = int(key) if is_concrete(key) else "<int>"
+        raise ValueError(f"key must be a JAX PRNG key such as jax.random.key(seed), got an integer scalar; "
+                         f"pass seed={seed} instead")  # fmt: skip
+    raise ValueError(f"key must be a JAX PRNG key (jax.random.key(seed)) or raw uint32 key data of shape (..., 2), "
+                     f"got {type(key).__name__} {_describe(key)}; or pass seed=<int>")  # fmt: skip

@@ -448,6 +448,7 @@ def plan_fleet(
     variant: str = eda.DEFAULT_VARIANT,
     n_samples: int = 64,
     n_check: int = 512,
+    seed: int | None = None,
 ) -> FleetResult:
     r"""Plan ``M`` curvature-bounded PH paths with certified pairwise separation.
 
@@ -466,7 +467,8 @@ def plan_fleet(
       mode: ``"free"`` (all at ``v_max``) or ``"simultaneous"``.
       obstacles: ``None``, a list of objects with ``center`` and ``radius`` (e.g.
         :class:`phjax.Obstacle`) or a pair ``(centers (K, 2), radii (K,))``.
-      key: ``jax.random`` key (default ``PRNGKey(0)``).
+      key: ``jax.random`` key (default ``PRNGKey(0)``).  seed: an integer instead of ``key``
+        (``seed=3`` is ``key=jax.random.key(3)``; give one of the two).
       lam1, lam2: weights of length and bending energy.
       eda_params: :class:`phjax.EDAParams` (default ``EDAParams()``).
       n_pop, n_gen, n_intervals: EDA sizes (static).
@@ -484,6 +486,7 @@ def plan_fleet(
       >>> bool(r.feasible)
       True
     """
+    key = V.prng_key(key, seed)
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     if variant not in eda.VARIANTS:

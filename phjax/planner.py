@@ -154,6 +154,7 @@ def plan(
     vaccine: bool = True,
     constraint=None,
     bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH),
+    seed: int | None = None,
 ) -> PlanResult:
     r"""Plan curvature-constrained PH quintic paths from ``start`` to ``goal`` (improved EDA).
 
@@ -167,6 +168,8 @@ def plan(
       kappa_max: curvature bound, scalar or broadcastable to ``B`` (> 0).
       key: PRNG key (default ``jax.random.key(0)``); a single key is split over ``B``, or pass a
         key array of shape ``B``.  The same key gives the same result bit for bit.
+      seed: an integer instead of ``key``: ``seed=3`` is ``key=jax.random.key(3)`` (give one of
+        the two; an integer passed as ``key`` is a ``ValueError`` that suggests ``seed=``).
       params: :class:`phjax.EDAParams` (paper defaults).
       lam1, lam2: objective weights (>= 0; paper 0.008 and 40), scalars or broadcastable to ``B``.
       n_pop, n_gen, n_intervals, stall, n_local: the EDA's static sizes and stall stop
@@ -186,6 +189,7 @@ def plan(
       >>> bool(r.feasible), r.eps.shape
       (True, (2,))
     """
+    key = V.prng_key(key, seed)
     params = _DEFAULT_PARAMS if params is None else _as_eda_params(params)
     algorithm = _algorithm(variant, n_pop, n_gen, n_intervals, n_local, stall)
     host = _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key)

@@ -903,6 +903,7 @@ def replan(
     stall: int | None = REPLAN_STALL,
     turn_order: str = TURN_ORDER,
     variant: str = eda.DEFAULT_VARIANT,
+    seed: int | None = None,
 ) -> ReplanResult:
     """Fly ``start -> goal``, detect ``obstacle`` within ``detect_distance`` and re-plan around it.
 
@@ -915,7 +916,8 @@ def replan(
       obstacle: one :class:`phjax.Obstacle` (centre at time 0, radius, velocity).
       speed: UAV speed ``V > 0``.  detect_distance: ``S_t > 0``.  safety_radius: ``R_s >= 0``.
       kappa_max: curvature bound.  statics: optional ``(centers (K, 2), radii (K,))``.
-      key: PRNG key (default ``jax.random.key(0)``).
+      key: PRNG key (default ``jax.random.key(0)``).  seed: an integer instead of ``key``
+        (``seed=3`` is ``key=jax.random.key(3)``; give one of the two).
       n_pop, n_gen, stall: the EDA of each candidate turn (see :func:`replan_at`).
       turn_order: ``"behind"`` (default) or ``"smallest"``, see :data:`TURN_ORDER`.
       variant: the EDA of the nominal plan and of each candidate turn: ``"improved"`` (default)
@@ -929,6 +931,7 @@ def replan(
     """
     from phjax import planner
 
+    key = V.prng_key(key, seed)
     _check_turn_order(turn_order)
     if variant not in eda.VARIANTS:
         raise ValueError(f"variant must be one of {eda.VARIANTS}, got {variant!r}")
