@@ -1,36 +1,91 @@
-r"""Export planned paths to flight tools: QGroundControl ``.plan`` missions and MAVLink
-``QGC WPL 110`` waypoint files, sampled at equal arc length along the PH path.
+r"""Export a planned path as a mission that a given vehicle can fly: QGroundControl ``.plan`` files
+and MAVLink ``QGC WPL 110`` waypoint files, carrying the same items.
 
-phjax plans in a local planar frame in metres.  Here **x is east and y is north** (headings are
-measured from east, counter-clockwise, as everywhere in phjax), anchored at a ``home`` position
-``(latitude deg, longitude deg, altitude m)``.  Local east/north/up offsets are converted to
-geodetic coordinates exactly on the WGS-84 ellipsoid (ENU -> ECEF -> geodetic; the latitude is
-solved by fixed-point iteration to machine precision), not by a flat-earth approximation, so a
-path of several kilometres keeps its shape to millimetres.
+**Frame.**  phjax plans in a local planar frame in metres, **x east and y north** (headings from
+east, counter-clockwise, as everywhere in phjax), with its origin at ``home = (latitude deg,
+longitude deg, altitude m AMSL)``.  Local offsets are converted to geodetic coordinates exactly on
+the WGS-84 ellipsoid (ENU -> ECEF -> geodetic, the latitude by fixed-point iteration to machine
+precision), so a path of kilometres keeps its shape to millimetres.  Mission altitudes are
+relative to home (``MAV_FRAME_GLOBAL_RELATIVE_ALT`` = 3).
 
-Waypoints are the exact points of the curve at equal arc-length spacing (no more than
-``spacing`` metres apart; :func:`phjax.ph.param_at_length`), both end points included, so a
-waypoint-following autopilot flies the planned geometry; the curvature bound applies to the
-path between them, not to the polyline.  Altitudes are relative to home (MAVLink frame
-``MAV_FRAME_GLOBAL_RELATIVE_ALT``).
+**Flyability.**  At constant speed ``V`` a path of curvature ``kappa`` needs the lateral
+acceleration ``V^2 |kappa|``.  A :class:`Vehicle` supplies at most ``a_max = g tan(phi_max)`` (a
+coordinated turn at the largest bank angle ``phi_max``, default 30 deg; a multirotor's tilt plays
+the same role) or a given ``max_lateral_accel``.  :func:`build_mission` refuses (``ValueError``,
+one line with the numbers) a path with ``V^2 max|kappa| > a_max``, or with ``fit_speed=True``
+lowers the speed to ``V = sqrt(a_max / max|kappa|)`` (rounded down to 0.01 m/s) and reports it.
+The vehicle's tightest turn radius is ``R_v = V^2 / a_max``.
 
-The formats follow QGroundControl's plan file (``fileType "Plan"``, mission ``version 2``,
-``SimpleItem`` waypoints ``MAV_CMD_NAV_WAYPOINT`` = 16, an optional ``MAV_CMD_DO_CHANGE_SPEED`` =
-178 first) and the text waypoint format ``QGC WPL 110`` (home as item 0, then the waypoints; 12
-tab-separated fields per line) that QGroundControl, Mission Planner and MAVProxy read.
+**Items**, in order (MAVLink ``MAV_CMD`` ids and parameters as in MAVLink's ``common.xml``):
+
+1. ``NAV_TAKEOFF`` (22) at home to the takeoff altitude: param 1 the minimum pitch (15 deg for a
+   fixed wing, QGroundControl's default; 0 for a multirotor), param 4 yaw NaN (unchanged).
+2. ``DO_CHANGE_SPEED`` (178): param 1 speed type (0 airspeed for a fixed wing, 1 ground speed for
+   a multirotor; phjax has no wind, so the two agree), param 2 ``V``, param 3 throttle -1 (no
+   change).
+3. Fixed wing with ``loiter_to_alt``: ``NAV_LOITER_TO_ALT`` (31) on the circle of radius
+   ``1.2 R_v`` tangent to the start pose, turning the way the path starts to turn (param 2 the
+   radius, positive clockwise), param 1 = 1 (leave only when heading to the next waypoint),
+   param 4 = 1 (leave on the tangent towards it), at the mission altitude.
+4. ``NAV_WAYPOINT`` (16) at points of the curve at equal arc length: param 2 the acceptance
+   radius, params 1 and 3 zero (no hold, pass through), param 4 yaw NaN.
+5. The end (``mission_end``): ``"land"`` ``NAV_LAND`` (21) at the goal (altitude 0, yaw NaN),
+   ``"loiter"`` ``NAV_LOITER_UNLIM`` (17) at the goal (param 3 the radius ``1.2 R_v`` for a fixed
+   wing, 0 for a multirotor; yaw NaN) or ``"return"`` ``NAV_RETURN_TO_LAUNCH`` (20, no
+   parameters; the default).
+
+**Waypoint rules** (:func:`waypoint_layout`).  With path length ``L`` and curvature bound
+``kappa = max|kappa|``:
+
+* spacing: consecutive waypoints are ``Delta = L / n`` apart with ``n`` the fewest legs whose
+  chord error -- the sagitta ``(1 - cos(Delta kappa / 2)) / kappa`` of an arc of the path's
+  tightest curvature -- is at most ``chord_tolerance`` (default 1 m), or at most ``spacing`` when
+  that is given; but never closer than ``min_leg_time`` (1 s) of flight, ``Delta >= V * 1 s``
+  (an autopilot needs time to switch waypoints).  When the two conflict the 1 s rule wins and the
+  larger chord error is reported; an explicit ``spacing`` under 1 s of flight is a ``ValueError``.
+* acceptance radius: ``min(Delta / 2, max(V * 0.5 s, R_v (1 / cos(Delta kappa / 2) - 1)))``: half
+  a second of flight, or more when the vehicle's tightest turn cuts a waypoint's corner by more,
+  but at most half the spacing, so that reaching one waypoint never also reaches the next.  It is
+  never 0 (0 would let the autopilot use its own default, which can exceed the spacing).
+* the first waypoint is the first point of the curve at least ``V * min_leg_time`` from home, so
+  that it does not sit on home (where the takeoff is); the goal is always the last waypoint.
+
+**Formats.**  The ``.plan`` file follows QGroundControl's plan file format (``fileType "Plan"``,
+``version 1``, ``mission.version 2``, ``SimpleItem`` items mapping one-to-one to MAVLink mission
+items; https://docs.qgroundcontrol.com/master/en/qgc-dev-guide/file_formats/plan.html).  The
+waypoint file is MAVLink's plain-text mission format (``QGC WPL 110``, home as item 0, then 12
+tab-separated fields per item: index, current, frame, command, params 1-7, autocontinue;
+https://mavlink.io/en/file_formats/), read by QGroundControl, Mission Planner and MAVProxy.  Both
+files carry the same items.  A parameter meaning "unchanged / the vehicle's default" is NaN in
+MAVLink; it is written ``null`` in the ``.plan`` JSON and ``nan`` in the waypoint file, as
+QGroundControl writes them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
 __all__ = [
+    "G",
+    "VEHICLES",
+    "MISSION_ENDS",
     "WGS84_A",
     "WGS84_F",
+    "Vehicle",
+    "Flyability",
+    "WaypointLayout",
+    "MissionItem",
+    "Mission",
+    "flyability",
+    "check_flyable",
+    "waypoint_layout",
+    "build_mission",
     "enu_to_geodetic",
     "geodetic_to_enu",
     "path_waypoints",
@@ -43,12 +98,40 @@ __all__ = [
 WGS84_A = 6378137.0
 WGS84_F = 1.0 / 298.257223563
 _E2 = WGS84_F * (2.0 - WGS84_F)
+#: Standard gravity (m/s^2).
+G = 9.80665
+
+#: Vehicle kinds, and their speeds when none is given (QGroundControl's default cruise and hover
+#: speeds, m/s).
+VEHICLES = ("fixed-wing", "multirotor")
+DEFAULT_SPEED = {"fixed-wing": 15.0, "multirotor": 5.0}
+#: Largest bank (or tilt) angle when neither it nor a lateral acceleration is given (deg).
+DEFAULT_BANK_DEG = 30.0
+#: How a mission ends.
+MISSION_ENDS = ("land", "loiter", "return")
+#: Fixed-wing takeoff pitch (deg, QGroundControl's default).
+TAKEOFF_PITCH_DEG = 15.0
+#: Loiter circles are this many times the vehicle's tightest turn radius.
+LOITER_MARGIN = 1.2
+#: Waypoint rules: the shortest leg in seconds of flight, the acceptance radius in seconds of
+#: flight, the chord tolerance in metres (module docstring).
+MIN_LEG_TIME = 1.0
+ACCEPTANCE_TIME = 0.5
+CHORD_TOLERANCE = 1.0
 
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LOITER_UNLIM = 17
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_NAV_LOITER_TO_ALT = 31
 MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_MISSION = 2
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+MAV_TYPE_FIXED_WING = 1
+MAV_TYPE_QUADROTOR = 2
+MAV_AUTOPILOT_PX4 = 12
 
 
 def _check_home(home) -> tuple[float, float, float]:
@@ -145,94 +228,480 @@ def path_waypoints(curve, spacing: float = 10.0) -> np.ndarray:
     return np.concatenate([xy, head[:, None]], axis=1)
 
 
-def _mission_points(points, home, altitude):
+def _number(name: str, x, positive: bool = True) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a number, got {x!r}") from exc
+    if not math.isfinite(v) or (positive and v <= 0):
+        raise ValueError(f"{name} must be {'> 0 and ' if positive else ''}finite, got {x!r}")
+    return v
+
+
+# ---------------------------------------------------------------------------------------------
+# the vehicle and the flyability check
+
+
+@dataclasses.dataclass(frozen=True)
+class Vehicle:
+    """What the export needs to know of the vehicle.
+
+    Attributes:
+      kind: ``"fixed-wing"`` or ``"multirotor"``.
+      speed: flight speed along the path (m/s > 0); default 15 for a fixed wing, 5 for a
+        multirotor.
+      max_bank_deg: largest bank (fixed wing) or tilt (multirotor) angle in degrees, in (0, 90);
+        default 30 unless ``max_lateral_accel`` is given.
+      max_lateral_accel: largest lateral acceleration (m/s^2 > 0), instead of ``max_bank_deg``.
+    """
+
+    kind: str = "fixed-wing"
+    speed: float | None = None
+    max_bank_deg: float | None = None
+    max_lateral_accel: float | None = None
+
+    def __post_init__(self):
+        if self.kind not in VEHICLES:
+            raise ValueError(f"vehicle must be one of {VEHICLES}, got {self.kind!r}")
+        fill = object.__setattr__
+        fill(self, "speed", _number("speed", DEFAULT_SPEED[self.kind] if self.speed is None else self.speed))
+        if self.max_lateral_accel is not None:
+            if self.max_bank_deg is not None:
+                raise ValueError("give max_bank_deg or max_lateral_accel, not both")
+            fill(self, "max_lateral_accel", _number("max_lateral_accel", self.max_lateral_accel))
+        else:
+            bank = _number("max_bank_deg", DEFAULT_BANK_DEG if self.max_bank_deg is None else self.max_bank_deg)
+            if not bank < 90.0:
+                raise ValueError(f"max_bank_deg must be in (0, 90) degrees, got {bank!r}")
+            fill(self, "max_bank_deg", bank)
+
+    @property
+    def lateral_accel_limit(self) -> float:
+        """``a_max`` (m/s^2): ``max_lateral_accel``, or ``g tan(max_bank_deg)``."""
+        if self.max_lateral_accel is not None:
+            return self.max_lateral_accel
+        return G * math.tan(math.radians(self.max_bank_deg))
+
+    @property
+    def limit_text(self) -> str:
+        if self.max_lateral_accel is not None:
+            return f"the max lateral acceleration {self.max_lateral_accel:.3g} m/s^2"
+        return f"g tan({self.max_bank_deg:g} deg) = {self.lateral_accel_limit:.3g} m/s^2"
+
+    @property
+    def min_turn_radius(self) -> float:
+        """``R_v = V^2 / a_max`` (m): the tightest turn at this speed."""
+        return self.speed**2 / self.lateral_accel_limit
+
+    @property
+    def mav_type(self) -> int:
+        return MAV_TYPE_FIXED_WING if self.kind == "fixed-wing" else MAV_TYPE_QUADROTOR
+
+
+def _vehicle(vehicle, speed, max_bank_deg, max_lateral_accel) -> Vehicle:
+    if isinstance(vehicle, Vehicle):
+        if any(v is not None for v in (speed, max_bank_deg, max_lateral_accel)):
+            raise ValueError("give speed, max_bank_deg and max_lateral_accel in the Vehicle, not beside it")
+        return vehicle
+    return Vehicle(vehicle, speed, max_bank_deg, max_lateral_accel)
+
+
+class Flyability(NamedTuple):
+    """Whether a vehicle flies a path of curvature bound ``max_curvature`` at its speed.
+
+    Attributes:
+      speed: ``V`` (m/s).  max_curvature: ``max|kappa|`` of the path (1/m).
+      lateral_accel: ``V^2 max|kappa|`` (m/s^2).  lateral_accel_limit: ``a_max`` (m/s^2).
+      max_speed: ``sqrt(a_max / max|kappa|)``, the fastest flyable speed (``inf`` when straight).
+      flyable: ``lateral_accel <= lateral_accel_limit``.
+    """
+
+    speed: float
+    max_curvature: float
+    lateral_accel: float
+    lateral_accel_limit: float
+    max_speed: float
+    flyable: bool
+
+
+def flyability(max_curvature: float, vehicle: Vehicle) -> Flyability:
+    """The lateral acceleration ``V^2 max|kappa|`` a path asks of ``vehicle``, against its limit."""
+    kappa = abs(float(max_curvature))
+    a_lim = vehicle.lateral_accel_limit
+    a = vehicle.speed**2 * kappa if math.isfinite(kappa) else math.inf
+    v_max = math.sqrt(a_lim / kappa) if kappa > 0 else math.inf
+    return Flyability(vehicle.speed, kappa, a, a_lim, v_max, a <= a_lim)
+
+
+def check_flyable(max_curvature: float, vehicle: Vehicle, fit_speed: bool = False) -> Vehicle:
+    """``vehicle`` when it can fly a path of curvature bound ``max_curvature``; else, with
+    ``fit_speed``, the vehicle at the speed ``sqrt(a_max / max|kappa|)`` (rounded down to
+    0.01 m/s); else a ``ValueError`` whose one line names the numbers."""
+    f = flyability(max_curvature, vehicle)
+    if f.flyable:
+        return vehicle
+    if fit_speed and f.max_speed >= 0.01:
+        return dataclasses.replace(vehicle, speed=math.floor(f.max_speed * 100.0) / 100.0)
+    if not math.isfinite(f.max_curvature) or f.max_speed < 0.01:
+        raise ValueError(f"path not flyable: max|kappa| = {f.max_curvature:.4g} 1/m (a cusp)")
+    raise ValueError(
+        f"path not flyable by a {vehicle.kind} at {f.speed:g} m/s: V^2 max|kappa| = {f.speed:g}^2 * "
+        f"{f.max_curvature:.4g} 1/m = {f.lateral_accel:.3g} m/s^2 exceeds {vehicle.limit_text}; fly at "
+        f"<= {math.floor(f.max_speed * 100) / 100:g} m/s (fit_speed, --fit-speed) or plan with kappa_max <= "
+        f"{f.lateral_accel_limit / f.speed**2:.4g} 1/m"
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# waypoint spacing and acceptance radius
+
+
+class WaypointLayout(NamedTuple):
+    """Where the waypoints go (module docstring, "Waypoint rules").
+
+    Attributes:
+      n_legs: number of equal arc-length legs (``n_legs + 1`` points of the curve).
+      spacing: arc length of a leg, ``L / n_legs`` (m).
+      chord_error: sagitta of a leg on an arc of the path's tightest curvature (m).
+      acceptance_radius: NAV_WAYPOINT param 2 (m, > 0).
+    """
+
+    n_legs: int
+    spacing: float
+    chord_error: float
+    acceptance_radius: float
+
+
+def _sagitta(step: float, kappa: float) -> float:
+    if kappa <= 0:
+        return 0.0
+    return (1.0 - math.cos(min(step * kappa / 2.0, math.pi / 2))) / kappa
+
+
+def waypoint_layout(length: float, max_curvature: float, vehicle: Vehicle, *, spacing: float | None = None,
+                    chord_tolerance: float = CHORD_TOLERANCE, min_leg_time: float = MIN_LEG_TIME,
+                    acceptance_radius: float | None = None) -> WaypointLayout:  # fmt: skip
+    """The waypoint spacing and acceptance radius for a path of ``length`` and ``max_curvature``
+    flown by ``vehicle`` (rules in the module docstring)."""
+    length = _number("length", length)
+    kappa = abs(float(max_curvature))
+    tol = _number("chord_tolerance", chord_tolerance)
+    t_leg = _number("min_leg_time", min_leg_time)
+    v = vehicle.speed
+    shortest = v * t_leg
+    if spacing is not None:
+        longest = _number("spacing", spacing)
+        if longest < shortest:
+            raise ValueError(f"spacing {longest:g} m is under {t_leg:g} s of flight at {v:g} m/s "
+                             f"(consecutive waypoints must be >= {shortest:g} m apart)")  # fmt: skip
+    elif kappa > 0 and tol * kappa < 1.0:
+        longest = 2.0 / kappa * math.acos(1.0 - tol * kappa)  # the arc whose sagitta is tol
+    else:
+        longest = math.pi / kappa if kappa > 0 else math.inf
+    n = max(1, math.ceil(length / longest - 1e-9)) if math.isfinite(longest) else 1
+    n = min(n, max(1, math.floor(length / shortest + 1e-9)))  # >= min_leg_time of flight a leg
+    step = length / n
+    turn = min(step * kappa / 2.0, math.pi / 3)
+    corner = vehicle.min_turn_radius * (1.0 / math.cos(turn) - 1.0)
+    rule = min(step / 2.0, max(v * ACCEPTANCE_TIME, corner))
+    if acceptance_radius is not None:
+        rule = _number("acceptance_radius", acceptance_radius)
+        if rule > step / 2.0:
+            raise ValueError(f"acceptance_radius {rule:g} m exceeds half the waypoint spacing ({step / 2:.3g} m): "
+                             "reaching one waypoint would also reach the next")  # fmt: skip
+    return WaypointLayout(n, step, _sagitta(step, kappa), rule)
+
+
+# ---------------------------------------------------------------------------------------------
+# mission items and the two file formats
+
+
+class MissionItem(NamedTuple):
+    """One MAVLink mission item: ``command`` (MAV_CMD), ``frame`` (MAV_FRAME) and the seven
+    parameters (``None`` for NaN: unchanged / the vehicle's default; 5-7 are lat, lon, alt for
+    items with a position)."""
+
+    command: int
+    frame: int
+    params: tuple
+
+
+def _positioned(command, lat, lon, alt, p1=0.0, p2=0.0, p3=0.0, p4=None) -> MissionItem:
+    return MissionItem(command, MAV_FRAME_GLOBAL_RELATIVE_ALT, (p1, p2, p3, p4, float(lat), float(lon), float(alt)))
+
+
+def _speed_item(speed: float, mav_type: int) -> MissionItem:
+    speed_type = 0 if mav_type == MAV_TYPE_FIXED_WING else 1  # airspeed for a fixed wing, else ground speed
+    return MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, (speed_type, float(speed), -1, 0, 0, 0, 0))
+
+
+def _wpl_number(v) -> str:
+    if v is None:
+        return "nan"
+    return str(v) if isinstance(v, int) else repr(float(v))
+
+
+@dataclasses.dataclass(frozen=True)
+class Mission:
+    """A mission: its items and, from :func:`build_mission`, what was decided on the way.
+
+    Attributes:
+      home: ``(lat deg, lon deg, alt m AMSL)``.  items: the :class:`MissionItem` s, in order.
+      vehicle_type, firmware_type: MAV_TYPE and MAV_AUTOPILOT of the files.
+      cruise_speed, hover_speed: the ``.plan`` mission's speeds (m/s).
+      vehicle: the :class:`Vehicle`, at the speed flown (None for a plain waypoint list).
+      requested_speed: the speed asked for, when ``fit_speed`` lowered it (else None).
+      flyability: the :class:`Flyability` at the speed flown.  layout: the :class:`WaypointLayout`.
+      length: path length (m).  paths: the files written (:func:`write_mission`).
+    """
+
+    home: tuple
+    items: tuple
+    vehicle_type: int = MAV_TYPE_FIXED_WING
+    firmware_type: int = MAV_AUTOPILOT_PX4
+    cruise_speed: float = DEFAULT_SPEED["fixed-wing"]
+    hover_speed: float = DEFAULT_SPEED["multirotor"]
+    vehicle: Vehicle | None = None
+    requested_speed: float | None = None
+    flyability: Flyability | None = None
+    layout: WaypointLayout | None = None
+    length: float | None = None
+    paths: tuple = ()
+
+    def to_plan(self) -> dict:
+        """The QGroundControl ``.plan`` document (a dict; ``json.dumps`` it)."""
+        items = []
+        for seq, it in enumerate(self.items, start=1):
+            d = {"type": "SimpleItem", "autoContinue": True, "command": it.command, "doJumpId": seq,
+                 "frame": it.frame, "params": list(it.params)}  # fmt: skip
+            if it.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT:  # QGC's fields of an item with a position
+                d.update({"AMSLAltAboveTerrain": None, "Altitude": it.params[6], "AltitudeMode": 1})
+            items.append(d)
+        lat0, lon0, alt0 = self.home
+        return {
+            "fileType": "Plan",
+            "groundStation": "phjax",
+            "version": 1,
+            "mission": {
+                "version": 2,
+                "firmwareType": int(self.firmware_type),
+                "vehicleType": int(self.vehicle_type),
+                "cruiseSpeed": float(self.cruise_speed),
+                "hoverSpeed": float(self.hover_speed),
+                "globalPlanAltitudeMode": 1,
+                "plannedHomePosition": [lat0, lon0, alt0],
+                "items": items,
+            },
+            "geoFence": {"version": 2, "circles": [], "polygons": []},
+            "rallyPoints": {"version": 2, "points": []},
+        }
+
+    def to_wpl(self) -> str:
+        """The same items as a ``QGC WPL 110`` file: home (absolute altitude) as item 0."""
+        lat0, lon0, alt0 = self.home
+        rows = [(0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, lat0, lon0, alt0, 1)]
+        rows += [(i, 0, it.frame, it.command, *it.params, 1) for i, it in enumerate(self.items, start=1)]
+        return "QGC WPL 110\n" + "".join("\t".join(_wpl_number(v) for v in r) + "\n" for r in rows)
+
+    def summary(self) -> str:
+        """One line: vehicle, speed, waypoints, spacing, acceptance radius, lateral acceleration."""
+        if self.vehicle is None:
+            return f"{len(self.items)} items"
+        f, lay = self.flyability, self.layout
+        n_wp = sum(it.command == MAV_CMD_NAV_WAYPOINT for it in self.items)
+        lowered = f" (lowered from {self.requested_speed:g})" if self.requested_speed is not None else ""
+        return (f"{self.vehicle.kind} at {self.vehicle.speed:g} m/s{lowered}: {n_wp} waypoints {lay.spacing:.3g} m "
+                f"apart, acceptance radius {lay.acceptance_radius:.3g} m, chord error {lay.chord_error:.3g} m, "
+                f"V^2 max|kappa| = {f.lateral_accel:.3g} <= {f.lateral_accel_limit:.3g} m/s^2")  # fmt: skip
+
+
+def _geodetic(home, x, y):
+    geo = enu_to_geodetic(np.asarray(x, float), np.asarray(y, float), np.zeros(np.shape(x)), home)
+    return geo[..., 0], geo[..., 1]
+
+
+def _waypoint_items(points, home, altitude, acceptance_radius) -> list:
     pts = np.asarray(points, float)
     if pts.ndim != 2 or pts.shape[1] < 2 or len(pts) < 1:
         raise ValueError(f"points must have shape (n, 2) or (n, 3), got {pts.shape}")
     if not np.all(np.isfinite(pts[:, :2])):
         raise ValueError("points must be finite")
-    altitude = float(altitude)
-    if not math.isfinite(altitude):
-        raise ValueError(f"altitude must be finite, got {altitude!r}")
-    # the geodetic position of each point at the home altitude; the mission altitude is relative
-    geo = enu_to_geodetic(pts[:, 0], pts[:, 1], np.zeros(len(pts)), home)
-    return geo[:, 0], geo[:, 1], altitude
+    altitude = _number("altitude", altitude, positive=False)
+    if acceptance_radius is None:  # half the shortest leg: no two acceptance spheres overlap
+        legs = np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1)
+        if len(legs) == 0 or not np.all(legs > 0):
+            raise ValueError("acceptance_radius must be given for a single point or repeated points")
+        acceptance_radius = float(legs.min()) / 2.0
+    acceptance_radius = _number("acceptance_radius", acceptance_radius)
+    lat, lon = _geodetic(home, pts[:, 0], pts[:, 1])
+    return [_positioned(MAV_CMD_NAV_WAYPOINT, la, lo, altitude, p2=acceptance_radius) for la, lo in zip(lat, lon)]
+
+
+def _waypoint_mission(points, home, altitude, speed, acceptance_radius, vehicle_type, firmware_type) -> Mission:
+    home = _check_home(home)
+    items = _waypoint_items(points, home, altitude, acceptance_radius)
+    if speed is not None:
+        items.insert(0, _speed_item(_number("speed", speed), int(vehicle_type)))
+    cruise = float(speed) if speed is not None else DEFAULT_SPEED["fixed-wing"]
+    return Mission(home, tuple(items), int(vehicle_type), int(firmware_type), cruise)
 
 
 def qgc_plan(points, home: Sequence[float], altitude: float = 50.0, speed: float | None = None,
-             acceptance_radius: float = 0.0, vehicle_type: int = 1, firmware_type: int = 12) -> dict:
-    """A QGroundControl ``.plan`` mission (a dict; ``json.dumps`` it) through ``points``.
+             acceptance_radius: float | None = None, vehicle_type: int = MAV_TYPE_FIXED_WING,
+             firmware_type: int = MAV_AUTOPILOT_PX4) -> dict:  # fmt: skip
+    """A QGroundControl ``.plan`` document of plain waypoints through ``points`` (no takeoff or end:
+    :func:`build_mission` makes a whole mission).
 
     Args:
       points: ``(n, 2|3)`` local ``(x east, y north[, heading])`` metres, e.g. :func:`path_waypoints`.
       home: ``(latitude deg, longitude deg, altitude m AMSL)`` of the local origin.
       altitude: flight altitude relative to home (m).
-      speed: if given, a ``DO_CHANGE_SPEED`` (ground speed, m/s > 0) item comes first.
-      acceptance_radius: MAV_CMD_NAV_WAYPOINT param 2 (m, >= 0; 0 = the autopilot's default).
+      speed: if given, a ``DO_CHANGE_SPEED`` item (m/s > 0) comes first.
+      acceptance_radius: NAV_WAYPOINT param 2 (m > 0); default half the shortest leg.
       vehicle_type: MAV_TYPE (1 fixed wing, 2 quadrotor).  firmware_type: MAV_AUTOPILOT (12 PX4,
         3 ArduPilot).
     """
-    lat0, lon0, alt0 = _check_home(home)
-    lat, lon, alt = _mission_points(points, home, altitude)
-    if speed is not None and not (math.isfinite(float(speed)) and float(speed) > 0):
-        raise ValueError(f"speed must be > 0 and finite, got {speed!r}")
-    if not (math.isfinite(float(acceptance_radius)) and float(acceptance_radius) >= 0):
-        raise ValueError(f"acceptance_radius must be >= 0, got {acceptance_radius!r}")
-    items = []
-    if speed is not None:
-        items.append({"type": "SimpleItem", "autoContinue": True, "command": MAV_CMD_DO_CHANGE_SPEED,
-                      "doJumpId": 1, "frame": MAV_FRAME_MISSION,
-                      "params": [1, float(speed), -1, 0, 0, 0, 0]})  # fmt: skip
-    for la, lo in zip(lat, lon):
-        items.append({"type": "SimpleItem", "autoContinue": True, "command": MAV_CMD_NAV_WAYPOINT,
-                      "doJumpId": len(items) + 1, "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                      "AMSLAltAboveTerrain": None, "Altitude": alt, "AltitudeMode": 1,
-                      "params": [0, float(acceptance_radius), 0, None, float(la), float(lo), alt]})  # fmt: skip
-    return {
-        "fileType": "Plan",
-        "groundStation": "phjax",
-        "version": 1,
-        "mission": {
-            "version": 2,
-            "firmwareType": int(firmware_type),
-            "vehicleType": int(vehicle_type),
-            "cruiseSpeed": float(speed) if speed is not None else 15.0,
-            "hoverSpeed": 5.0,
-            "globalPlanAltitudeMode": 1,
-            "plannedHomePosition": [lat0, lon0, alt0],
-            "items": items,
-        },
-        "geoFence": {"version": 2, "circles": [], "polygons": []},
-        "rallyPoints": {"version": 2, "points": []},
-    }
+    return _waypoint_mission(points, home, altitude, speed, acceptance_radius, vehicle_type, firmware_type).to_plan()
 
 
-def qgc_wpl(points, home: Sequence[float], altitude: float = 50.0, acceptance_radius: float = 0.0) -> str:
-    """The same waypoints as a ``QGC WPL 110`` text file (home is item 0, absolute altitude)."""
-    lat0, lon0, alt0 = _check_home(home)
-    lat, lon, alt = _mission_points(points, home, altitude)
-    if not (math.isfinite(float(acceptance_radius)) and float(acceptance_radius) >= 0):
-        raise ValueError(f"acceptance_radius must be >= 0, got {acceptance_radius!r}")
-    row = lambda *f: "\t".join(str(v) for v in f)  # noqa: E731
-    lines = ["QGC WPL 110",
-             row(0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, f"{lat0:.10f}", f"{lon0:.10f}",
-                 f"{alt0:.3f}", 1)]  # fmt: skip
-    for i, (la, lo) in enumerate(zip(lat, lon), start=1):
-        lines.append(row(i, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0, float(acceptance_radius),
-                         0, 0, f"{la:.10f}", f"{lo:.10f}", f"{alt:.3f}", 1))  # fmt: skip
-    return "\n".join(lines) + "\n"
+def qgc_wpl(points, home: Sequence[float], altitude: float = 50.0, acceptance_radius: float | None = None,
+            speed: float | None = None, vehicle_type: int = MAV_TYPE_FIXED_WING) -> str:  # fmt: skip
+    """The items of :func:`qgc_plan` as a ``QGC WPL 110`` text file (home is item 0)."""
+    return _waypoint_mission(points, home, altitude, speed, acceptance_radius, vehicle_type, MAV_AUTOPILOT_PX4).to_wpl()
 
 
-def write_mission(curve, out_dir, home: Sequence[float], altitude: float = 50.0, spacing: float = 10.0,
-                  speed: float | None = None, stem: str = "mission") -> list:
-    """Write ``<stem>.plan`` (QGroundControl) and ``<stem>.waypoints`` (QGC WPL 110) for one
-    curve into ``out_dir``; returns the two paths."""
+def _samples(curve, n_legs: int) -> np.ndarray:
+    """``(n_legs + 1, 3)`` points ``(x, y, heading)`` of ``curve`` at equal arc length."""
+    import jax.numpy as jnp
+
+    from phjax import ph
+
+    length = float(ph.arc_length(curve))
+    t = ph.param_at_length(curve, jnp.asarray(np.linspace(0.0, length, n_legs + 1), curve.dtype))
+    t = t.at[0].set(0.0).at[-1].set(1.0)  # the exact end points
+    xy = np.asarray(ph.evaluate(curve, t), float)
+    return np.concatenate([xy, np.asarray(ph.tangent_angle(curve, t), float)[:, None]], axis=1)
+
+
+def _check_curve(curve):
+    from phjax import ph
+
+    if not isinstance(curve, ph.PHQuintic) or curve.batch_shape != ():
+        raise ValueError("curve must be one PHQuintic without batch axes (e.g. PlanResult.curve)")
+    if not bool(curve.valid):
+        raise ValueError("curve is not a valid curve (valid=False)")
+
+
+def build_mission(
+    curve,
+    home: Sequence[float],
+    altitude: float = 50.0,
+    *,
+    vehicle: str | Vehicle = "fixed-wing",
+    speed: float | None = None,
+    max_bank_deg: float | None = None,
+    max_lateral_accel: float | None = None,
+    fit_speed: bool = False,
+    mission_end: str = "return",
+    loiter_to_alt: bool = False,
+    takeoff_altitude: float | None = None,
+    spacing: float | None = None,
+    chord_tolerance: float = CHORD_TOLERANCE,
+    min_leg_time: float = MIN_LEG_TIME,
+    acceptance_radius: float | None = None,
+    firmware_type: int = MAV_AUTOPILOT_PX4,
+) -> Mission:
+    """The mission that flies ``curve`` with ``vehicle`` (items and rules: module docstring).
+
+    Args:
+      curve: one :class:`phjax.PHQuintic` (no batch axes), e.g. ``PlanResult.curve``.
+      home: ``(latitude deg, longitude deg, altitude m AMSL)`` of the planning frame's origin.
+      altitude: mission altitude above home (m > 0).
+      vehicle: ``"fixed-wing"`` / ``"multirotor"`` with ``speed``, ``max_bank_deg`` or
+        ``max_lateral_accel`` (:class:`Vehicle`), or a :class:`Vehicle`.
+      fit_speed: lower the speed to what the path's curvature allows instead of refusing.
+      mission_end: ``"return"`` (default), ``"land"`` or ``"loiter"`` (at the goal).
+      loiter_to_alt: fixed wing only: a loiter-to-altitude circle tangent to the start pose after
+        the takeoff.
+      takeoff_altitude: altitude of the takeoff item (m, in (0, altitude]); default ``altitude``.
+      spacing: largest waypoint spacing (m; default from ``chord_tolerance``).
+      chord_tolerance: chord error allowed between waypoints (m).  min_leg_time: shortest leg (s
+        of flight).  acceptance_radius: override of the rule (m, in (0, spacing / 2]).
+      firmware_type: MAV_AUTOPILOT of the files (12 PX4, 3 ArduPilot).
+
+    Returns:
+      :class:`Mission`; ``ValueError`` (one line naming the numbers) when the vehicle cannot fly
+      the path and ``fit_speed`` is off.
+    """
+    from phjax import ph
+
+    home = _check_home(home)
+    vehicle = _vehicle(vehicle, speed, max_bank_deg, max_lateral_accel)
+    altitude = _number("altitude", altitude)
+    takeoff_altitude = altitude if takeoff_altitude is None else _number("takeoff_altitude", takeoff_altitude)
+    if takeoff_altitude > altitude:
+        raise ValueError(f"takeoff_altitude must be <= altitude ({altitude:g} m), got {takeoff_altitude:g}")
+    if mission_end not in MISSION_ENDS:
+        raise ValueError(f"mission_end must be one of {MISSION_ENDS}, got {mission_end!r}")
+    if loiter_to_alt and vehicle.kind != "fixed-wing":
+        raise ValueError(f"loiter_to_alt is for a fixed wing, the vehicle is a {vehicle.kind}")
+    _check_curve(curve)
+
+    length = float(ph.arc_length(curve))
+    kappa = float(ph.max_curvature(curve))
+    requested = vehicle.speed
+    vehicle = check_flyable(kappa, vehicle, fit_speed)
+    fly = flyability(kappa, vehicle)
+    lay = waypoint_layout(length, kappa, vehicle, spacing=spacing, chord_tolerance=chord_tolerance,
+                          min_leg_time=min_leg_time, acceptance_radius=acceptance_radius)  # fmt: skip
+    pts = _samples(curve, lay.n_legs)
+    # the first waypoint at least min_leg_time of flight from home (the takeoff point); the goal stays
+    clear = np.hypot(pts[:-1, 0], pts[:-1, 1]) >= vehicle.speed * min_leg_time
+    first = int(np.argmax(clear)) if clear.any() else len(pts) - 1
+    lat, lon = _geodetic(home, pts[:, 0], pts[:, 1])
+    k_start, k_goal = (float(k) for k in np.asarray(ph.curvature(curve, np.array([0.0, 1.0]))))
+    radius = LOITER_MARGIN * vehicle.min_turn_radius
+    fixed_wing = vehicle.kind == "fixed-wing"
+
+    pitch = TAKEOFF_PITCH_DEG if fixed_wing else 0.0
+    items = [_positioned(MAV_CMD_NAV_TAKEOFF, home[0], home[1], takeoff_altitude, p1=pitch),
+             _speed_item(vehicle.speed, vehicle.mav_type)]  # fmt: skip
+    if loiter_to_alt:
+        left = k_start >= 0  # counter-clockwise when the path starts turning left
+        x0, y0, h0 = pts[0]
+        side = 1.0 if left else -1.0
+        cla, clo = _geodetic(home, x0 - side * radius * math.sin(h0), y0 + side * radius * math.cos(h0))
+        items.append(_positioned(MAV_CMD_NAV_LOITER_TO_ALT, cla, clo, altitude, p1=1.0,
+                                 p2=-radius if left else radius, p3=0.0, p4=1.0))  # fmt: skip
+    items += [_positioned(MAV_CMD_NAV_WAYPOINT, la, lo, altitude, p2=lay.acceptance_radius)
+              for la, lo in zip(lat[first:], lon[first:])]  # fmt: skip
+    if mission_end == "land":
+        items.append(_positioned(MAV_CMD_NAV_LAND, lat[-1], lon[-1], 0.0))
+    elif mission_end == "loiter":
+        r_end = (-radius if k_goal >= 0 else radius) if fixed_wing else 0.0
+        items.append(_positioned(MAV_CMD_NAV_LOITER_UNLIM, lat[-1], lon[-1], altitude, p3=r_end))
+    else:
+        items.append(MissionItem(MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_FRAME_MISSION, (0, 0, 0, 0, 0, 0, 0)))
+    cruise = vehicle.speed if fixed_wing else DEFAULT_SPEED["fixed-wing"]
+    hover = vehicle.speed if not fixed_wing else DEFAULT_SPEED["multirotor"]
+    return Mission(home, tuple(items), vehicle.mav_type, int(firmware_type), cruise, hover, vehicle,
+                   requested if vehicle.speed != requested else None, fly, lay, length)  # fmt: skip
+
+
+def write_mission(curve, out_dir, home: Sequence[float], altitude: float = 50.0, spacing: float | None = None,
+                  speed: float | None = None, stem: str = "mission", **kwargs) -> Mission:  # fmt: skip
+    """Write ``<stem>.plan`` (QGroundControl) and ``<stem>.waypoints`` (QGC WPL 110) of
+    :func:`build_mission` (``kwargs`` are its options) into ``out_dir``.
+
+    Returns:
+      the :class:`Mission`, with ``paths`` the two files written.
+    """
     from pathlib import Path
 
-    pts = path_waypoints(curve, spacing)
+    mission = build_mission(curve, home, altitude, spacing=spacing, speed=speed, **kwargs)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     plan_path, wpl_path = out / f"{stem}.plan", out / f"{stem}.waypoints"
-    plan_path.write_text(json.dumps(qgc_plan(pts, home, altitude, speed), indent=2, allow_nan=False))
-    wpl_path.write_text(qgc_wpl(pts, home, altitude))
-    return [plan_path, wpl_path]
+    plan_path.write_text(json.dumps(mission.to_plan(), indent=2, allow_nan=False))
+    wpl_path.write_text(mission.to_wpl())
+    return dataclasses.replace(mission, paths=(plan_path, wpl_path))

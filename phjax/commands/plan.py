@@ -7,6 +7,11 @@ Writes ``result.json`` (eps, J, length, max |curvature|, energy, feasibility, th
 generation, the paper's printed values next to phjax's) and the paper's figures:
 ``fig9_trajectories.png`` (the last generation's trajectories), ``fig10_curvature.png``
 (their curvature against arc length) and ``fig11_fitness.png`` (best fitness per generation).
+
+With ``--export-home LAT,LON,ALT`` (or the config's ``[export] home``) it also writes
+``mission.plan`` and ``mission.waypoints`` for the vehicle (``--vehicle``, ``--export-speed``,
+``--max-bank-deg`` ...; :mod:`phjax.export`).  A path the vehicle cannot fly at that speed is
+refused (exit 2, the numbers on one line) unless ``--fit-speed`` lowers the speed.
 """
 
 from __future__ import annotations
@@ -22,6 +27,10 @@ from pathlib import Path
 from phjax.config import Field, parse_config, read_toml
 
 _pos = dict(check=lambda v: v > 0, why="must be > 0")
+# phjax.export.VEHICLES and MISSION_ENDS, spelled out: importing phjax.export would load NumPy
+# when the parser is built (tests/test_export.py checks that the two agree)
+VEHICLES = ("fixed-wing", "multirotor")
+MISSION_ENDS = ("land", "loiter", "return")
 _prob = dict(check=lambda v: 0 <= v <= 1, why="must be in [0, 1]")
 
 SCHEMA = {
@@ -59,6 +68,22 @@ SCHEMA = {
         "length": Field(float, None),
         "max_curvature": Field(float, None),
     },
+    # the mission export (phjax.export.build_mission); the command-line flags override these
+    "export": {
+        "home": Field("floats", None, check=lambda v: len(v) == 3, why="must be [latitude, longitude, altitude]"),
+        "altitude": Field(float, 50.0, **_pos),
+        "vehicle": Field(str, "fixed-wing", check=lambda v: v in VEHICLES, why=f"must be one of {VEHICLES}"),
+        "speed": Field(float, None, **_pos),
+        "max_bank_deg": Field(float, None, check=lambda v: 0 < v < 90, why="must be in (0, 90) degrees"),
+        "max_lateral_accel": Field(float, None, **_pos),
+        "fit_speed": Field(bool, False),
+        "mission_end": Field(str, "return", check=lambda v: v in MISSION_ENDS, why=f"must be one of {MISSION_ENDS}"),
+        "loiter_to_alt": Field(bool, False),
+        "takeoff_altitude": Field(float, None, **_pos),
+        "spacing": Field(float, None, **_pos),
+        "chord_tolerance": Field(float, 1.0, **_pos),
+        "acceptance_radius": Field(float, None, **_pos),
+    },
 }
 
 DEFAULT_CONFIG = "paper_sim1.toml"
@@ -77,13 +102,35 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="PRNG seed (overrides the config's seed)")
     p.add_argument("--n-gen", type=int, default=None, help="generations G (overrides eda.n_gen)")
     p.add_argument("--no-figures", action="store_true", help="write result.json only")
-    p.add_argument("--export-home", default=None, metavar="LAT,LON,ALT",
-                   help="also write mission.plan (QGroundControl) and mission.waypoints (QGC WPL 110), "
-                        "the local origin at this WGS-84 position (degrees, degrees, m AMSL); x = east, y = north")
-    p.add_argument("--export-altitude", type=float, default=50.0, help="mission altitude above home, m (default 50)")
-    p.add_argument("--export-spacing", type=float, default=10.0,
-                   help="largest arc length between exported waypoints, m (default 10)")
-    p.add_argument("--export-speed", type=float, default=None, help="ground speed for a DO_CHANGE_SPEED item, m/s")
+    x = p.add_argument_group("mission export", "write mission.plan (QGroundControl) and mission.waypoints "
+                             "(QGC WPL 110) that the vehicle can fly; each flag overrides the config's [export] key")
+    x.add_argument("--export-home", default=None, metavar="LAT,LON,ALT",
+                   help="export, with the planning frame's origin at this WGS-84 position (degrees, degrees, "
+                        "m AMSL); x = east, y = north")
+    x.add_argument("--vehicle", choices=VEHICLES, default=None, help="vehicle kind (default fixed-wing)")
+    x.add_argument("--export-speed", type=float, metavar="M/S", default=None,
+                   help="flight speed, m/s (default 15 fixed wing, 5 multirotor)")
+    x.add_argument("--max-bank-deg", type=float, metavar="DEG", default=None,
+                   help="largest bank / tilt angle, degrees (default 30)")
+    x.add_argument("--max-lateral-accel", type=float, metavar="M/S2", default=None,
+                   help="largest lateral acceleration, m/s^2 (instead of --max-bank-deg)")
+    x.add_argument("--fit-speed", action="store_true", default=None,
+                   help="lower the speed to sqrt(g tan(bank) / max|kappa|) when the path is too curved for it "
+                        "(default: refuse, exit 2)")
+    x.add_argument("--mission-end", choices=MISSION_ENDS, default=None,
+                   help="after the goal: land there, loiter there, or return to launch (default return)")
+    x.add_argument("--loiter-to-alt", action="store_true", default=None,
+                   help="fixed wing: a loiter-to-altitude circle tangent to the start pose after the takeoff")
+    x.add_argument("--takeoff-altitude", type=float, metavar="M", default=None, help="takeoff altitude above home, m")
+    x.add_argument("--export-altitude", type=float, metavar="M", default=None,
+                   help="mission altitude above home, m (default 50)")
+    x.add_argument("--export-spacing", type=float, metavar="M", default=None,
+                   help="largest arc length between waypoints, m (default: chord error <= --chord-tolerance; "
+                        "never under 1 s of flight)")
+    x.add_argument("--chord-tolerance", type=float, metavar="M", default=None,
+                   help="chord error allowed, m (default 1)")
+    x.add_argument("--acceptance-radius", type=float, metavar="M", default=None,
+                   help="waypoint acceptance radius, m (default from speed and turn radius)")
     p.set_defaults(func=run)
 
 
@@ -98,6 +145,58 @@ def _parse_home(text: str) -> tuple[float, float, float]:
     except ValueError as exc:
         raise ValueError(f"--export-home must be LAT,LON,ALT (three numbers), got {text!r}") from exc
     return _check_home(vals)
+
+
+_FLAGS = {  # [export] key -> argparse destination
+    "home": "export_home", "altitude": "export_altitude", "vehicle": "vehicle", "speed": "export_speed",
+    "max_bank_deg": "max_bank_deg", "max_lateral_accel": "max_lateral_accel", "fit_speed": "fit_speed",
+    "mission_end": "mission_end", "loiter_to_alt": "loiter_to_alt", "takeoff_altitude": "takeoff_altitude",
+    "spacing": "export_spacing", "chord_tolerance": "chord_tolerance", "acceptance_radius": "acceptance_radius",
+}  # fmt: skip
+
+
+def export_options(cfg_export: dict, args) -> dict | None:
+    """The :func:`phjax.export.build_mission` options from the config's ``[export]`` table and the
+    flags (a flag wins); None when no home is given (no export).  Checks the vehicle now, so a
+    bad option fails before the plan is computed."""
+    from phjax.export import Vehicle
+
+    opts = dict(cfg_export)
+    for key, dest in _FLAGS.items():
+        value = getattr(args, dest, None)
+        if value is not None:
+            opts[key] = _parse_home(value) if key == "home" else value
+    home = opts.pop("home")
+    if home is None:
+        return None
+    from phjax.export import _check_home
+
+    opts["home"] = _check_home(home)
+    vehicle = Vehicle(opts.pop("vehicle"), opts.pop("speed"), opts.pop("max_bank_deg"), opts.pop("max_lateral_accel"))
+    opts["vehicle"] = vehicle
+    if opts["loiter_to_alt"] and vehicle.kind != "fixed-wing":
+        raise ValueError(f"--loiter-to-alt is for a fixed wing, the vehicle is a {vehicle.kind}")
+    return opts
+
+
+def _mission_report(mission) -> dict:
+    """What ``result.json`` records of the exported mission."""
+    v, f, lay = mission.vehicle, mission.flyability, mission.layout
+    return {
+        "files": [str(p) for p in mission.paths],
+        "vehicle": v.kind,
+        "speed": v.speed,
+        "requested_speed": mission.requested_speed,
+        "max_bank_deg": v.max_bank_deg,
+        "max_lateral_accel": v.max_lateral_accel,
+        "lateral_accel": f.lateral_accel,
+        "lateral_accel_limit": f.lateral_accel_limit,
+        "min_turn_radius": v.min_turn_radius,
+        "items": [it.command for it in mission.items],
+        "spacing": lay.spacing,
+        "chord_error": lay.chord_error,
+        "acceptance_radius": lay.acceptance_radius,
+    }
 
 
 def load(path: str | None) -> tuple[dict, str]:
@@ -122,7 +221,7 @@ def run(args) -> int:
     from phjax.progress import compile_notice
 
     cfg, source = load(args.config)
-    home = _parse_home(args.export_home) if args.export_home is not None else None
+    export = export_options(cfg["export"], args)
     seed = cfg["seed"] if args.seed is None else args.seed
     e = dict(cfg["eda"])
     if args.n_gen is not None:
@@ -177,6 +276,7 @@ def run(args) -> int:
             "wall_s": wall,
         },
         "paper": cfg["paper"],
+        "export": None,
     }
     if cfg["paper"]["eps"] is not None:
         # the paper's printed eps, evaluated on the printed problem (all four branches)
@@ -207,14 +307,21 @@ def run(args) -> int:
         for name, fig in figs.items():
             fig.savefig(out / name, dpi=120)
             _progress(f"  wrote {out / name}")
-    if home is not None:
+    if export is not None:
         if not bool(res.feasible):
             _progress("  note: the planned path is infeasible; exporting it anyway")
         from phjax.export import write_mission
 
-        for f in write_mission(res.curve, out, home, args.export_altitude, args.export_spacing,
-                               args.export_speed):
+        opts = dict(export)
+        mission = write_mission(res.curve, out, opts.pop("home"), opts.pop("altitude"), **opts)
+        if mission.requested_speed is not None:
+            _progress(f"  export: speed lowered from {mission.requested_speed:g} to {mission.vehicle.speed:g} m/s "
+                      f"so that V^2 max|kappa| <= {mission.vehicle.limit_text}")  # fmt: skip
+        _progress(f"  export: {mission.summary()}")
+        for f in mission.paths:
             _progress(f"  wrote {f}")
+        report["export"] = _mission_report(mission)
+        path.write_text(json.dumps(report, indent=2, default=float))
     r = report["result"]
     print(f"eps = ({r['eps'][0]:.2f}, {r['eps'][1]:.2f})  J = {r['J']:.6f}  s = {r['length']:.2f}  "
           f"max|kappa| = {r['max_curvature']:.5f}  feasible = {r['feasible']}")
