@@ -362,6 +362,29 @@ class FleetResult(NamedTuple):
     def arrival_time(self):
         return self.evaluation.arrival_time
 
+    def to_dict(self) -> dict:
+        """Every field as plain values: NumPy arrays (0-d as Python numbers), ``curves`` as their
+        ``control_points`` and ``valid``, ``evaluation`` and ``params`` as dicts.
+        :func:`phjax.jsonable` turns the arrays into lists for ``json.dumps``."""
+        from phjax import _results
+
+        return _results.plain(self)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` with one row per UAV: poses, ``eps0``, ``eps1`` and the
+        per-UAV measures of ``evaluation`` (``J``, ``branch``, ``length``, ``max_curvature``,
+        ``energy``, ``speed``, ``arrival_time``, ``obstacle_clearance``, ``curvature_ok``).
+        ``ImportError`` without pandas."""
+        from phjax import _results
+
+        ev = self.evaluation
+        eps = np.asarray(self.eps)
+        fields = {"start": self.start, "goal": self.goal, "eps0": eps[:, 0], "eps1": eps[:, 1]}
+        fields.update({k: getattr(ev, k) for k in ("J", "branch", "length", "max_curvature", "energy", "speed",
+                                                    "arrival_time", "obstacle_clearance", "curvature_ok")})  # fmt: skip
+        pose = ("x", "y", "heading")
+        return _results.dataframe(_results.columns(fields, 1, {"start": pose, "goal": pose}), "uav")
+
 
 _state_at_time = jax.jit(timing.state_at_time)
 

@@ -56,6 +56,30 @@ class PlanResult(NamedTuple):
     goal: jax.Array
     objective: obj.ObjectiveParams
 
+    def to_dict(self) -> dict:
+        """Every field as plain values: NumPy arrays (0-d as Python numbers), ``curve`` as its
+        ``control_points`` and ``valid``, ``objective`` as a dict.  :func:`phjax.jsonable` turns
+        the arrays into lists for ``json.dumps``."""
+        from phjax import _results
+
+        return _results.plain(self)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` with one row per problem (the batch flattened, C order): poses,
+        ``eps0``, ``eps1``, ``branch``, ``J``, ``length``, ``max_curvature``, ``energy``,
+        ``feasible``, ``n_evals`` and the objective's weights.  ``ImportError`` without pandas."""
+        from phjax import _results
+
+        batch = np.shape(self.J)
+        eps = np.asarray(self.eps)
+        fields = {"start": self.start, "goal": self.goal, "eps0": eps[..., 0], "eps1": eps[..., 1]}
+        fields.update({k: getattr(self, k) for k in ("branch", "J", "length", "max_curvature", "energy",
+                                                      "feasible", "n_evals")})  # fmt: skip
+        fields.update({k: np.broadcast_to(np.asarray(v), batch) for k, v in self.objective._asdict().items()})
+        pose = ("x", "y", "heading")
+        cols = _results.columns(fields, len(batch), {"start": pose, "goal": pose})
+        return _results.dataframe(cols, "problem")
+
 
 @dataclasses.dataclass(frozen=True)
 class PlanSettings:

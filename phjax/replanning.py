@@ -188,6 +188,38 @@ class ReplanResult(NamedTuple):
     max_curvature: jax.Array
     eps: jax.Array
 
+    def to_dict(self) -> dict:
+        """Every field as plain values (NumPy arrays, 0-d as Python numbers; ``segments`` as
+        their ``control_points`` and ``valid``), plus ``status_text`` (:data:`STATUS`).
+        :func:`phjax.jsonable` turns the arrays into lists for ``json.dumps``."""
+        from phjax import _results
+
+        out = _results.plain(self)
+        out["status_text"] = _status_text(self.status)
+        return out
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` with one row per re-plan (a vmapped batch flattened): the
+        scalar fields, ``status_text``, and the vector fields as columns (``detect_point_x``,
+        ``durations_segment1``, ``eps_segment2_eps0``, ...).  ``ImportError`` without pandas."""
+        from phjax import _results
+
+        batch = np.shape(self.status)
+        fields = {k: getattr(self, k) for k in self._fields if k != "segments"}
+        fields["status_text"] = np.asarray(_status_text(self.status), dtype=object).reshape(batch)
+        joins = ("detection", "interrupt")
+        suffixes = {"detect_point": ("x", "y"), "interrupt_point": ("x", "y"),
+                    "durations": ("nominal", "segment1", "segment2"), "curvature_continuous": joins,
+                    "join_curvature_gap": joins,
+                    "eps": ("segment1_eps0", "segment1_eps1", "segment2_eps0", "segment2_eps1")}  # fmt: skip
+        return _results.dataframe(_results.columns(fields, len(batch), suffixes), "replan")
+
+
+def _status_text(status):
+    codes = np.asarray(status)
+    texts = [STATUS.get(int(c), f"unknown status {int(c)}") for c in codes.reshape(-1)]
+    return texts[0] if codes.ndim == 0 else np.asarray(texts, dtype=object).reshape(codes.shape).tolist()
+
 
 # ---------------------------------------------------------------------------------------------
 # geometry helpers

@@ -174,6 +174,30 @@ class SweepResult:
         np.savez_compressed(path, **arrays)
         return path
 
+    def to_dict(self) -> dict:
+        """Every field as plain values: ``axes`` and ``shape`` as lists, ``coords``, ``data``,
+        ``summary``, ``fixed`` as dicts of NumPy arrays / Python numbers, the poses as arrays.
+        :func:`phjax.jsonable` turns the arrays into lists for ``json.dumps``."""
+        from phjax import _results
+
+        return {"axes": list(self.axes), "shape": list(self.shape), "coords": _results.plain(self.coords),
+                "data": _results.plain(self.data), "summary": _results.plain(self.summary),
+                "starts": np.asarray(self.starts), "goals": np.asarray(self.goals),
+                "fixed": _results.plain(self.fixed)}  # fmt: skip
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` with one row per grid point: the columns of :meth:`to_csv`
+        (coordinates, the problem's poses, then the fields).  Needs stored data; ``ImportError``
+        without pandas."""
+        from phjax import _results
+
+        if not self.data:
+            raise ValueError("to_pandas needs stored data; run with store=True")
+        flat = np.arange(int(np.prod(self.shape)))
+        cols = _coord_columns(self, flat)
+        cols.update({k: np.asarray(v).reshape(-1) for k, v in self.data.items()})
+        return _results.dataframe(cols, "point")
+
     def to_csv(self, path: str | Path) -> Path:
         """Write one row per grid point: coordinates (and the problem's poses) then the fields."""
         if not self.data:
@@ -186,36 +210,35 @@ class SweepResult:
         return path
 
 
+def _coord_columns(r: SweepResult, flat: np.ndarray) -> dict[str, np.ndarray]:
+    """The coordinate columns of the grid points ``flat`` (flat indices): per axis its value, and
+    for ``problem`` the index and the poses, for a zipped list ``case`` and each parameter."""
+    idx = np.unravel_index(flat, r.shape)
+    cols: dict[str, np.ndarray] = {}
+    for ax, ii in zip(r.axes, idx, strict=True):
+        if ax == "problem":
+            cols["problem"] = ii
+            for name, poses in (("start", r.starts), ("goal", r.goals)):
+                for j, part in enumerate(("x", "y", "theta")):
+                    cols[f"{name}_{part}"] = np.asarray(poses)[ii, j]
+        elif ax == "case":
+            cols["case"] = ii
+            cols.update({k: np.asarray(v)[ii] for k, v in r.coords.items() if k != "case"})
+        else:
+            cols[ax] = np.asarray(r.coords[ax])[ii]
+    return cols
+
+
 class _CsvWriter:
     """Streams rows ``coords..., fields...`` chunk by chunk."""
 
     def __init__(self, fh, result_like: SweepResult, fields: list[str]):
         self.fh, self.r, self.fields = fh, result_like, fields
         self.w = csv.writer(fh)
-        head = []
-        for ax in result_like.axes:
-            if ax == "problem":
-                head += ["problem", "start_x", "start_y", "start_theta"]
-                head += ["goal_x", "goal_y", "goal_theta"]
-            elif ax == "case":
-                head += ["case"] + [k for k in result_like.coords if k != "case"]
-            else:
-                head.append(ax)
-        self.w.writerow(head + fields)
+        self.w.writerow(list(_coord_columns(result_like, np.zeros(0, int))) + fields)
 
     def write(self, flat: np.ndarray, values: Mapping[str, np.ndarray]) -> None:
-        r = self.r
-        idx = np.unravel_index(flat, r.shape)
-        cols = []
-        for ax, ii in zip(r.axes, idx, strict=True):
-            if ax == "problem":
-                cols.append(ii)
-                cols += [r.starts[ii, j] for j in range(3)] + [r.goals[ii, j] for j in range(3)]
-            elif ax == "case":
-                cols.append(ii)
-                cols += [np.asarray(v)[ii] for k, v in r.coords.items() if k != "case"]
-            else:
-                cols.append(np.asarray(r.coords[ax])[ii])
+        cols = list(_coord_columns(self.r, flat).values())
         cols += [np.asarray(values[f]) for f in self.fields]
         rows = np.stack([np.asarray(c, dtype=object) for c in cols], axis=1)
         self.w.writerows(rows.tolist())

@@ -1,5 +1,6 @@
-"""Conveniences at the entry points: ``seed=`` as an alternative to ``key=`` (and a clear error for
-``key=<int>``)."""
+"""Conveniences users of PythonRobotics, pyclothoids or evosax expect: ``seed=`` as an alternative to
+``key=`` (and a clear error for ``key=<int>``), results as plain values (``to_dict``, ``jsonable``)
+and tables (``to_pandas``)."""
 
 import jax
 import jax.numpy as jnp
@@ -84,3 +85,126 @@ CALLS = {
 def test_bad_key_or_seed_is_a_value_error_naming_it(name, kw, match):
     with pytest.raises(ValueError, match=match):
         CALLS[name](**kw)
+
+
+# ---------------------------------------------------------------------------------------------
+# results as plain values and tables
+
+
+PLAN_KW = dict(kappa_max=0.02, n_pop=6, n_gen=3)  # the settings of the seed test: one compile
+
+
+@pytest.fixture(scope="module")
+def planned():
+    return phjax.plan(START, GOAL, seed=3, **PLAN_KW)
+
+
+def _replan_result():
+    """A re-plan result assembled by hand (the methods under test do not care how it was made)."""
+    starts = jnp.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0], [200.0, 0.0, 0.0]])
+    segments = ph.take_branch(ph.from_poses(starts, starts + jnp.array([100.0, 0.0, 0.0]), 40.0, 40.0),
+                              jnp.zeros(3, int))  # fmt: skip
+    return replanning.ReplanResult(
+        status=jnp.asarray(replanning.AVOIDED), segments=segments, durations=jnp.array([2.0, 2.0, 2.0]),
+        detect_time=jnp.asarray(2.0), detect_point=jnp.array([100.0, 0.0]), detect_heading=jnp.asarray(0.0),
+        turn_angle=jnp.asarray(0.3), flown_turn=jnp.asarray(0.3), interrupt_point=jnp.array([200.0, 0.0]),
+        needed=jnp.asarray(True), cpa_conflict=jnp.asarray(True), path_conflict=jnp.asarray(False),
+        feasible=jnp.asarray(True), curvature_continuous=jnp.array([True, False]),
+        join_curvature_gap=jnp.array([0.0, 1e-3]), min_clearance=jnp.asarray(5.5),
+        max_curvature=jnp.asarray(0.0), eps=jnp.array([[40.0, 41.0], [42.0, 43.0]]),
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def fleet_result():
+    return phjax.plan_fleet([[0, 0, 0], [0, 50, 0]], [[300, 0, 0], [300, 50, 0]], n_pop=10, n_gen=5)
+
+
+@pytest.fixture(scope="module")
+def sweep_result():
+    return phjax.sweep([0.0, 0.0, 0.0], [600.0, 800.0, 2 * np.pi / 3], theta_s=np.radians([0.0, 60.0, 150.0]),
+                       eps=np.array([1 / 15, 1 / 5, 2 / 3]), relative=True, kappa_max=0.02)  # fmt: skip
+
+
+def _round_trip(d):
+    import json
+
+    text = json.dumps(phjax.jsonable(d))
+    return json.loads(text)
+
+
+def test_plan_result_to_dict(planned):
+    d = planned.to_dict()
+    assert set(d) == set(phjax.PlanResult._fields)
+    assert isinstance(d["eps"], np.ndarray) and isinstance(d["J"], float) and isinstance(d["feasible"], bool)
+    assert d["curve"]["control_points"].shape == (6, 2) and d["curve"]["valid"] is True
+    assert set(d["objective"]) == {"lam1", "lam2", "kappa_max"} and d["objective"]["kappa_max"] == 0.02
+    back = _round_trip(d)
+    assert back["eps"] == np.asarray(planned.eps).tolist() and back["branch"] == int(planned.branch)
+    assert back["history_x"] == np.asarray(planned.history_x).tolist()
+
+
+def test_jsonable_non_finite_and_scalars():
+    import json
+
+    d = {"J": np.float32(np.inf), "k": np.int64(3), "a": np.array([1.0, np.nan]), "t": (1, 2)}
+    loose = phjax.jsonable(d)
+    assert loose["J"] == float("inf") and loose["a"][0] == 1.0 and np.isnan(loose["a"][1]) and loose["t"] == [1, 2]
+    assert type(loose["k"]) is int and type(loose["J"]) is float
+    assert json.dumps(loose) == '{"J": Infinity, "k": 3, "a": [1.0, NaN], "t": [1, 2]}'
+    strict = phjax.jsonable(d, strict=True)
+    assert strict == {"J": None, "k": 3, "a": [1.0, None], "t": [1, 2]}
+    json.dumps(strict, allow_nan=False)
+
+
+def test_replan_and_fleet_and_sweep_to_dict(fleet_result, sweep_result):
+    r = _replan_result().to_dict()
+    assert r["status_text"] == "avoided" and r["segments"]["control_points"].shape == (3, 6, 2)
+    assert r["curvature_continuous"].tolist() == [True, False]
+    _round_trip(r)
+    f = fleet_result.to_dict()
+    assert f["mode"] == "free" and set(f["evaluation"]) == set(fleet.FleetEval._fields)
+    assert f["curves"]["control_points"].shape == (2, 6, 2) and set(f["params"]) == set(fleet.FleetParams._fields)
+    _round_trip(f)
+    s = sweep_result.to_dict()
+    assert s["axes"] == ["problem", "theta_s", "eps"] and s["shape"] == [1, 3, 3]
+    np.testing.assert_array_equal(s["data"]["max_curvature"], sweep_result["max_curvature"])
+    assert _round_trip(s)["summary"]["n_points"] == 9
+
+
+
+def test_to_pandas_one_row_per_problem_uav_replan_point(planned, fleet_result, sweep_result, tmp_path):
+    pd = pytest.importorskip("pandas")
+    df = planned.to_pandas()
+    assert len(df) == 1 and df.index.name == "problem"
+    row = df.iloc[0]
+    assert row["eps0"] == float(planned.eps[0]) and row["J"] == float(planned.J) and row["start_heading"] == START[2]
+    assert bool(row["feasible"]) == bool(planned.feasible) and row["kappa_max"] == 0.02
+    f = fleet_result.to_pandas()
+    assert len(f) == 2 and f.index.name == "uav"
+    np.testing.assert_array_equal(f["speed"], np.asarray(fleet_result.speed))
+    np.testing.assert_array_equal(f["goal_x"], [300.0, 300.0])
+    r = _replan_result().to_pandas()
+    assert len(r) == 1 and r["status_text"][0] == "avoided" and r["detect_point_x"][0] == 100.0
+    assert r["eps_segment2_eps1"][0] == 43.0 and r["durations_segment1"][0] == 2.0
+    assert not bool(r["curvature_continuous_interrupt"][0])
+    s = sweep_result.to_pandas()
+    csv = pd.read_csv(sweep_result.to_csv(tmp_path / "s.csv"))
+    assert list(s.columns) == list(csv.columns) and len(s) == 9
+    np.testing.assert_allclose(s.to_numpy(float), csv.to_numpy(float), rtol=1e-12)
+
+
+def test_columns_flatten_batches_and_trailing_axes():
+    from phjax import _results
+
+    cols = _results.columns({"a": np.zeros((2, 3)), "p": np.arange(2 * 3 * 2).reshape(2, 3, 2)}, 2, {"p": ("x", "y")})
+    assert list(cols) == ["a", "p_x", "p_y"] and cols["p_y"].tolist() == [1, 3, 5, 7, 9, 11]
+
+
+def test_to_pandas_without_pandas_says_how_to_get_it(planned, fleet_result, sweep_result, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas now raises ImportError
+    for result in (planned, fleet_result, sweep_result, _replan_result()):
+        with pytest.raises(ImportError, match="to_pandas\\(\\) needs pandas.*pip install pandas"):
+            result.to_pandas()
