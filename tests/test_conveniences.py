@@ -1,6 +1,6 @@
 """Conveniences users of PythonRobotics, pyclothoids or evosax expect: ``seed=`` as an alternative to
 ``key=`` (and a clear error for ``key=<int>``), results as plain values (``to_dict``, ``jsonable``)
-and tables (``to_pandas``)."""
+and tables (``to_pandas``), poses in and samples out (``path_samples``), a one-path plot."""
 
 import jax
 import jax.numpy as jnp
@@ -88,7 +88,7 @@ def test_bad_key_or_seed_is_a_value_error_naming_it(name, kw, match):
 
 
 # ---------------------------------------------------------------------------------------------
-# results as plain values and tables
+# poses in, samples out
 
 
 PLAN_KW = dict(kappa_max=0.02, n_pop=6, n_gen=3)  # the settings of the seed test: one compile
@@ -97,6 +97,89 @@ PLAN_KW = dict(kappa_max=0.02, n_pop=6, n_gen=3)  # the settings of the seed tes
 @pytest.fixture(scope="module")
 def planned():
     return phjax.plan(START, GOAL, seed=3, **PLAN_KW)
+
+
+def _branch_curve(start=START, goal=GOAL, eps=(97.3, 98.2), branch=2):
+    return ph.take_branch(ph.from_poses(jnp.asarray(start), jnp.asarray(goal), *eps), branch)
+
+
+def test_path_samples_from_poses_follow_the_curve():
+    n = 2001
+    p = phjax.path_samples(START, GOAL, eps=(97.3, 98.2), branch=2, n=n)
+    assert isinstance(p, phjax.PathSamples) and all(np.shape(a) == (n,) for a in p)
+    c = _branch_curve()
+    L = float(ph.arc_length(c))
+    np.testing.assert_allclose(p.s, np.linspace(0.0, L, n), rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose([p.x[0], p.y[0], p.x[-1], p.y[-1]], [0.0, 0.0, 200.0, 500.0], atol=1e-9)
+    assert p.heading[0] == pytest.approx(np.pi / 6) and p.heading[-1] == pytest.approx(5 * np.pi / 4 - 2 * np.pi)
+    # independent checks: the polyline's length is L, and d(heading)/ds is the curvature
+    assert np.hypot(np.diff(p.x), np.diff(p.y)).sum() == pytest.approx(L, rel=1e-6)
+    dtheta = np.gradient(np.unwrap(p.heading), p.s)
+    np.testing.assert_allclose(dtheta[5:-5], p.curvature[5:-5], atol=2e-3 * np.abs(p.curvature).max())
+
+
+def test_path_samples_branch_choice_and_batches():
+    energies = np.asarray(ph.bending_energy(ph.from_poses(jnp.asarray(START), jnp.asarray(GOAL), 97.3, 98.2)))
+    best = phjax.path_samples(START, GOAL, eps=(97.3, 98.2), branch=int(np.nanargmin(energies)), n=50)
+    by_energy = phjax.path_samples(START, GOAL, eps=(97.3, 98.2), n=50)  # default: min energy
+    np.testing.assert_array_equal(best.x, by_energy.x)
+    starts = np.array([START, [10.0, 0.0, 0.0]])
+    batch = phjax.path_samples(starts, GOAL, eps=(97.3, 98.2), branch=1, n=50)
+    assert batch.x.shape == (2, 50)
+    one = phjax.path_samples(starts[1], GOAL, eps=(97.3, 98.2), branch=1, n=50)
+    np.testing.assert_allclose(batch.y[1], one.y, atol=1e-9)
+    curve = phjax.path_samples(_branch_curve(), n=50)
+    np.testing.assert_array_equal(curve.x, phjax.path_samples(START, GOAL, eps=(97.3, 98.2), branch=2, n=50).x)
+
+
+def test_path_samples_from_a_plan(planned):
+    p = phjax.path_samples(planned, n=64)
+    np.testing.assert_array_equal(p.x, phjax.path_samples(planned.curve, n=64).x)
+    q = phjax.path_samples(START, GOAL, n=64, seed=3, **PLAN_KW)  # planned on the spot
+    np.testing.assert_array_equal(p.y, q.y)
+    assert p.s[-1] == pytest.approx(float(planned.length))
+    assert np.abs(p.curvature).max() <= float(planned.max_curvature) * (1 + 1e-6)
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: phjax.path_samples(START, GOAL, eps=(90.0, 90.0), n=1), "n must be an integer >= 2"),
+        (lambda: phjax.path_samples(START, GOAL, eps=(90.0, 90.0), branch=4), "branch must be"),
+        (lambda: phjax.path_samples(START, GOAL, eps=(90.0, 90.0), branch="shortest"), "branch must be"),
+        (lambda: phjax.path_samples(START, GOAL, eps=(90.0,)), "eps must be"),
+        (lambda: phjax.path_samples(START), "goal is required"),
+        (lambda: phjax.path_samples(_branch_curve(), GOAL), "alone"),
+        (lambda: phjax.path_samples(START, GOAL, eps=(90.0, 90.0), seed=1), "no use with eps"),
+    ],
+)
+def test_path_samples_bad_input(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+# ---------------------------------------------------------------------------------------------
+# one-path plot
+
+
+def test_plot_path_draws_the_path_and_the_pose_arrows(planned):
+    from matplotlib.figure import Figure
+    from matplotlib.quiver import Quiver
+
+    ax = phjax.plot.path(planned, n=80, label="plan")
+    assert ax.get_xlabel() == "x (m)" and ax.get_ylabel() == "y (m)" and ax.get_aspect() == 1.0
+    p = phjax.path_samples(planned, n=80)
+    np.testing.assert_array_equal(ax.lines[0].get_xdata(), p.x)
+    np.testing.assert_array_equal(ax.lines[0].get_ydata(), p.y)
+    assert ax.lines[0].get_label() == "plan"
+    (q,) = [c for c in ax.collections if isinstance(c, Quiver)]
+    np.testing.assert_allclose(np.c_[q.X, q.Y], [START[:2], GOAL[:2]], atol=1e-9)
+    np.testing.assert_allclose(np.arctan2(q.V, q.U), np.angle(np.exp(1j * np.array([START[2], GOAL[2]]))))
+    ax0 = Figure().add_subplot(1, 1, 1)
+    assert phjax.plot.path(_branch_curve(), ax=ax0, poses=False, color="r") is ax0
+    assert len(ax0.lines) == 1 and not ax0.collections and ax0.lines[0].get_color() == "r"
+    with pytest.raises(ValueError, match="path draws"):
+        phjax.plot.path([1, 2, 3])
 
 
 def _replan_result():
@@ -113,6 +196,17 @@ def _replan_result():
         join_curvature_gap=jnp.array([0.0, 1e-3]), min_clearance=jnp.asarray(5.5),
         max_curvature=jnp.asarray(0.0), eps=jnp.array([[40.0, 41.0], [42.0, 43.0]]),
     )  # fmt: skip
+
+
+def test_plot_path_of_a_replan_draws_its_segments():
+    r = _replan_result()
+    ax = phjax.plot.path(r, n=20)
+    assert len(ax.lines) == 3 + 1  # three segments and the pose markers
+    assert len({line.get_color() for line in ax.lines[:3]}) == 1
+
+
+# ---------------------------------------------------------------------------------------------
+# results as plain values and tables
 
 
 @pytest.fixture(scope="module")
@@ -192,6 +286,8 @@ def test_to_pandas_one_row_per_problem_uav_replan_point(planned, fleet_result, s
     csv = pd.read_csv(sweep_result.to_csv(tmp_path / "s.csv"))
     assert list(s.columns) == list(csv.columns) and len(s) == 9
     np.testing.assert_allclose(s.to_numpy(float), csv.to_numpy(float), rtol=1e-12)
+    samples = phjax.path_samples(START, GOAL, eps=(97.3, 98.2), n=7).to_pandas()
+    assert list(samples.columns) == ["x", "y", "heading", "curvature", "s"] and len(samples) == 7
 
 
 def test_columns_flatten_batches_and_trailing_axes():
