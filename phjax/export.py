@@ -688,17 +688,43 @@ def build_mission(
                    requested if vehicle.speed != requested else None, fly, lay, length)  # fmt: skip
 
 
-def write_mission(curve, out_dir, home: Sequence[float], altitude: float = 50.0, spacing: float | None = None,
-                  speed: float | None = None, stem: str = "mission", **kwargs) -> Mission:  # fmt: skip
+def write_mission(
+    curve,
+    out_dir,
+    home: Sequence[float],
+    altitude: float = 50.0,
+    spacing: float | None = None,
+    speed: float | None = None,
+    stem: str = "mission",
+    *,
+    vehicle: str | Vehicle = "fixed-wing",
+    max_bank_deg: float | None = None,
+    max_lateral_accel: float | None = None,
+    fit_speed: bool = False,
+    mission_end: str = "return",
+    loiter_to_alt: bool = False,
+    takeoff_altitude: float | None = None,
+    chord_tolerance: float = CHORD_TOLERANCE,
+    min_leg_time: float = MIN_LEG_TIME,
+    acceptance_radius: float | None = None,
+    firmware_type: int = MAV_AUTOPILOT_PX4,
+) -> Mission:
     """Write ``<stem>.plan`` (QGroundControl) and ``<stem>.waypoints`` (QGC WPL 110) of
-    :func:`build_mission` (``kwargs`` are its options) into ``out_dir``.
+    :func:`build_mission` (the same options) into ``out_dir``.
 
     Returns:
-      the :class:`Mission`, with ``paths`` the two files written.
+      the :class:`Mission`, with ``paths`` the two files written; ``Mission.summary()`` says in
+      one line what was decided (speed, waypoints, spacing, acceptance radius).
     """
     from pathlib import Path
 
-    mission = build_mission(curve, home, altitude, spacing=spacing, speed=speed, **kwargs)
+    mission = build_mission(
+        curve, home, altitude, vehicle=vehicle, speed=speed, max_bank_deg=max_bank_deg,
+        max_lateral_accel=max_lateral_accel, fit_speed=fit_speed, mission_end=mission_end,
+        loiter_to_alt=loiter_to_alt, takeoff_altitude=takeoff_altitude, spacing=spacing,
+        chord_tolerance=chord_tolerance, min_leg_time=min_leg_time, acceptance_radius=acceptance_radius,
+        firmware_type=firmware_type,
+    )  # fmt: skip
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     plan_path, wpl_path = out / f"{stem}.plan", out / f"{stem}.waypoints"
