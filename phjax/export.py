@@ -32,7 +32,8 @@ The vehicle's tightest turn radius is ``R_v = V^2 / a_max``.
 5. The end (``mission_end``): ``"land"`` ``NAV_LAND`` (21) at the goal (altitude 0, yaw NaN),
    ``"loiter"`` ``NAV_LOITER_UNLIM`` (17) at the goal (param 3 the radius ``1.2 R_v`` for a fixed
    wing, 0 for a multirotor; yaw NaN) or ``"return"`` ``NAV_RETURN_TO_LAUNCH`` (20, no
-   parameters; the default).
+   parameters; the default).  A fixed-wing ``"land"`` writes the ``NAV_LAND`` item only: the
+   approach (e.g. ``DO_LAND_START``, the autopilot's landing settings) is the operator's.
 
 **Waypoint rules** (:func:`waypoint_layout`).  With path length ``L`` and curvature bound
 ``kappa = max|kappa|``:
@@ -42,7 +43,8 @@ The vehicle's tightest turn radius is ``R_v = V^2 / a_max``.
   tightest curvature -- is at most ``chord_tolerance`` (default 1 m), or at most ``spacing`` when
   that is given; but never closer than ``min_leg_time`` (1 s) of flight, ``Delta >= V * 1 s``
   (an autopilot needs time to switch waypoints).  When the two conflict the 1 s rule wins and the
-  larger chord error is reported; an explicit ``spacing`` under 1 s of flight is a ``ValueError``.
+  larger chord error is reported; an explicit ``spacing`` under 1 s of flight is a ``ValueError``
+  (a path shorter than 1 s of flight is one leg).
 * acceptance radius: ``min(Delta / 2, max(V * 0.5 s, R_v (1 / cos(Delta kappa / 2) - 1)))``: half
   a second of flight, or more when the vehicle's tightest turn cuts a waypoint's corner by more,
   but at most half the spacing, so that reaching one waypoint never also reaches the next.  It is
@@ -52,13 +54,15 @@ The vehicle's tightest turn radius is ``R_v = V^2 / a_max``.
 
 **Formats.**  The ``.plan`` file follows QGroundControl's plan file format (``fileType "Plan"``,
 ``version 1``, ``mission.version 2``, ``SimpleItem`` items mapping one-to-one to MAVLink mission
-items; https://docs.qgroundcontrol.com/master/en/qgc-dev-guide/file_formats/plan.html).  The
+items; https://docs.qgroundcontrol.com/v4.4.3/en/qgc-dev-guide/file_formats/plan.html).  The
 waypoint file is MAVLink's plain-text mission format (``QGC WPL 110``, home as item 0, then 12
 tab-separated fields per item: index, current, frame, command, params 1-7, autocontinue;
-https://mavlink.io/en/file_formats/), read by QGroundControl, Mission Planner and MAVProxy.  Both
-files carry the same items.  A parameter meaning "unchanged / the vehicle's default" is NaN in
-MAVLink; it is written ``null`` in the ``.plan`` JSON and ``nan`` in the waypoint file, as
-QGroundControl writes them.
+https://mavlink.io/en/file_formats/), read by QGroundControl, Mission Planner and MAVProxy.
+Command ids and parameter meanings are those of the ``MAV_CMD`` enum
+(https://mavlink.io/en/messages/common.html, ``message_definitions/v1.0/common.xml``).  Both files
+carry the same items.  A parameter meaning "unchanged / the vehicle's default" is NaN in MAVLink;
+it is written ``null`` in the ``.plan`` JSON and ``nan`` in the waypoint file, as in
+QGroundControl's own files.
 """
 
 from __future__ import annotations
