@@ -362,6 +362,29 @@ class FleetResult(NamedTuple):
     def arrival_time(self):
         return self.evaluation.arrival_time
 
+    def to_dict(self) -> dict:
+        """Every field as plain values: NumPy arrays (0-d as Python numbers), ``curves`` as their
+        ``control_points`` and ``valid``, ``evaluation`` and ``params`` as dicts.
+        :func:`phjax.jsonable` turns the arrays into lists for ``json.dumps``."""
+        from phjax import _results
+
+        return _results.plain(self)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` with one row per UAV: poses, ``eps0``, ``eps1`` and the
+        per-UAV measures of ``evaluation`` (``J``, ``branch``, ``length``, ``max_curvature``,
+        ``energy``, ``speed``, ``arrival_time``, ``obstacle_clearance``, ``curvature_ok``).
+        ``ImportError`` without pandas."""
+        from phjax import _results
+
+        ev = self.evaluation
+        eps = np.asarray(self.eps)
+        fields = {"start": self.start, "goal": self.goal, "eps0": eps[:, 0], "eps1": eps[:, 1]}
+        fields.update({k: getattr(ev, k) for k in ("J", "branch", "length", "max_curvature", "energy", "speed",
+                                                    "arrival_time", "obstacle_clearance", "curvature_ok")})  # fmt: skip
+        pose = ("x", "y", "heading")
+        return _results.dataframe(_results.columns(fields, 1, {"start": pose, "goal": pose}), "uav")
+
 
 _state_at_time = jax.jit(timing.state_at_time)
 
@@ -448,6 +471,7 @@ def plan_fleet(
     variant: str = eda.DEFAULT_VARIANT,
     n_samples: int = 64,
     n_check: int = 512,
+    seed: int | None = None,
 ) -> FleetResult:
     r"""Plan ``M`` curvature-bounded PH paths with certified pairwise separation.
 
@@ -466,7 +490,8 @@ def plan_fleet(
       mode: ``"free"`` (all at ``v_max``) or ``"simultaneous"``.
       obstacles: ``None``, a list of objects with ``center`` and ``radius`` (e.g.
         :class:`phjax.Obstacle`) or a pair ``(centers (K, 2), radii (K,))``.
-      key: ``jax.random`` key (default ``PRNGKey(0)``).
+      key: ``jax.random`` key (default ``PRNGKey(0)``).  seed: an integer instead of ``key``
+        (``seed=3`` is ``key=jax.random.key(3)``; give one of the two).
       lam1, lam2: weights of length and bending energy.
       eda_params: :class:`phjax.EDAParams` (default ``EDAParams()``).
       n_pop, n_gen, n_intervals: EDA sizes (static).
@@ -484,6 +509,7 @@ def plan_fleet(
       >>> bool(r.feasible)
       True
     """
+    key = V.prng_key(key, seed)
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     if variant not in eda.VARIANTS:

@@ -57,6 +57,30 @@ class PlanResult(NamedTuple):
     goal: jax.Array
     objective: obj.ObjectiveParams
 
+    def to_dict(self) -> dict:
+        """Every field as plain values: NumPy arrays (0-d as Python numbers), ``curve`` as its
+        ``control_points`` and ``valid``, ``objective`` as a dict.  :func:`phjax.jsonable` turns
+        the arrays into lists for ``json.dumps``."""
+        from phjax import _results
+
+        return _results.plain(self)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` with one row per problem (the batch flattened, C order): poses,
+        ``eps0``, ``eps1``, ``branch``, ``J``, ``length``, ``max_curvature``, ``energy``,
+        ``feasible``, ``n_evals`` and the objective's weights.  ``ImportError`` without pandas."""
+        from phjax import _results
+
+        batch = np.shape(self.J)
+        eps = np.asarray(self.eps)
+        fields = {"start": self.start, "goal": self.goal, "eps0": eps[..., 0], "eps1": eps[..., 1]}
+        fields.update({k: getattr(self, k) for k in ("branch", "J", "length", "max_curvature", "energy",
+                                                      "feasible", "n_evals")})  # fmt: skip
+        fields.update({k: np.broadcast_to(np.asarray(v), batch) for k, v in self.objective._asdict().items()})
+        pose = ("x", "y", "heading")
+        cols = _results.columns(fields, len(batch), {"start": pose, "goal": pose})
+        return _results.dataframe(cols, "problem")
+
 
 @dataclasses.dataclass(frozen=True)
 class PlanSettings:
@@ -155,6 +179,7 @@ def plan(
     vaccine: bool = True,
     constraint=None,
     bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH),
+    seed: int | None = None,
 ) -> PlanResult:
     r"""Plan curvature-constrained PH quintic paths from ``start`` to ``goal`` (improved EDA).
 
@@ -168,6 +193,8 @@ def plan(
       kappa_max: curvature bound, scalar or broadcastable to ``B`` (> 0).
       key: PRNG key (default ``jax.random.key(0)``); a single key is split over ``B``, or pass a
         key array of shape ``B``.  The same key gives the same result bit for bit.
+      seed: an integer instead of ``key``: ``seed=3`` is ``key=jax.random.key(3)`` (give one of
+        the two; an integer passed as ``key`` is a ``ValueError`` that suggests ``seed=``).
       params: :class:`phjax.EDAParams` (paper defaults).
       lam1, lam2: objective weights (>= 0; paper 0.008 and 40), scalars or broadcastable to ``B``.
       n_pop, n_gen, n_intervals, stall, n_local: the EDA's static sizes and stall stop
@@ -187,6 +214,7 @@ def plan(
       >>> bool(r.feasible), r.eps.shape
       (True, (2,))
     """
+    key = V.prng_key(key, seed)
     params = _DEFAULT_PARAMS if params is None else _as_eda_params(params)
     algorithm = _algorithm(variant, n_pop, n_gen, n_intervals, n_local, stall)
     host = _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key)
