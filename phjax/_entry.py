@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import inspect
 import os
 import pickle
 import threading
@@ -117,6 +118,12 @@ class EntryPoint:
         self._static = tuple(static_argnames)
         self._jit = jax.jit(fun, static_argnames=self._static)
         self._calls: dict = {}
+        params = list(inspect.signature(fun).parameters.values())
+        # static arguments that may come by position, by their position (as jit maps them)
+        self._static_pos = sorted(
+            (i, p.name) for i, p in enumerate(params)
+            if p.name in self._static and p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD
+        )  # fmt: skip
         self.name = f"{fun.__module__}:{fun.__qualname__}"
         functools.update_wrapper(self, fun)
 
@@ -130,6 +137,8 @@ class EntryPoint:
         folder = programs_dir()
         if folder is None:
             return self._jit(*args, **kwargs)
+        if self._static_pos and len(args) > self._static_pos[0][0]:
+            return self._jit(*args, **kwargs)  # a static argument by position: keep jit's rules
         static = {k: kwargs.pop(k) for k in self._static if k in kwargs}
         leaves, tree = jax.tree.flatten((args, kwargs))
         if any(isinstance(x, jax.core.Tracer) for x in leaves):

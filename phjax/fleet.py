@@ -63,7 +63,6 @@ region from an infeasible start.
 
 from __future__ import annotations
 
-from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -73,6 +72,7 @@ import numpy as np
 from phjax import _validate as V
 from phjax import eda, objective, ph, timing
 from phjax import obstacles as _obstacles
+from phjax._entry import entry_point
 from phjax.objective import EPS_HIGH, EPS_LOW, ObjectiveParams
 
 __all__ = [
@@ -404,7 +404,7 @@ def fleet_states(result: FleetResult, times) -> timing.FlightState:
     return _state_at_time(result.curves, result.evaluation.speed, times)
 
 
-@partial(jax.jit, static_argnames=("mode", "algorithm", "n_samples", "n_check"))
+@entry_point(static_argnames=("mode", "algorithm", "n_samples", "n_check"))
 def _plan(start, goal, params, centers, radii, key, eda_params, *, mode, algorithm, n_samples, n_check):
     m = start.shape[0]
     problem = fleet_problem(start, goal, params, centers, radii, mode=mode, n_samples=n_samples)

@@ -28,7 +28,6 @@ All functions are pure, ``jit``/``vmap``-safe and broadcast leading batch axes. 
 from __future__ import annotations
 
 import math
-from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -37,6 +36,7 @@ import numpy as np
 
 from phjax import _validate as V
 from phjax import ph
+from phjax._entry import entry_point
 
 __all__ = [
     "Obstacle",
@@ -276,7 +276,7 @@ def _broadcast_curves(curves: ph.PHQuintic, shape) -> ph.PHQuintic:
     )
 
 
-@partial(jax.jit, static_argnames=("samples",))
+@entry_point(static_argnames=("samples",))
 def closest_approach(
     curves: ph.PHQuintic,
     obs: Obstacle,
@@ -324,7 +324,7 @@ def closest_approach(
     )
 
 
-@partial(jax.jit, static_argnames=("samples",))
+@entry_point(static_argnames=("samples",))
 def clearance(curves: ph.PHQuintic, centers, radii, samples: int = DEFAULT_CLEARANCE_SAMPLES):
     r"""Clearance of curves from static circles: :math:`\min_{t\in[0,1]} |r(t) - c| - R`.
 
@@ -363,7 +363,7 @@ def min_clearance(curves: ph.PHQuintic, centers, radii, samples: int = DEFAULT_C
     return jnp.min(clearance(c, centers, radii, samples), axis=-1)
 
 
-@partial(jax.jit, static_argnames=("samples", "iterations"))
+@entry_point(static_argnames=("samples", "iterations"))
 def first_within(
     curves: ph.PHQuintic,
     obs: Obstacle,

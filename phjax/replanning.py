@@ -73,7 +73,6 @@ it returns what evaluating every candidate turn would.
 
 from __future__ import annotations
 
-from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -84,6 +83,7 @@ from phjax import _validate as V
 from phjax import eda, ph, timing
 from phjax import objective as obj
 from phjax import obstacles as ob
+from phjax._entry import entry_point
 
 __all__ = [
     "ReplanParams",
@@ -802,7 +802,7 @@ def choose(segs, alphas):
     return jnp.where(jnp.any(feas), jnp.argmin(_turn_scores(segs, alphas)), jnp.argmin(fallback))
 
 
-@partial(jax.jit, static_argnames=("n_pop", "n_gen", "stall", "turn_order", "variant"))
+@entry_point(static_argnames=("n_pop", "n_gen", "stall", "turn_order", "variant"))
 def replan_at(
     nominal: ph.PHQuintic,
     t_detect,

@@ -37,7 +37,6 @@ import csv
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +47,7 @@ import numpy as np
 from phjax import _validate as V
 from phjax import ph
 from phjax import progress as _progress
+from phjax._entry import entry_point
 from phjax.objective import ObjectiveParams, path_cost
 
 __all__ = ["SweepResult", "sweep", "pose_metrics", "AXES", "FIELDS"]
@@ -264,7 +264,7 @@ def _point(params: dict, point_fn, relative, by):
     return point_fn(**params)
 
 
-@partial(jax.jit, static_argnames=("shape", "names", "point_fn", "relative", "by", "zipped"))
+@entry_point(static_argnames=("shape", "names", "point_fn", "relative", "by", "zipped"))
 def _chunk(flat, axis_values, fixed, *, shape, names, point_fn, relative, by, zipped):
     """Evaluate the point function at flat grid indices ``flat`` (``(C,)``, maybe sharded)."""
     total = math.prod(shape)
