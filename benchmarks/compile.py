@@ -8,8 +8,9 @@ process on the same directory).  Each process reports its own JAX monitoring fig
 time = jaxpr tracing + lowering to MLIR + XLA backend compilation, the last of which becomes the
 cache load on a hit; cache hits and misses) and its peak RSS; the parent measures the wall time
 of the whole process (interpreter start, imports, compile, run, figures).  The cache is switched
-on through JAX's own environment variables (and ``PHJAX_CACHE_DIR`` for the CLI), so the figures
-do not depend on phjax's cache code and a baseline on older code measures the same thing.
+on through JAX's own environment variables (and ``PHJAX_CACHE_DIR`` for the CLI), so a baseline on
+older code measures the same thing; phjax's entry points see the cache on and keep their traced
+programs beside it (``phjax/_entry.py``), which is what removes tracing from a cached run.
 
 The targets it reports against are the project's (docs/runtime.md).
 """

@@ -27,12 +27,15 @@ import numpy as np
 
 from phjax import _validate as V
 from phjax import eda, ph
+from phjax._entry import entry_point
 
 __all__ = [
     "ObjectiveParams",
     "candidate_fitness",
     "branch_objective",
     "best_branch",
+    "chosen_branches",
+    "all_branches",
     "evaluate",
     "eps_bounds",
     "fitness_function",
@@ -357,6 +360,21 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
 
 def _describe_pose(x) -> str:  # pragma: no cover - used in messages
     return np.array2string(np.asarray(x), precision=4, separator=", ")
+
+
+@entry_point
+def all_branches(start, goal, eps, params: ObjectiveParams):
+    """:func:`branch_objective` (no extra constraint) as one compiled call, an entry point whose
+    program is kept with the compilation cache."""
+    return branch_objective(start, goal, eps, params)
+
+
+@entry_point
+def chosen_branches(start, goal, eps, params: ObjectiveParams):
+    """:func:`best_branch` of :func:`branch_objective` as one compiled call (an entry point whose
+    program is kept with the compilation cache): ``(J, feasible, branch, metrics, curve)`` of
+    candidates ``eps (..., 2)``, e.g. a generation of a plan for its figures."""
+    return best_branch(branch_objective(start, goal, eps, params))
 
 
 #: :func:`candidate_fitness` compiled once per shape: a whole population ``(n_pop, 2)`` (or any

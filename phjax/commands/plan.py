@@ -280,12 +280,12 @@ def run(args) -> int:
     }
     if cfg["paper"]["eps"] is not None:
         # the paper's printed eps, evaluated on the printed problem (all four branches)
-        from phjax.objective import ObjectiveParams, branch_objective
+        from phjax.objective import ObjectiveParams, all_branches
 
         op = ObjectiveParams(objective["lam1"], objective["lam2"], prob["kappa_max"])
         with compile_notice("the objective for the paper's printed eps", prefix="  phjax plan"):
-            ev = branch_objective(jnp.asarray(prob["start"]), jnp.asarray(prob["goal"]),
-                                  jnp.asarray(cfg["paper"]["eps"]), op)
+            ev = all_branches(jnp.asarray(prob["start"]), jnp.asarray(prob["goal"]),
+                              jnp.asarray(cfg["paper"]["eps"]), op)
         report["paper_eps_on_printed_problem"] = {
             "length": np.asarray(ev.metrics.length).tolist(),
             "max_curvature": np.asarray(ev.metrics.max_curvature).tolist(),

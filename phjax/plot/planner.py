@@ -37,8 +37,7 @@ def generation_curves(result, generation: int = -1):
     """
     _one(result)
     eps = result.history_x[generation]
-    ev = obj.branch_objective(result.start, result.goal, eps, result.objective)
-    J, feas, _, _, curves = obj.best_branch(ev)
+    J, feas, _, _, curves = obj.chosen_branches(result.start, result.goal, eps, result.objective)
     return curves, np.asarray(feas), np.asarray(J)
 
 
