@@ -31,6 +31,8 @@ def main():
     ap.add_argument("--n-gen", type=int, default=10, help="EDA generations per candidate turn")
     ap.add_argument("--stall", type=int, default=-1, help="EDA stall stop per candidate turn (-1: the default)")
     ap.add_argument("--cpu-threads", type=int, default=None, help="pin to N cores first (phjax.limit_cpu_threads)")
+    ap.add_argument("--variant", default=None, choices=("improved", "paper"),
+                    help="EDA variant of each candidate turn (default: phjax's)")
     ap.add_argument("--turn-order", default=None, choices=("smallest", "behind"),
                     help="replan_at turn_order (default: phjax's)")
     a = ap.parse_args()
@@ -57,6 +59,8 @@ def main():
         sizes["stall"] = a.stall if a.stall > 0 else None
     if a.turn_order is not None:
         sizes["turn_order"] = a.turn_order
+    if a.variant is not None:
+        sizes["variant"] = a.variant
     run = jax.jit(jax.vmap(lambda t, tau, o, k: rp.replan_at(nominal, t, tau, o, k, params, **sizes)))
     args = (t_d, tau_d, obs, keys)
     t0 = time.perf_counter()

@@ -1057,17 +1057,28 @@ def subdivide(c: PHQuintic, t0, side: str = "right") -> PHQuintic:
     return PHQuintic(c.p0, s * c.w0, s * ((1.0 - tt) * c.w0 + tt * c.w1), s * wt, c.valid)
 
 
+@jax.custom_jvp
 def csqrt_parts(x, y):
     """Principal square root of ``x + i y`` as ``(re, im)`` on separate arrays (as :func:`_csqrt`).
 
     Both parts come from one stacked ``sqrt``: XLA runs an expensive op with several consumers as
-    a kernel of its own, and stacked the two roots share one.
+    a kernel of its own, and stacked the two roots share one.  Its derivative is the analytic
+    ``d sqrt(z) = dz / (2 sqrt(z))`` (a custom JVP: differentiating through ``hypot`` gives the
+    same values with a far larger program, e.g. in the planner's end-curvature projection).
     """
     r = jnp.hypot(x, y)
     sg = jnp.asarray([1.0, -1.0], x.dtype).reshape((2,) + (1,) * x.ndim)
     both = jnp.sqrt(jnp.maximum((r + sg * x) * 0.5, 0.0))
     re, im = both[0], both[1]
     return re, jnp.where(y < 0, -im, im)
+
+
+@csqrt_parts.defjvp
+def _csqrt_parts_jvp(primals, tangents):
+    re, im = csqrt_parts(*primals)
+    dx, dy = tangents
+    den = 2.0 * (re * re + im * im)  # 2 |sqrt z|^2 = 2 |z|: zero only at z = 0 (no derivative)
+    return (re, im), ((dx * re + dy * im) / den, (dy * re - dx * im) / den)
 
 
 def hermite_branch_parts(start, goal, eps1, extra: int = 0):

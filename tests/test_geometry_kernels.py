@@ -183,3 +183,27 @@ def test_min_distance_against_dense_sampling(bracketed):
     appr = ob.closest_approach(c, obs, 50.0, 0.7)
     d, _ = ob.min_distance(*ob.offset_polynomial(c, center, velocity, 50.0, 0.7))
     np.testing.assert_allclose(np.asarray(appr.distance), np.asarray(d), rtol=1e-14)
+
+
+def test_csqrt_parts_is_the_principal_root_and_its_derivative_is_dz_over_2_sqrt_z():
+    """csqrt_parts against numpy's complex sqrt, and its (custom) Jacobian against the complex
+    derivative 1 / (2 sqrt z) and against central differences of the function itself."""
+    import jax
+
+    rng = np.random.default_rng(5)
+    z = rng.normal(size=40) * 10.0 ** rng.uniform(-3, 3, 40) + 1j * rng.normal(size=40)
+    # off the branch cut's neighbourhood: near the negative real axis the real part of the root is a
+    # difference of close numbers, (|z| + x) / 2, accurate to eps |z| only
+    z = z[np.abs(np.angle(z)) < 0.99 * np.pi]
+    x, y = jnp.asarray(z.real), jnp.asarray(z.imag)
+    re, im = ph.csqrt_parts(x, y)
+    assert np.all(np.abs(np.asarray(re) + 1j * np.asarray(im) - np.sqrt(z)) <= 1e-12 * np.abs(np.sqrt(z)))
+    jac = jax.vmap(jax.jacfwd(lambda a, b: jnp.stack(ph.csqrt_parts(a, b)), argnums=(0, 1)))(x, y)
+    d = 0.5 / np.sqrt(z)  # analytic: d re/dx = Re d, d im/dx = Im d, d re/dy = -Im d, d im/dy = Re d
+    np.testing.assert_allclose(np.asarray(jac[0])[:, 0], d.real, rtol=1e-10)
+    np.testing.assert_allclose(np.asarray(jac[0])[:, 1], d.imag, rtol=1e-10)
+    np.testing.assert_allclose(np.asarray(jac[1])[:, 0], -d.imag, rtol=1e-10)
+    np.testing.assert_allclose(np.asarray(jac[1])[:, 1], d.real, rtol=1e-10)
+    h = 1e-6 * np.abs(z)
+    fd = (np.sqrt(z + h) - np.sqrt(z - h)) / (2 * h)
+    np.testing.assert_allclose(np.asarray(jac[0])[:, 0] + 1j * np.asarray(jac[0])[:, 1], fd, rtol=1e-6)
