@@ -27,6 +27,7 @@ import numpy as np
 
 from phjax import _validate as V
 from phjax import eda, ph
+from phjax import obstacles as _obstacles
 from phjax._entry import entry_point
 
 __all__ = [
@@ -40,6 +41,7 @@ __all__ = [
     "eps_bounds",
     "fitness_function",
     "planning_problem",
+    "clearance_constraint",
     "curvature_violation",
     "boundary_vaccine",
     "end_curvature_projection",
@@ -217,8 +219,24 @@ def fitness_function(start, goal, params: ObjectiveParams, constraint=None, smal
     return fitness
 
 
+def clearance_constraint(centers, radii, clearance, constraint=None) -> Callable:
+    """``curves (..., 4) -> bool (..., 4)``: clear of static circles by ``clearance``, and ``constraint``.
+
+    A branch passes when :func:`phjax.obstacles.min_clearance` over the ``K`` circles
+    ``centers (K, 2)``, ``radii (K,)`` is ``>= clearance`` (paper constraint 3 with
+    ``clearance = R_s``) and, if given, the extra ``constraint`` holds.  The arrays may be
+    tracers: the planner passes obstacles as data, so moving one does not recompile.
+    """
+
+    def clear(curves):
+        ok = _obstacles.min_clearance(curves, centers, radii) >= clearance
+        return ok if constraint is None else ok & jnp.asarray(constraint(curves), bool)
+
+    return clear
+
+
 def planning_problem(start, goal, params: ObjectiveParams, *, bounds=(EPS_LOW, EPS_HIGH), constraint=None,
-                     small: bool = False, graded: bool = True, vaccine: bool = True,
+                     obstacles=None, small: bool = False, graded: bool = True, vaccine: bool = True,
                      projection: bool = False) -> eda.Problem:  # fmt: skip
     """The single-UAV planning problem as an :class:`phjax.eda.Problem` (one problem: ``start``,
     ``goal`` of shape ``(3,)``; traceable).
@@ -227,7 +245,11 @@ def planning_problem(start, goal, params: ObjectiveParams, *, bounds=(EPS_LOW, E
     :func:`fitness_function` (``graded``: with the curvature excess ``v``; the chosen branch and
     its measures as auxiliary data), the vaccine
     :func:`boundary_vaccine` and, with ``projection``, :func:`end_curvature_projection`.
+    ``obstacles`` is None or ``(centers (K, 2), radii (K,), clearance ())`` (arrays, traced or
+    not): the feasibility then also requires :func:`clearance_constraint`.
     """
+    if obstacles is not None:
+        constraint = clearance_constraint(*obstacles, constraint=constraint)
     lower, upper = eps_bounds(start, goal, *bounds)
     fitness = fitness_function(start, goal, params, constraint, small, graded=graded, aux=True)
     vac = boundary_vaccine(start, goal, params, lower, upper) if vaccine else None

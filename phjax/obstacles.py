@@ -45,6 +45,7 @@ __all__ = [
     "position_at",
     "clearance",
     "min_clearance",
+    "static_arrays",
     "closest_approach",
     "first_within",
     "cpa",
@@ -361,6 +362,45 @@ def min_clearance(curves: ph.PHQuintic, centers, radii, samples: int = DEFAULT_C
     nb = len(curves.batch_shape)
     c = jax.tree.map(lambda a: a[..., None, :] if a.ndim > nb else a[..., None], curves)
     return jnp.min(clearance(c, centers, radii, samples), axis=-1)
+
+
+def static_arrays(obs, dtype=None, name: str = "obstacles"):
+    """The checked ``(centers, radii)`` of static obstacles, for planners that take them as data.
+
+    ``obs`` is an :class:`Obstacle` of ``K`` circles: ``center`` ``(..., K, 2)`` (or ``(2,)``: one
+    circle) and ``radius`` ``(..., K)`` (or ``()``, the same for all); leading axes are a batch of
+    obstacle sets.  A ``ValueError`` names ``<name>.center``, ``<name>.radius`` or
+    ``<name>.velocity`` for a wrong type or shape, a NaN or infinite entry, a negative radius, or a
+    non-zero velocity (a static planner has no time model).  Value checks run on concrete input.
+
+    Returns:
+      ``(centers, radii)`` of shapes ``S + (K, 2)`` and ``S + (K,)``, ``S`` the obstacle batch.
+    """
+    if not isinstance(obs, Obstacle):
+        raise ValueError(f"{name} must be a phjax.Obstacle (phjax.obstacles.obstacle(center, radius)), "
+                         f"got {type(obs).__name__}")  # fmt: skip
+    centers = V.as_float_host(f"{name}.center", obs.center, dtype)
+    dtype = centers.dtype
+    radii = V.as_float_host(f"{name}.radius", obs.radius, dtype)
+    velocity = V.as_float_host(f"{name}.velocity", obs.velocity, dtype)
+    V.check_trailing(f"{name}.center", centers, 2)
+    if centers.ndim == 1:  # one circle
+        centers = centers[None]
+    k = centers.shape[-2]
+    try:
+        shape = tuple(np.broadcast_shapes(centers.shape[:-1], radii.shape))
+    except ValueError:
+        shape = None
+    if shape is None or shape[-1:] != (k,):
+        raise ValueError(f"{name}.radius must have shape (..., {k}) or () to match {name}.center of shape "
+                         f"{tuple(np.shape(obs.center))}, got shape {tuple(radii.shape)}")  # fmt: skip
+    V.check_finite(f"{name}.center", centers)
+    V.check_nonnegative(f"{name}.radius", radii)
+    if V.is_concrete(velocity) and np.any(np.asarray(velocity) != 0):
+        raise ValueError(f"{name}.velocity must be zero (planning obstacles are static; the planner has no "
+                         f"time model), got {V._describe(velocity)}")  # fmt: skip
+    xp = np if all(isinstance(x, np.ndarray) for x in (centers, radii)) else jnp
+    return xp.broadcast_to(centers, shape + (2,)), xp.broadcast_to(radii, shape)
 
 
 @entry_point(static_argnames=("samples", "iterations"))

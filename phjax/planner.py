@@ -21,6 +21,7 @@ import numpy as np
 from phjax import _validate as V
 from phjax import eda, ph
 from phjax import objective as obj
+from phjax import obstacles as _obstacles
 from phjax._entry import entry_point
 
 __all__ = ["PlanResult", "PlanSettings", "plan", "plan_one"]
@@ -99,25 +100,29 @@ class PlanSettings:
     constraint: object = None
     bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH)
 
-    def problem(self, start, goal, objective: obj.ObjectiveParams, small: bool) -> eda.Problem:
-        """The planning problem of one pose pair (:func:`phjax.objective.planning_problem`)."""
+    def problem(self, start, goal, objective: obj.ObjectiveParams, small: bool, obstacles=None) -> eda.Problem:
+        """The planning problem of one pose pair (:func:`phjax.objective.planning_problem`);
+        ``obstacles`` is None or ``(centers (K, 2), radii (K,), clearance ())``, data (traced)."""
         improved = self.algorithm.name == "improved"
         # the improved variant ranks infeasible candidates by their curvature excess (Deb's
         # rules) and projects its local steps onto the end-curvature bounds; the paper's ranks by J
         return obj.planning_problem(start, goal, objective, bounds=self.bounds, constraint=self.constraint,
-                                    small=small, graded=improved, vaccine=self.vaccine,
+                                    obstacles=obstacles, small=small, graded=improved, vaccine=self.vaccine,
                                     projection=self.vaccine and improved)  # fmt: skip
 
 
 def plan_one(start, goal, key, objective: obj.ObjectiveParams, params, settings: PlanSettings,
-             small: bool = False) -> PlanResult:  # fmt: skip
+             small: bool = False, obstacles=None) -> PlanResult:  # fmt: skip
     """Plan one problem (``start``, ``goal`` of shape ``(3,)``); unchecked and traceable.
+
+    ``obstacles``: None or ``(centers (K, 2), radii (K,), clearance ())`` static circles as data
+    (:func:`phjax.objective.clearance_constraint`); a branch closer than ``clearance`` is infeasible.
 
     :func:`plan` validates its input and vmaps this over the batch.  ``small`` evaluates the
     curves with unrolled loops (:func:`phjax.ph.metrics`); :func:`plan` sets it when the whole
     batch is a few problems.
     """
-    problem = settings.problem(start, goal, objective, small)
+    problem = settings.problem(start, goal, objective, small, obstacles)
     res = eda.minimize(key, problem, settings.algorithm, params, predraw=small)
     branch, m = res.aux  # the best's branch and measures as the optimiser evaluated them
     curve = ph.take_branch(ph.from_poses(start, goal, res.x[0], res.x[1]), branch)
@@ -129,14 +134,16 @@ def plan_one(start, goal, key, objective: obj.ObjectiveParams, params, settings:
 
 
 @entry_point(static_argnames=("settings", "batch", "split_key"))
-def _plan_batch(start, goal, weights, key, params, *, settings: PlanSettings, batch, split_key):
+def _plan_batch(start, goal, weights, key, params, obstacles=None, *, settings: PlanSettings, batch, split_key):
     """Broadcast to ``batch``, derive the keys, vmap :func:`plan_one`, reshape back: one compiled
     call, so a warm :func:`plan` pays a single dispatch (the boundary checks run on the host).
 
     ``weights`` is ``(kappa_max, lam1, lam2)`` or, from host values, one array ``(..., 3)`` of
     them; ``params`` the :class:`phjax.EDAParams` fields or, for plain numbers, one array of
     them: every argument is a transfer of its own (see :func:`plan`).  With ``goal=None``,
-    ``start`` is one problem's host values in one vector (:func:`_host_fast`)."""
+    ``start`` is one problem's host values in one vector (:func:`_host_fast`).  ``obstacles``:
+    None or ``(centers S + (K, 2), radii S + (K,), clearance ())``, ``S`` broadcasting to ``batch``:
+    traced, so new obstacle positions reuse the compiled program (``K`` is a shape)."""
     if goal is None:  # one problem, every host value in one vector (see :func:`_host_fast`)
         start, goal, weights, params = start[0:3], start[3:6], start[6:9], start[9:]
     dtype = start.dtype
@@ -154,10 +161,15 @@ def _plan_batch(start, goal, weights, key, params, *, settings: PlanSettings, ba
     # a few problems: unrolled curve measures (same values; the loops' fixed cost dominates there)
     small = size * 2 * settings.algorithm.n_pop * 4 <= ph.SMALL_BATCH
 
-    def one(s, g, k, o):
-        return plan_one(s, g, k, o, params, settings, small=small)
+    if obstacles is not None:
+        centers, radii, clearance = obstacles
+        k = centers.shape[-2]
+        obstacles = flat(centers, (k, 2)), flat(radii, (k,)), flat(clearance, ())
 
-    out = jax.vmap(one)(flat(start, (3,)), flat(goal, (3,)), keys, objective)
+    def one(s, g, k, o, circles):
+        return plan_one(s, g, k, o, params, settings, small=small, obstacles=circles)
+
+    out = jax.vmap(one)(flat(start, (3,)), flat(goal, (3,)), keys, objective, obstacles)
     return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)
 
 
@@ -178,6 +190,8 @@ def plan(
     n_local: int | None = None,
     vaccine: bool = True,
     constraint=None,
+    obstacles=None,
+    clearance=0.0,
     bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH),
     seed: int | None = None,
 ) -> PlanResult:
@@ -202,7 +216,17 @@ def plan(
       variant: ``"improved"`` (default: the best measured, ``docs/eda.md``) or ``"paper"`` (the
         paper's EDA, faithful; what the simulation-1 config names).
       vaccine: use the boundary-curvature vaccine (:func:`phjax.objective.boundary_vaccine`).
-      constraint: optional ``curves (..., 4) -> bool`` extra feasibility (e.g. obstacles).
+      obstacles: optional static circles, a :class:`phjax.Obstacle`
+        (:func:`phjax.obstacles.obstacle`) with ``center`` ``(..., K, 2)`` (or ``(2,)``) and
+        ``radius`` ``(..., K)`` (or ``()``), velocity zero.  A branch is feasible only if
+        :func:`phjax.obstacles.min_clearance` ``>= clearance``.  They are data: new positions
+        reuse the compiled planner (``K`` is a shape), and leading axes broadcast against the
+        problems' batch (1000 obstacle positions for one start and goal are one call).
+      clearance: the required clearance from every circle (the safety radius ``R_s``; finite,
+        >= 0), scalar or broadcastable to ``B``.
+      constraint: optional ``curves (..., 4) -> bool (..., 4)`` extra feasibility.  The slow path:
+        a static argument, so each new callable (a new lambda, a closure over new obstacle
+        positions) compiles the planner again; use ``obstacles=`` for circles.
       bounds: the box as fractions of ``d = |p_s p_f|``.
 
     Returns:
@@ -217,11 +241,13 @@ def plan(
     key = V.prng_key(key, seed)
     params = _DEFAULT_PARAMS if params is None else _as_eda_params(params)
     algorithm = _algorithm(variant, n_pop, n_gen, n_intervals, n_local, stall)
-    host = _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key)
+    host = None if obstacles is not None else _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds,
+                                                          algorithm, key)  # fmt: skip
     if host is not None:  # one problem of plain host values: checked here, one transfer
         args, batch = (host, None, None, _default_key() if key is None else key, None), ()
     else:
-        args, batch = _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key)
+        args, batch = _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key,
+                                    obstacles, clearance)  # fmt: skip
     key = args[3]
     settings = _settings(algorithm, bool(vaccine), constraint, tuple(float(b) for b in bounds))
     return _plan_batch(*args, settings=settings, batch=batch, split_key=_key_shape(key.dtype, key.shape) == ())
@@ -247,10 +273,12 @@ def _as_eda_params(params):
     return eda.EDAParams(**{f: getattr(params, f) for f in params._fields if f in eda.EDAParams._fields})
 
 
-def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key):
+def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key, obstacles=None,
+                  clearance=0.0):  # fmt: skip
     """The boundary checks of :func:`plan` for any input (batches, JAX arrays, tracers): raise a
-    ValueError naming the field, else return ``(start, goal, weights, key, params)`` for
-    :func:`_plan_batch` and the batch shape."""
+    ValueError naming the field, else return ``(start, goal, weights, key, params, obstacles)``
+    for :func:`_plan_batch` and the batch shape (``obstacles``: None or ``(centers, radii,
+    clearance)``, :func:`_host_obstacles`)."""
     start = V.as_float_host("start", start)
     goal = V.as_float_host("goal", goal, start.dtype)
     dtype = start.dtype
@@ -279,8 +307,10 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm,
             both = np.asarray(start)[..., :2][same]
             raise ValueError(f"start and goal positions must differ, both are {both}")
 
+    circles = _host_obstacles(obstacles, clearance, dtype)
+    obstacle_batch = () if circles is None else (circles[0].shape[:-2], circles[2].shape)
     batch = tuple(np.broadcast_shapes(
-        start.shape[:-1], goal.shape[:-1], kappa_max.shape, lam1.shape, lam2.shape
+        start.shape[:-1], goal.shape[:-1], kappa_max.shape, lam1.shape, lam2.shape, *obstacle_batch
     ))  # fmt: skip
     if key is None:
         key = _default_key()
@@ -297,7 +327,18 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm,
     else:
         weights = (kappa_max, lam1, lam2)
     packed = np.asarray(tuple(params), dtype) if plain else tuple(params)
-    return (start, goal, weights, key, packed), batch
+    return (start, goal, weights, key, packed, circles), batch
+
+
+def _host_obstacles(obstacles, clearance, dtype):
+    """The checked obstacle data of :func:`plan`: None, or ``(centers S + (K, 2), radii S + (K,),
+    clearance)`` (:func:`phjax.obstacles.static_arrays`; ``clearance`` finite and >= 0)."""
+    if obstacles is None:
+        return None
+    centers, radii = _obstacles.static_arrays(obstacles, dtype, "obstacles")
+    clearance = V.as_float_host("clearance", clearance, dtype)
+    V.check_nonnegative("clearance", clearance)
+    return centers, radii, clearance
 
 
 _DEFAULT_PARAMS = eda.EDAParams()
