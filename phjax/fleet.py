@@ -417,7 +417,14 @@ def _plan(start, goal, params, centers, radii, key, eda_params, *, mode, algorit
 
 
 def _check_obstacles(obstacles, dtype):
-    """Accept ``None``, a list of ``Obstacle``s (``center``, ``radius``) or ``(centers, radii)``."""
+    """Accept ``None``, one batch :class:`phjax.Obstacle` (``center (K, 2)``, ``radius (K,)``), a
+    list of ``Obstacle``s (``center``, ``radius``) or ``(centers, radii)``."""
+    if isinstance(obstacles, _obstacles.Obstacle):  # checked first: a NamedTuple is a tuple too
+        centers, radii = _obstacles.static_arrays(obstacles, dtype, "obstacles")
+        if centers.ndim != 2:
+            raise ValueError(f"obstacles.center must have shape (K, 2) or (2,) (one obstacle set per fleet), "
+                             f"got {tuple(np.shape(obstacles.center))}")  # fmt: skip
+        return jnp.asarray(centers, dtype), jnp.asarray(radii, dtype)
     if obstacles is None or (isinstance(obstacles, (list, tuple)) and len(obstacles) == 0):
         return jnp.zeros((0, 2), dtype), jnp.zeros((0,), dtype)
     if isinstance(obstacles, (list, tuple)) and all(hasattr(o, "radius") for o in obstacles):
@@ -434,7 +441,7 @@ def _check_obstacles(obstacles, dtype):
         centers, radii = obstacles
     else:
         raise ValueError(
-            "obstacles must be None, a list of Obstacle objects or a (centers, radii) pair, "
+            "obstacles must be None, an Obstacle, a list of Obstacle objects or a (centers, radii) pair, "
             f"got {obstacles!r}"
         )
     centers = V.as_float_array("obstacles.centers", centers, dtype)
@@ -488,8 +495,9 @@ def plan_fleet(
       safety_radius: ``R_s`` (m), >= 0.
       v_min, v_max: speed bounds (m/s), ``0 < v_min <= v_max``.
       mode: ``"free"`` (all at ``v_max``) or ``"simultaneous"``.
-      obstacles: ``None``, a list of objects with ``center`` and ``radius`` (e.g.
-        :class:`phjax.Obstacle`) or a pair ``(centers (K, 2), radii (K,))``.
+      obstacles: ``None``, one :class:`phjax.Obstacle` of ``K`` static circles (``center (K, 2)``,
+        ``radius (K,)``: :func:`phjax.obstacles.obstacle`), a list of objects with ``center`` and
+        ``radius`` (e.g. :class:`phjax.Obstacle`) or a pair ``(centers (K, 2), radii (K,))``.
       key: ``jax.random`` key (default ``PRNGKey(0)``).  seed: an integer instead of ``key``
         (``seed=3`` is ``key=jax.random.key(3)``; give one of the two).
       lam1, lam2: weights of length and bending energy.

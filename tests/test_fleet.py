@@ -311,6 +311,21 @@ def test_bad_poses():
         fleet.plan_fleet([[0.0, 0.0, 0.0]], [[np.inf, 0.0, 1.0]])
 
 
+def test_batch_obstacle_same_as_pair(planned):
+    """One Obstacle holding K circles (center (K, 2), radius (K,)) plans as the (centers, radii)
+    pair does: the same static configuration (no new compile) and the same result bit for bit."""
+    from phjax.obstacles import obstacle
+
+    kw = dict(KW, obstacles=obstacle(*OBSTACLES))
+    res = fleet.plan_fleet(CONVERGE_STARTS, CONVERGE_GOALS, key=jax.random.PRNGKey(0), **kw)
+    np.testing.assert_array_equal(np.asarray(res.eps), np.asarray(planned.eps))
+    assert bool(res.feasible) == bool(planned.feasible)
+    with pytest.raises(ValueError, match="obstacles.center"):
+        fleet.plan_fleet(CONVERGE_STARTS, CONVERGE_GOALS, obstacles=obstacle(np.zeros((2, 1, 2)), 1.0))
+    with pytest.raises(ValueError, match="obstacles.velocity"):
+        fleet.plan_fleet(CONVERGE_STARTS, CONVERGE_GOALS, obstacles=obstacle([[0.0, 0.0]], [5.0], [[1.0, 0.0]]))
+
+
 def test_moving_obstacle_rejected():
     from phjax.obstacles import obstacle
 
