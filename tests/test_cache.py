@@ -30,8 +30,7 @@ import json, math
 import jax.numpy as jnp
 import numpy as np
 import phjax
-import sys
-used = phjax.enable_compilation_cache() if "--plain" not in sys.argv else None
+used = phjax.enable_compilation_cache()
 r = phjax.plan(jnp.array([0.0, 0.0, math.pi / 6]), jnp.array([200.0, 500.0, 5 * math.pi / 4]), 0.02,
                jax.random.key(3))
 out = {k: np.asarray(getattr(r, k)).tobytes().hex() for k in ("eps", "J", "length", "max_curvature")}
@@ -61,11 +60,9 @@ def test_second_process_loads_the_plan_from_the_cache_bit_for_bit(tmp_path):
     # executables that only tracing needs are not even looked up
     assert warm["misses"] == 0 and 1 <= warm["hits"] <= cold["misses"]
     assert any((cache / "programs").glob("_plan_batch-*.pkl"))
-    plain = _child(PLAN, tmp_path / "unused", "--plain")  # no cache at all: the plain jit
-    assert plain.returncode == 0, plain.stderr
-    plain = json.loads(plain.stdout.splitlines()[-1])
     for k in ("eps", "J", "length", "max_curvature"):
-        assert warm[k] == cold[k] == plain[k], k  # the loaded program and executables give the same bits
+        assert warm[k] == cold[k], k  # the loaded program and executables give the same bits
+    # (the program path against the plain jit, bit for bit: tests/test_entry.py)
 
 
 CLI = COUNT + """
