@@ -46,6 +46,9 @@ def _as_float(name: str, x: Any, dtype: Any, xp):
     """``x`` as a floating ``xp`` array (``xp`` is ``jnp`` or ``np``), naming ``name`` on failure."""
     if isinstance(x, (str, bytes)) or x is None:
         raise ValueError(f"{name} must be numeric, got {x!r}")
+    if xp is jnp and not isinstance(x, (jax.Array, jax.core.Tracer)):
+        # a host value is converted (and overflow-checked) on the host, then moved
+        return jnp.asarray(_as_float(name, x, dtype, np))
     try:
         arr = xp.asarray(x)
     except Exception as exc:
@@ -62,7 +65,23 @@ def _as_float(name: str, x: Any, dtype: Any, xp):
     if dtype is None:
         dtype = arr.dtype if floating else jnp.result_type(float)
     target = _canonical(np.dtype(dtype), bool(jax.config.jax_enable_x64))
-    return arr if arr.dtype == target else arr.astype(target)
+    if arr.dtype == target:
+        return arr
+    out = arr.astype(target)
+    if floating and isinstance(arr, np.ndarray) and target.kind == "f" and target.itemsize < arr.dtype.itemsize:
+        _check_fits(name, arr, out, target)
+    return out
+
+
+def _check_fits(name: str, arr: np.ndarray, out: np.ndarray, target) -> None:
+    """A finite host value that overflows the narrower ``target`` (1e300 in float32) is named as
+    given, not reported later as a non-finite value."""
+    lost = np.isfinite(arr) & ~np.isfinite(out)
+    if lost.any():
+        i = np.unravel_index(int(np.argmax(lost)), arr.shape)
+        at = f"{name}[{', '.join(map(str, i))}]" if arr.ndim else name
+        raise ValueError(f"{at} = {float(arr[i]):g} does not fit in {np.dtype(target)} (max "
+                         f"{float(np.finfo(target).max):.4g}); pass --x64 (jax_enable_x64) or use smaller values")
 
 
 @lru_cache(maxsize=64)

@@ -68,12 +68,38 @@ def main(argv: list[str] | None = None) -> int:
         import jax
 
         jax.config.update("jax_enable_x64", True)
+    try:
+        if getattr(args, "out", None) is not None:
+            check_out_dir(args.out)
+    except ValueError as exc:
+        print(f"phjax {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     _setup_cache(args.no_cache)
     try:
         return int(args.func(args) or 0)
     except ValueError as exc:
         print(f"phjax {args.command}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def check_out_dir(out: str) -> None:
+    """Raise a ValueError naming ``--out`` unless it is (or can be created as) a writable directory:
+    every command checks it before any work, so a bad ``--out`` never costs a plan."""
+    import os
+    from pathlib import Path
+
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--out {out!r} is an existing file, not a directory")
+    probe = path
+    while not probe.exists():  # the nearest existing ancestor must be a writable directory
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"--out {out!r} cannot be created: {str(probe)!r} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {out!r} is not writable ({str(probe)!r} is not writable)")
 
 
 def _setup_cache(off: bool) -> None:

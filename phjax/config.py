@@ -19,7 +19,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["Field", "REQUIRED", "load_config", "parse_config", "read_toml"]
+__all__ = ["Field", "REQUIRED", "SEED", "load_config", "parse_config", "read_toml"]
 
 
 class _Required:
@@ -50,9 +50,16 @@ class Field:
     why: str = ""
 
 
+#: The PRNG seed of a config: an integer in ``[0, 2**32 - 1]`` (it seeds ``jax.random.key``, whose
+#: seed must fit in uint32 to mean the same key with and without x64).
+SEED = Field(int, 0, lambda v: 0 <= v < 2**32, "must be an integer in [0, 2**32 - 1] (uint32)")
+
+
 def read_toml(path: str | Path) -> dict:
     """Read a TOML file; a missing file or a syntax error names the path."""
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"config file {str(path)!r} is a directory, not a TOML file")
     if not path.is_file():
         raise ValueError(f"config file {str(path)!r} does not exist")
     try:
@@ -88,6 +95,8 @@ def _convert(key: str, field: Field, x: Any) -> Any:
     if kind is int:
         if not isinstance(x, int) or isinstance(x, bool):
             raise ValueError(f"{key} must be an integer, got {x!r}")
+        if not -(2**63) <= x < 2**63:
+            raise ValueError(f"{key} = {x} does not fit in a 64-bit integer")
         return int(x)
     if kind is bool:
         if not isinstance(x, bool):

@@ -274,7 +274,10 @@ def from_poses(start, goal, eps0, eps1) -> PHQuintic:
 
     Args:
       start, goal: ``(..., 3)`` poses.
-      eps0, eps1: ``(...)`` positive tangent lengths (broadcast against the poses).
+      eps0, eps1: ``(...)`` positive tangent lengths (broadcast against the poses).  The end
+        derivative ``5 eps`` must be a normal number of the dtype (``5 eps >= finfo.tiny``,
+        about ``1.2e-38`` in float32): a smaller positive eps underflows and is a ``ValueError``
+        naming it (concrete input; traced, it gives ``valid=False``).
 
     Returns:
       :class:`PHQuintic` with batch shape ``broadcast(...) + (4,)``.
@@ -290,12 +293,31 @@ def from_poses(start, goal, eps0, eps1) -> PHQuintic:
     eps1 = V.as_float_array("eps1", eps1, dtype)
     V.check_positive("eps0", eps0)
     V.check_positive("eps1", eps1)
+    for name, e in (("eps0", eps0), ("eps1", eps1)):
+        _check_eps_normal(name, e)
+    try:
+        np.broadcast_shapes(start.shape[:-1], goal.shape[:-1], eps0.shape, eps1.shape)
+    except ValueError:
+        raise ValueError(f"start, goal, eps0 and eps1 batch shapes must broadcast, got start {start.shape[:-1]}, "
+                         f"goal {goal.shape[:-1]}, eps0 {eps0.shape}, eps1 {eps1.shape}") from None
     if V.is_concrete(start) and V.is_concrete(goal):
         if np.any(np.all(np.asarray(start)[..., :2] == np.asarray(goal)[..., :2], axis=-1)):
             raise ValueError(
                 f"start and goal positions must differ, both are {np.asarray(start)[..., :2]}"
             )
     return _from_poses(start, goal, eps0, eps1)
+
+
+def _check_eps_normal(name, eps) -> None:
+    """Raise when a concrete positive ``eps`` underflows: ``5 eps`` not a normal number of its dtype."""
+    if not V.is_concrete(eps):
+        return
+    e = np.asarray(eps)
+    tiny = np.finfo(e.dtype).tiny
+    bad = (e * e.dtype.type(5)) < tiny
+    if np.any(bad):
+        raise ValueError(f"{name} = {float(e[bad].flat[0]):g} underflows {e.dtype}: 5 * {name} must be at least "
+                         f"{float(tiny):g} (a normal {e.dtype}); use larger units or x64")  # fmt: skip
 
 
 @jax.jit

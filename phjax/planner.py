@@ -301,6 +301,11 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm,
         _check_params(algorithm, tuple(params))
     else:
         algorithm.check_params(params)
+    try:
+        np.broadcast_shapes(start.shape[:-1], goal.shape[:-1])
+    except ValueError:
+        raise ValueError(f"start and goal batch shapes must broadcast, got start {tuple(start.shape[:-1])} and "
+                         f"goal {tuple(goal.shape[:-1])} (shapes {tuple(start.shape)}, {tuple(goal.shape)})") from None
     if V.is_concrete(start) and V.is_concrete(goal):
         same = np.all(np.asarray(start)[..., :2] == np.asarray(goal)[..., :2], axis=-1)
         if np.any(same):

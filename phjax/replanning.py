@@ -975,10 +975,21 @@ def replan(
         V.check_finite(name, x)
         if x.ndim != 1:
             raise ValueError(f"{name} must be one pose of shape (3,), got shape {tuple(x.shape)}")
+    scalars = {}
+    for name, val in (("speed", speed), ("detect_distance", detect_distance), ("safety_radius", safety_radius),
+                      ("kappa_max", kappa_max)):  # fmt: skip
+        arr = V.as_float_host(name, val, dtype)
+        if arr.ndim != 0:
+            raise ValueError(f"{name} must be a scalar, got shape {tuple(arr.shape)}: {val!r}")
+        scalars[name] = arr
+    speed, detect_distance, safety_radius, kappa_max = scalars.values()
     V.check_positive("speed", speed)
     V.check_positive("detect_distance", detect_distance)
     V.check_nonnegative("safety_radius", safety_radius)
     V.check_positive("kappa_max", kappa_max)
+    if nominal is not None and not isinstance(nominal, ph.PHQuintic):
+        raise ValueError(f"nominal must be a phjax.PHQuintic (one curve, e.g. plan(...).curve), "
+                         f"got {type(nominal).__name__} {nominal!r:.60}")  # fmt: skip
     if not isinstance(obstacle, ob.Obstacle):
         raise ValueError(f"obstacle must be a phjax.Obstacle, got {type(obstacle).__name__}")
     obstacle = ob.obstacle(obstacle.center, obstacle.radius, obstacle.velocity, dtype)
@@ -993,7 +1004,11 @@ def replan(
         centers = V.as_float_array("statics.centers", statics[0], dtype)
         radii = V.as_float_array("statics.radii", statics[1], dtype)
         V.check_trailing("statics.centers", centers, 2)
+        V.check_finite("statics.centers", centers)
         V.check_nonnegative("statics.radii", radii)
+        if radii.ndim != 0 and radii.shape != centers.shape[:-1]:
+            raise ValueError(f"statics.radii must have one radius per centre: statics.centers has "
+                             f"{centers.shape[:-1]} centre(s), statics.radii has shape {tuple(radii.shape)}")  # fmt: skip
         statics = (centers.reshape(-1, 2), jnp.broadcast_to(radii, centers.shape[:-1]).reshape(-1))
     key = jax.random.key(0) if key is None else key
     key_plan, key_replan = jax.random.split(key)

@@ -342,7 +342,8 @@ def sweep(
       eps0, eps1, eps: tangent lengths (m, or fractions of ``d`` with ``relative``), scalar or 1-D.
         Give ``eps`` (ties ``eps0 = eps1``) or ``eps0`` and ``eps1``.
       theta_s, theta_f: headings (rad) overriding the poses' headings, scalar or 1-D.
-      kappa_max, lambda1, lambda2: curvature bound and eq. (19) weights, scalar or 1-D.
+      kappa_max, lambda1, lambda2: curvature bound (> 0, ``inf`` for none) and eq. (19) weights
+        (finite, >= 0), scalar or 1-D; with ``point_fn`` these are not checked.
       relative: eps are fractions of ``d = |P0 P5|``.
       by: branch selection, ``"energy"`` | ``"rotation"`` | ``"length"``.
       point_fn: replaces :func:`pose_metrics`; called (vmapped, jitted) with keyword scalars
@@ -370,7 +371,10 @@ def sweep(
         raise ValueError("give either eps (eps0 = eps1) or eps0 and eps1, not both")
     if point_fn is None and eps is None and (eps0 is None or eps1 is None):
         raise ValueError("eps0 and eps1 (or eps) are required")
-    dtype = jnp.dtype(dtype) if dtype is not None else jnp.result_type(float)
+    try:
+        dtype = jnp.dtype(dtype) if dtype is not None else jnp.result_type(float)
+    except TypeError as exc:
+        raise ValueError(f"dtype must be a floating dtype such as 'float32', got {dtype!r}") from exc
     if not jnp.issubdtype(dtype, jnp.floating):
         raise ValueError(f"dtype must be floating, got {dtype}")
 
@@ -390,6 +394,8 @@ def sweep(
         raise ValueError(
             f"start and goal must broadcast, got {starts.shape}, {goals.shape}"
         ) from exc
+    if starts.shape[0] == 0:
+        raise ValueError(f"start and goal must hold at least one pose, got shapes {starts.shape}, {goals.shape}")
     if np.any(np.all(np.asarray(starts)[:, :2] == np.asarray(goals)[:, :2], axis=-1)):
         raise ValueError("start and goal positions must differ for every problem")
 
@@ -414,6 +420,10 @@ def sweep(
         is_axis, arr = _as_axis(k, v, dtype)
         if k in ("eps0", "eps1", "eps") and point_fn is None:
             V.check_positive(k, arr)
+        elif k == "kappa_max" and point_fn is None:  # inf: unconstrained; <= 0 or NaN: never feasible
+            V.check_positive(k, arr, allow_inf=True)
+        elif k in ("lambda1", "lambda2") and point_fn is None:  # a negative weight gives J < 0
+            V.check_nonnegative(k, arr)
         if is_axis:
             names.append(k)
             lengths.append(int(arr.shape[0]))

@@ -41,7 +41,7 @@ import json
 import math
 from pathlib import Path
 
-from phjax.config import Field, parse_config, read_toml
+from phjax.config import SEED, Field, parse_config, read_toml
 
 _pos = (lambda v: v > 0, "must be positive")
 _nonneg = (lambda v: v >= 0, "must be non-negative")
@@ -70,7 +70,7 @@ SCHEMA = {
         "variant": Field(
             str, "improved", lambda v: v in ("paper", "improved"), 'must be "paper" or "improved"'
         ),
-        "seed": Field(int, 0, *_nonneg),
+        "seed": SEED,
         "n_samples": Field(int, 64, *_pos),
         "n_check": Field(int, 512, *_pos),
     },

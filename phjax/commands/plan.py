@@ -24,7 +24,7 @@ import time
 from importlib import resources
 from pathlib import Path
 
-from phjax.config import Field, parse_config, read_toml
+from phjax.config import SEED, Field, parse_config, read_toml
 
 _pos = dict(check=lambda v: v > 0, why="must be > 0")
 # phjax.export.VEHICLES and MISSION_ENDS, spelled out: importing phjax.export would load NumPy
@@ -35,7 +35,7 @@ _prob = dict(check=lambda v: 0 <= v <= 1, why="must be in [0, 1]")
 
 SCHEMA = {
     "title": Field(str, None),
-    "seed": Field(int, 0),
+    "seed": SEED,
     "problem": {
         "start": Field("pose"),
         "goal": Field("pose"),
@@ -223,6 +223,8 @@ def run(args) -> int:
     cfg, source = load(args.config)
     export = export_options(cfg["export"], args)
     seed = cfg["seed"] if args.seed is None else args.seed
+    if not SEED.check(seed):
+        raise ValueError(f"--seed {SEED.why}, got {seed}")
     e = dict(cfg["eda"])
     if args.n_gen is not None:
         if args.n_gen < 1:

@@ -15,7 +15,7 @@ import json
 import math
 from pathlib import Path
 
-from phjax.config import Field, load_config
+from phjax.config import SEED, Field, load_config
 
 SCHEMA = {
     "scenario": {
@@ -39,11 +39,11 @@ SCHEMA = {
         "n_gen": Field(int, 10, lambda v: v >= 1, "must be >= 1"),
         "turn_order": Field(str, "behind", lambda v: v in ("behind", "smallest"), "must be 'behind' or 'smallest'"),
         "variant": Field(str, "improved", lambda v: v in ("paper", "improved"), "must be 'paper' or 'improved'"),
-        "seed": Field(int, 0),
+        "seed": SEED,
     },
     "study": {
         "headings_deg": Field("floats", None),
-        "kappa_max": Field("floats", None),
+        "kappa_max": Field("floats", None, lambda v: all(k > 0 for k in v), "must all be > 0"),
     },
     "output": {
         "dt": Field(float, 0.1, lambda v: v > 0, "must be > 0"),

@@ -19,6 +19,9 @@ Config layout (see ``configs/sweep_table1.toml``)::
     progress = true
     by = "energy"
 
+A ``*_range`` has at most :data:`MAX_AXIS` (10**6) points and the whole grid at most
+:data:`MAX_POINTS` (10**8), checked before anything is allocated.
+
 Writes ``DIR/sweep.npz``, ``DIR/sweep.csv``, ``DIR/summary.json`` and (two or more axes)
 ``DIR/sweep.png``, a heat map of the max curvature.
 """
@@ -33,6 +36,9 @@ from phjax.config import Field, parse_config, read_toml
 
 _GRID_KEYS = ("theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
 _ANGLES = ("theta_s", "theta_f")
+#: Bounds checked before anything is allocated: points of one ``*_range`` axis, and of the grid.
+MAX_AXIS = 10**6
+MAX_POINTS = 10**8
 
 SCHEMA = {
     "problem": {
@@ -82,6 +88,8 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
                 )
             if val[2] < 1:
                 raise ValueError(f"grid.{key} is an empty range (num = {val[2]})")
+            if val[2] > MAX_AXIS:
+                raise ValueError(f"grid.{key} asks for {val[2]} points; at most {MAX_AXIS} per axis")
             n = val[2]
             step = (val[1] - val[0]) / (n - 1) if n > 1 else 0.0
             vals = [val[0] + i * step for i in range(n)]
@@ -143,6 +151,11 @@ def config_to_kwargs(data: dict) -> tuple[dict, bool]:
     for k in ("eps", "eps0", "eps1"):
         if k in kwargs and any(v <= 0 for v in ([kwargs[k]] if k in scalars else kwargs[k])):
             raise ValueError(f"grid.{k} must be positive, got {kwargs[k]!r}")
+    sizes = [len(v) for k, v in kwargs.items() if k in _GRID_KEYS and k not in scalars]
+    sizes.append(len(start) if prob["starts"] is not None else 1)
+    total = math.prod(sizes) if run["mode"] == "grid" else max(sizes)
+    if total > MAX_POINTS:
+        raise ValueError(f"the grid has {total} points ({' x '.join(map(str, sizes))}); at most {MAX_POINTS}")
     kwargs.update(
         relative=grid["relative"], grid=run["mode"] == "grid", chunk_size=run["chunk_size"],
         store=run["store"], progress=run["progress"], by=run["by"],
