@@ -1008,7 +1008,8 @@ def replan(
         V.check_nonnegative("statics.radii", radii)
         if radii.ndim != 0 and radii.shape != centers.shape[:-1]:
             raise ValueError(f"statics.radii must have one radius per centre: statics.centers has "
-                             f"{centers.shape[:-1]} centre(s), statics.radii has shape {tuple(radii.shape)}")  # fmt: skip
+                             f"{centers.shape[:-1]} centre(s), statics.radii has shape "
+                             f"{tuple(radii.shape)}")  # fmt: skip
         statics = (centers.reshape(-1, 2), jnp.broadcast_to(radii, centers.shape[:-1]).reshape(-1))
     key = jax.random.key(0) if key is None else key
     key_plan, key_replan = jax.random.split(key)
