@@ -251,6 +251,7 @@ def test_jsonable_non_finite_and_scalars():
     json.dumps(strict, allow_nan=False)
 
 
+@pytest.mark.slow  # a fleet and a sweep to compile (~50 s on 2 cores); PlanResult's are default
 def test_replan_and_fleet_and_sweep_to_dict(fleet_result, sweep_result):
     r = _replan_result().to_dict()
     assert r["status_text"] == "avoided" and r["segments"]["control_points"].shape == (3, 6, 2)
@@ -267,6 +268,7 @@ def test_replan_and_fleet_and_sweep_to_dict(fleet_result, sweep_result):
 
 
 
+@pytest.mark.slow  # shares the fleet and sweep fixtures above
 def test_to_pandas_one_row_per_problem_uav_replan_point(planned, fleet_result, sweep_result, tmp_path):
     pd = pytest.importorskip("pandas")
     df = planned.to_pandas()
@@ -297,10 +299,10 @@ def test_columns_flatten_batches_and_trailing_axes():
     assert list(cols) == ["a", "p_x", "p_y"] and cols["p_y"].tolist() == [1, 3, 5, 7, 9, 11]
 
 
-def test_to_pandas_without_pandas_says_how_to_get_it(planned, fleet_result, sweep_result, monkeypatch):
+def test_to_pandas_without_pandas_says_how_to_get_it(planned, monkeypatch):
     import sys
 
     monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas now raises ImportError
-    for result in (planned, fleet_result, sweep_result, _replan_result()):
+    for result in (planned, _replan_result()):  # every result type shares one helper (phjax/_results.py)
         with pytest.raises(ImportError, match="to_pandas\\(\\) needs pandas.*pip install pandas"):
             result.to_pandas()

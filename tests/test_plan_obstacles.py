@@ -93,6 +93,7 @@ def _batch_equals_loop(on_path, n, exact, variant):
     assert np.all(clear[ok] >= CLEARANCE)
 
 
+@pytest.mark.slow  # two programs to compile (~1 min on 2 cores); the no-recompile test stays default
 def test_batch_of_obstacle_positions_is_the_loop(on_path):
     """64 positions for one start and goal in one call: the 64 single calls to rtol 1e-12 (not bit
     for bit: the J differ in the last bits), with
