@@ -494,19 +494,19 @@ def curvature(c: PHQuintic, t) -> jax.Array:
 
 
 def end_curvatures(c: PHQuintic):
-    r"""Signed curvatures at the two ends, in closed form from the coefficients (no search).
+    r"""Signed curvatures at the two ends, in closed form from the preimage (no search).
 
-    :math:`\kappa(0) = 2 n_0 / \sigma_0^2` and :math:`\kappa(1) = 2 \sum_k n_k / (\sum_k \sigma_k)^2`
-    with ``n(t) = u v' - u' v`` and ``sigma = u^2 + v^2`` in the power basis (paper eq. 18).
-    Not finite where an end derivative vanishes; no masking of invalid curves (callers combine
-    it with ``c.valid``).
+    :math:`\kappa(0) = 4\,\mathrm{Im}(\bar w_0 w_1)/|w_0|^4` and
+    :math:`\kappa(1) = -4\,\mathrm{Im}(\bar w_2 w_1)/|w_2|^4` (paper eq. 18;
+    :func:`end_curvature_parts`, the one place this formula is written).  NaN where an end
+    derivative vanishes; no masking of invalid curves (callers combine it with ``c.valid``).
 
     Returns:
       ``(kappa0, kappa1)``, each with the curve's batch shape.
     """
-    n, sig = _curv_polys(c)
-    n1, s1 = sum(n), sum(sig)
-    return 2.0 * n[0] / (sig[0] * sig[0]), 2.0 * n1 / (s1 * s1)
+    (w0x, w0y), (w1x, w1y), (w2x, w2y) = ((w[..., 0], w[..., 1]) for w in (c.w0, c.w1, c.w2))
+    ok = jnp.ones(w0x.shape, bool)
+    return end_curvature_parts(w0x, w0y, w1x, w1y, ok), -end_curvature_parts(w2x, w2y, w1x, w1y, ok)
 
 
 # ---------------------------------------------------------------------------------------------
