@@ -23,8 +23,16 @@ __all__ = [
     "check_finite",
     "check_positive",
     "check_nonnegative",
+    "check_bool",
+    "check_broadcast",
+    "check_single_key",
     "prng_key",
+    "SEED_MAX",
 ]
+
+#: The largest seed: ``jax.random.key(seed)`` keeps 32 bits of a seed without x64 (``2**32`` is
+#: then the key of 0), so a seed in ``[0, SEED_MAX]`` names the same key in both modes.
+SEED_MAX = 2**32 - 1
 
 
 def is_concrete(x: Any) -> bool:
@@ -67,10 +75,12 @@ def _as_float(name: str, x: Any, dtype: Any, xp):
     target = _canonical(np.dtype(dtype), bool(jax.config.jax_enable_x64))
     if arr.dtype == target:
         return arr
-    out = arr.astype(target)
     if floating and isinstance(arr, np.ndarray) and target.kind == "f" and target.itemsize < arr.dtype.itemsize:
+        with np.errstate(over="ignore"):  # an overflow is the ValueError below, not a warning
+            out = arr.astype(target)
         _check_fits(name, arr, out, target)
-    return out
+        return out
+    return arr.astype(target)
 
 
 def _check_fits(name: str, arr: np.ndarray, out: np.ndarray, target) -> None:
@@ -150,10 +160,38 @@ def check_nonnegative(name: str, x: Any) -> None:
         raise ValueError(f"{name} must be non-negative and finite, got {_describe(arr)}")
 
 
+def check_bool(name: str, x: Any) -> None:
+    """Raise unless ``x`` is a Python or NumPy bool (a string such as ``"no"`` is truthy)."""
+    if not isinstance(x, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {x!r}")
+
+
+def check_broadcast(shapes: dict) -> tuple:
+    """The broadcast of the batch shapes ``{field name: shape}``, or a ValueError naming each:
+    ``check_broadcast({"start": (2,), "goal": (3,)})`` raises "batch shapes must broadcast, got
+    start (2,) and goal (3,)"."""
+    try:
+        return tuple(np.broadcast_shapes(*shapes.values()))
+    except ValueError:
+        named = [f"{k} {tuple(v)}" for k, v in shapes.items()]
+        raise ValueError(f"batch shapes must broadcast, got {', '.join(named[:-1])} and {named[-1]}") from None
+
+
+def check_single_key(key: Any) -> None:
+    """Raise unless ``key`` is one PRNG key (a typed key of shape ``()`` or raw data ``(2,)``)."""
+    if key is None:
+        return
+    typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+    shape = tuple(key.shape) if typed else tuple(key.shape[:-1])
+    if shape != ():
+        raise ValueError(f"key must be one PRNG key, got a key array of shape {shape}")
+
+
 def prng_key(key: Any, seed: Any):
     """The PRNG key of an entry point that takes ``key=`` or ``seed=`` (at most one of them).
 
-    ``seed`` (a Python or NumPy integer) gives ``jax.random.key(seed)``; ``key`` must be a JAX key:
+    ``seed`` (a Python or NumPy integer in ``[0, 2**32 - 1]``, :data:`SEED_MAX`) gives
+    ``jax.random.key(seed)``; ``key`` must be a JAX key:
     a typed key array (``jax.random.key``) or raw ``uint32`` key data with a trailing axis of 2
     (``jax.random.PRNGKey``).  An integer passed as ``key`` (``key=0``) is the usual slip: the
     error names ``key`` and suggests ``seed=``.  Returns ``key`` unchanged when ``seed`` is None
@@ -167,6 +205,9 @@ def prng_key(key: Any, seed: Any):
     else:
         if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
             raise ValueError(f"seed must be an integer, got {seed!r}")
+        if not 0 <= int(seed) <= SEED_MAX:
+            raise ValueError(f"seed must be in [0, 2**32 - 1] (without x64 JAX keeps 32 bits of a seed), "
+                             f"got {int(seed)}")  # fmt: skip
         return jax.random.key(int(seed))
     if isinstance(key, (bool, np.bool_)) or isinstance(key, (int, np.integer)):
         raise ValueError(f"key must be a JAX PRNG key such as jax.random.key({int(key)}), got the integer "

@@ -84,22 +84,36 @@ def main(argv: list[str] | None = None) -> int:
 
 def check_out_dir(out: str) -> None:
     """Raise a ValueError naming ``--out`` unless it is (or can be created as) a writable directory:
-    every command checks it before any work, so a bad ``--out`` never costs a plan."""
+    every command checks it before any work, so a bad ``--out`` never costs a plan.  The check
+    creates the directory and a file in it (and removes what it created), since permission bits
+    alone say nothing for root or for file systems such as ``/proc``."""
     import os
+    import tempfile
     from pathlib import Path
 
     path = Path(out)
     if path.exists() and not path.is_dir():
         raise ValueError(f"--out {out!r} is an existing file, not a directory")
     probe = path
-    while not probe.exists():  # the nearest existing ancestor must be a writable directory
+    while not probe.exists():  # the nearest existing ancestor must be a directory
         if probe.parent == probe:
             break
         probe = probe.parent
     if not probe.is_dir():
         raise ValueError(f"--out {out!r} cannot be created: {str(probe)!r} is not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise ValueError(f"--out {out!r} is not writable ({str(probe)!r} is not writable)")
+    created = [p for p in (path, *path.parents) if not p.exists()]
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise ValueError(f"--out {out!r} cannot be created or written: {exc.strerror or exc}") from None
+    finally:
+        for p in created:  # deepest first; the command creates it again when it writes
+            try:
+                os.rmdir(p)
+            except OSError:
+                break
 
 
 def _setup_cache(off: bool) -> None:

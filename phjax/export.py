@@ -233,6 +233,8 @@ def path_waypoints(curve, spacing: float = 10.0) -> np.ndarray:
 
 
 def _number(name: str, x, positive: bool = True) -> float:
+    if isinstance(x, (str, bytes, bool, np.bool_)):  # float("50") and float(True) would pass
+        raise ValueError(f"{name} must be a number, got {x!r}")
     try:
         v = float(x)
     except (TypeError, ValueError) as exc:
@@ -587,6 +589,25 @@ def _samples(curve, n_legs: int) -> np.ndarray:
     return np.concatenate([xy, np.asarray(ph.tangent_angle(curve, t), float)[:, None]], axis=1)
 
 
+def check_options(altitude, takeoff_altitude=None, spacing=None, chord_tolerance=CHORD_TOLERANCE,
+                  min_leg_time=MIN_LEG_TIME, acceptance_radius=None) -> tuple[float, float]:
+    """The number checks of :func:`build_mission`'s options (each > 0 and finite where given;
+    ``takeoff_altitude <= altitude``), on their own so that a command can run them before it plans.
+
+    Returns:
+      ``(altitude, takeoff_altitude)`` as floats (``takeoff_altitude`` defaults to ``altitude``).
+    """
+    altitude = _number("altitude", altitude)
+    takeoff_altitude = altitude if takeoff_altitude is None else _number("takeoff_altitude", takeoff_altitude)
+    if takeoff_altitude > altitude:
+        raise ValueError(f"takeoff_altitude must be <= altitude ({altitude:g} m), got {takeoff_altitude:g}")
+    for name, v in (("spacing", spacing), ("chord_tolerance", chord_tolerance), ("min_leg_time", min_leg_time),
+                    ("acceptance_radius", acceptance_radius)):  # fmt: skip
+        if v is not None:
+            _number(name, v)
+    return altitude, takeoff_altitude
+
+
 def _check_curve(curve):
     from phjax import ph
 
@@ -641,14 +662,14 @@ def build_mission(
 
     home = _check_home(home)
     vehicle = _vehicle(vehicle, speed, max_bank_deg, max_lateral_accel)
-    altitude = _number("altitude", altitude)
-    takeoff_altitude = altitude if takeoff_altitude is None else _number("takeoff_altitude", takeoff_altitude)
-    if takeoff_altitude > altitude:
-        raise ValueError(f"takeoff_altitude must be <= altitude ({altitude:g} m), got {takeoff_altitude:g}")
+    altitude, takeoff_altitude = check_options(altitude, takeoff_altitude, spacing, chord_tolerance, min_leg_time,
+                                               acceptance_radius)  # fmt: skip
     if mission_end not in MISSION_ENDS:
         raise ValueError(f"mission_end must be one of {MISSION_ENDS}, got {mission_end!r}")
     if loiter_to_alt and vehicle.kind != "fixed-wing":
         raise ValueError(f"loiter_to_alt is for a fixed wing, the vehicle is a {vehicle.kind}")
+    if not isinstance(firmware_type, (int, np.integer)) or isinstance(firmware_type, bool):
+        raise ValueError(f"firmware_type must be a MAV_AUTOPILOT integer (12 PX4, 3 ArduPilot), got {firmware_type!r}")
     _check_curve(curve)
 
     length = float(ph.arc_length(curve))
@@ -722,6 +743,11 @@ def write_mission(
     """
     from pathlib import Path
 
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out_dir {str(out)!r} is an existing file, not a directory")
+    if not isinstance(stem, str) or not stem or Path(stem).name != stem or stem in (".", ".."):
+        raise ValueError(f"stem must be a plain file name (no directory part), got {stem!r}")
     mission = build_mission(
         curve, home, altitude, vehicle=vehicle, speed=speed, max_bank_deg=max_bank_deg,
         max_lateral_accel=max_lateral_accel, fit_speed=fit_speed, mission_end=mission_end,
@@ -729,7 +755,6 @@ def write_mission(
         chord_tolerance=chord_tolerance, min_leg_time=min_leg_time, acceptance_radius=acceptance_radius,
         firmware_type=firmware_type,
     )  # fmt: skip
-    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     plan_path, wpl_path = out / f"{stem}.plan", out / f"{stem}.waypoints"
     plan_path.write_text(json.dumps(mission.to_plan(), indent=2, allow_nan=False))

@@ -418,15 +418,16 @@ def _plan(start, goal, params, centers, radii, key, eda_params, *, mode, algorit
 
 def _check_obstacles(obstacles, dtype):
     """Accept ``None``, one batch :class:`phjax.Obstacle` (``center (K, 2)``, ``radius (K,)``), a
-    list of ``Obstacle``s (``center``, ``radius``) or ``(centers, radii)``."""
+    list of ``Obstacle``s (``center``, ``radius``) or ``(centers, radii)``; host values stay on
+    the host (a bad input costs no compilation)."""
     if isinstance(obstacles, _obstacles.Obstacle):  # checked first: a NamedTuple is a tuple too
         centers, radii = _obstacles.static_arrays(obstacles, dtype, "obstacles")
         if centers.ndim != 2:
             raise ValueError(f"obstacles.center must have shape (K, 2) or (2,) (one obstacle set per fleet), "
                              f"got {tuple(np.shape(obstacles.center))}")  # fmt: skip
-        return jnp.asarray(centers, dtype), jnp.asarray(radii, dtype)
+        return centers, radii
     if obstacles is None or (isinstance(obstacles, (list, tuple)) and len(obstacles) == 0):
-        return jnp.zeros((0, 2), dtype), jnp.zeros((0,), dtype)
+        return np.zeros((0, 2), dtype), np.zeros((0,), dtype)
     if isinstance(obstacles, (list, tuple)) and all(hasattr(o, "radius") for o in obstacles):
         for k, o in enumerate(obstacles):
             vel = getattr(o, "velocity", None)
@@ -435,8 +436,12 @@ def _check_obstacles(obstacles, dtype):
                     f"obstacles[{k}].velocity must be zero (fleet obstacles are static), "
                     f"got {np.asarray(vel)}"
                 )
-        centers = [np.asarray(o.center, float) for o in obstacles]
-        radii = [float(np.asarray(o.radius)) for o in obstacles]
+        for k, o in enumerate(obstacles):
+            if np.shape(o.center) != (2,) or np.shape(o.radius) != ():
+                raise ValueError(f"obstacles[{k}] must be one circle (center (2,), radius ()), got center "
+                                 f"{np.shape(o.center)} and radius {np.shape(o.radius)}")  # fmt: skip
+        centers = [V.as_float_host(f"obstacles[{k}].center", o.center, dtype) for k, o in enumerate(obstacles)]
+        radii = [V.as_float_host(f"obstacles[{k}].radius", o.radius, dtype) for k, o in enumerate(obstacles)]
     elif isinstance(obstacles, (list, tuple)) and len(obstacles) == 2:
         centers, radii = obstacles
     else:
@@ -444,8 +449,8 @@ def _check_obstacles(obstacles, dtype):
             "obstacles must be None, an Obstacle, a list of Obstacle objects or a (centers, radii) pair, "
             f"got {obstacles!r}"
         )
-    centers = V.as_float_array("obstacles.centers", centers, dtype)
-    radii = V.as_float_array("obstacles.radii", radii, dtype)
+    centers = V.as_float_host("obstacles.centers", centers, dtype)
+    radii = V.as_float_host("obstacles.radii", radii, dtype)
     if centers.ndim != 2 or centers.shape[-1] != 2:
         raise ValueError(f"obstacles.centers must have shape (K, 2), got {tuple(centers.shape)}")
     if radii.shape != (centers.shape[0],):
@@ -518,6 +523,7 @@ def plan_fleet(
       True
     """
     key = V.prng_key(key, seed)
+    V.check_single_key(key)
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     if variant not in eda.VARIANTS:
@@ -531,8 +537,8 @@ def plan_fleet(
         if not isinstance(val, int) or isinstance(val, bool) or val < 1:
             raise ValueError(f"{name} must be a positive integer, got {val!r}")
     dtype = jnp.result_type(float)
-    starts = V.as_float_array("starts", starts, dtype)
-    goals = V.as_float_array("goals", goals, dtype)
+    starts = V.as_float_host("starts", starts, dtype)  # checked on the host, moved once checked
+    goals = V.as_float_host("goals", goals, dtype)
     for name, arr in (("starts", starts), ("goals", goals)):
         V.check_trailing(name, arr, 3)
         if arr.ndim != 2 or arr.shape[0] < 1:
@@ -559,7 +565,7 @@ def plan_fleet(
         ("lam1", lam1),
         ("lam2", lam2),
     ):
-        arr = V.as_float_array(name, val, dtype)
+        arr = V.as_float_host(name, val, dtype)
         if arr.ndim != 0:
             raise ValueError(f"{name} must be a scalar, got shape {tuple(arr.shape)}")
         scalars[name] = arr
@@ -572,6 +578,20 @@ def plan_fleet(
     if float(scalars["v_min"]) > float(scalars["v_max"]):
         raise ValueError(f"v_min must be <= v_max, got v_min={float(v_min)}, v_max={float(v_max)}")
     centers, radii = _check_obstacles(obstacles, dtype)
+    if key is None:
+        key = jax.random.PRNGKey(0)
+    if eda_params is None:
+        eda_params = eda.EDAParams()
+    elif not hasattr(eda_params, "_fields"):
+        raise ValueError(f"eda_params must be an EDAParams, got {type(eda_params).__name__}")
+    else:
+        for name, v in zip(eda_params._fields, eda_params, strict=True):
+            V.as_float_host(f"eda_params.{name}", v, dtype)
+    kw = {} if n_intervals is None else {"n_intervals": n_intervals}
+    algorithm = eda.make(variant, n_pop=n_pop, n_gen=n_gen, **kw)
+    algorithm.check_params(eda_params)
+    starts, goals, centers, radii = (jnp.asarray(x, dtype) for x in (starts, goals, centers, radii))
+    scalars = {k: jnp.asarray(v, dtype) for k, v in scalars.items()}
     params = FleetParams(
         scalars["lam1"],
         scalars["lam2"],
@@ -580,13 +600,6 @@ def plan_fleet(
         scalars["v_min"],
         scalars["v_max"],
     )
-    if key is None:
-        key = jax.random.PRNGKey(0)
-    if eda_params is None:
-        eda_params = eda.EDAParams()
-    kw = {} if n_intervals is None else {"n_intervals": n_intervals}
-    algorithm = eda.make(variant, n_pop=n_pop, n_gen=n_gen, **kw)
-    algorithm.check_params(eda_params)
     curves, eps, ev, hist, n_evals = _plan(starts, goals, params, centers, radii, key, eda_params, mode=mode,
                                            algorithm=algorithm, n_samples=n_samples, n_check=n_check)  # fmt: skip
     m = starts.shape[0]

@@ -82,16 +82,17 @@ def obstacle(center, radius, velocity=(0.0, 0.0), dtype=None) -> Obstacle:
       radius: ``(...)`` radius, non-negative and finite.
       velocity: ``(..., 2)`` velocity (default static).
     """
-    center = V.as_float_array("obstacle.center", center, dtype)
+    center = V.as_float_host("obstacle.center", center, dtype)
     dtype = center.dtype
-    radius = V.as_float_array("obstacle.radius", radius, dtype)
-    velocity = V.as_float_array("obstacle.velocity", velocity, dtype)
+    radius = V.as_float_host("obstacle.radius", radius, dtype)
+    velocity = V.as_float_host("obstacle.velocity", velocity, dtype)
     V.check_trailing("obstacle.center", center, 2)
     V.check_trailing("obstacle.velocity", velocity, 2)
     V.check_finite("obstacle.center", center)
     V.check_finite("obstacle.velocity", velocity)
     V.check_nonnegative("obstacle.radius", radius)
-    shape = jnp.broadcast_shapes(center.shape[:-1], radius.shape, velocity.shape[:-1])
+    shape = V.check_broadcast({"obstacle.center": center.shape[:-1], "obstacle.radius": radius.shape,
+                               "obstacle.velocity": velocity.shape[:-1]})  # fmt: skip
     return Obstacle(
         jnp.broadcast_to(center, shape + (2,)),
         jnp.broadcast_to(radius, shape),

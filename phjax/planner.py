@@ -239,6 +239,10 @@ def plan(
       (True, (2,))
     """
     key = V.prng_key(key, seed)
+    if type(vaccine) is not bool:
+        V.check_bool("vaccine", vaccine)
+    if constraint is not None and not callable(constraint):
+        raise ValueError(f"constraint must be None or a callable curves -> bool, got {constraint!r}")
     params = _DEFAULT_PARAMS if params is None else _as_eda_params(params)
     algorithm = _algorithm(variant, n_pop, n_gen, n_intervals, n_local, stall)
     host = None if obstacles is not None else _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds,
@@ -291,21 +295,17 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm,
     V.check_positive("kappa_max", kappa_max)
     V.check_nonnegative("lam1", lam1)
     V.check_nonnegative("lam2", lam2)
-    b0, b1 = (float(b) for b in bounds)
-    if not (0 < b0 < b1 and np.isfinite(b1)):
-        raise ValueError(f"bounds must satisfy 0 < bounds[0] < bounds[1], got {bounds!r}")
-    plain = all(isinstance(p, (int, float)) for p in params)
+    _check_bounds(bounds)
     if not isinstance(params, eda.EDAParams):
         raise ValueError(f"params must be an EDAParams, got {type(params).__name__}")
+    plain = all(isinstance(p, (int, float)) for p in params)
     if plain:  # plain numbers: check each setting once
         _check_params(algorithm, tuple(params))
     else:
+        for name, p in zip(params._fields, params, strict=True):
+            V.as_float_host(f"params.{name}", p, dtype)
         algorithm.check_params(params)
-    try:
-        np.broadcast_shapes(start.shape[:-1], goal.shape[:-1])
-    except ValueError:
-        raise ValueError(f"start and goal batch shapes must broadcast, got start {tuple(start.shape[:-1])} and "
-                         f"goal {tuple(goal.shape[:-1])} (shapes {tuple(start.shape)}, {tuple(goal.shape)})") from None
+    V.check_broadcast({"start": start.shape[:-1], "goal": goal.shape[:-1]})
     if V.is_concrete(start) and V.is_concrete(goal):
         same = np.all(np.asarray(start)[..., :2] == np.asarray(goal)[..., :2], axis=-1)
         if np.any(same):
@@ -313,10 +313,14 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm,
             raise ValueError(f"start and goal positions must differ, both are {both}")
 
     circles = _host_obstacles(obstacles, clearance, dtype)
-    obstacle_batch = () if circles is None else (circles[0].shape[:-2], circles[2].shape)
-    batch = tuple(np.broadcast_shapes(
-        start.shape[:-1], goal.shape[:-1], kappa_max.shape, lam1.shape, lam2.shape, *obstacle_batch
-    ))  # fmt: skip
+    shapes = {"start": start.shape[:-1], "goal": goal.shape[:-1], "kappa_max": kappa_max.shape,
+              "lam1": lam1.shape, "lam2": lam2.shape}  # fmt: skip
+    if circles is not None:
+        shapes.update({"obstacles.center": circles[0].shape[:-2], "clearance": circles[2].shape})
+    batch = V.check_broadcast(shapes)
+    if math.prod(batch) == 0:
+        got = ", ".join(f"{k} {tuple(v)}" for k, v in shapes.items())
+        raise ValueError(f"plan needs at least one problem, got the empty batch {batch} ({got})")
     if key is None:
         key = _default_key()
     elif not isinstance(key, jax.Array):
@@ -340,10 +344,21 @@ def _host_obstacles(obstacles, clearance, dtype):
     clearance)`` (:func:`phjax.obstacles.static_arrays`; ``clearance`` finite and >= 0)."""
     if obstacles is None:
         return None
-    centers, radii = _obstacles.static_arrays(obstacles, dtype, "obstacles")
     clearance = V.as_float_host("clearance", clearance, dtype)
     V.check_nonnegative("clearance", clearance)
+    centers, radii = _obstacles.static_arrays(obstacles, dtype, "obstacles")
     return centers, radii, clearance
+
+
+def _check_bounds(bounds) -> None:
+    """``bounds``: two numbers ``0 < b0 < b1`` (finite), fractions of ``d``."""
+    try:
+        ok = len(bounds) == 2 and not any(isinstance(b, (str, bytes, bool)) for b in bounds)
+        b0, b1 = (float(b) for b in bounds) if ok else (math.nan, math.nan)
+    except (TypeError, ValueError):
+        b0 = b1 = math.nan
+    if not (0 < b0 < b1 and math.isfinite(b1)):
+        raise ValueError(f"bounds must be two numbers 0 < bounds[0] < bounds[1] (fractions of d), got {bounds!r}")
 
 
 _DEFAULT_PARAMS = eda.EDAParams()
@@ -361,7 +376,7 @@ def _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, ke
     """
     if not (type(kappa_max) in _NUMBER and type(lam1) in _NUMBER and type(lam2) in _NUMBER):
         return None
-    if not all(type(p) in _NUMBER for p in params):
+    if type(params) is not eda.EDAParams or not all(type(p) in _NUMBER for p in params):
         return None
     if key is not None and not (isinstance(key, jax.Array) and _key_shape(key.dtype, key.shape) == ()):
         return None

@@ -964,17 +964,22 @@ def replan(
     from phjax import planner
 
     key = V.prng_key(key, seed)
+    V.check_single_key(key)
     _check_turn_order(turn_order)
     if variant not in eda.VARIANTS:
         raise ValueError(f"variant must be one of {eda.VARIANTS}, got {variant!r}")
-    start = V.as_float_array("start", start)
+    eda.make(variant, n_pop=n_pop, n_gen=n_gen, stall=stall)  # a bad size is named before any work
+    # every check on host values: a bad input costs no compilation
+    start = V.as_float_host("start", start)
     dtype = start.dtype
-    goal = V.as_float_array("goal", goal, dtype)
+    goal = V.as_float_host("goal", goal, dtype)
     for name, x in (("start", start), ("goal", goal)):
         V.check_trailing(name, x, 3)
         V.check_finite(name, x)
         if x.ndim != 1:
             raise ValueError(f"{name} must be one pose of shape (3,), got shape {tuple(x.shape)}")
+    if np.array_equal(np.asarray(start)[:2], np.asarray(goal)[:2]):
+        raise ValueError(f"start and goal positions must differ, both are {np.asarray(start)[:2]}")
     scalars = {}
     for name, val in (("speed", speed), ("detect_distance", detect_distance), ("safety_radius", safety_radius),
                       ("kappa_max", kappa_max)):  # fmt: skip
@@ -987,30 +992,29 @@ def replan(
     V.check_positive("detect_distance", detect_distance)
     V.check_nonnegative("safety_radius", safety_radius)
     V.check_positive("kappa_max", kappa_max)
-    if nominal is not None and not isinstance(nominal, ph.PHQuintic):
-        raise ValueError(f"nominal must be a phjax.PHQuintic (one curve, e.g. plan(...).curve), "
-                         f"got {type(nominal).__name__} {nominal!r:.60}")  # fmt: skip
+    if nominal is not None and not (isinstance(nominal, ph.PHQuintic) and nominal.batch_shape == ()):
+        got = f"a PHQuintic of batch shape {nominal.batch_shape}" if isinstance(nominal, ph.PHQuintic) else (
+            f"{type(nominal).__name__} {nominal!r:.60}")  # fmt: skip
+        raise ValueError(f"nominal must be one phjax.PHQuintic (no batch axes, e.g. plan(...).curve), got {got}")
     if not isinstance(obstacle, ob.Obstacle):
         raise ValueError(f"obstacle must be a phjax.Obstacle, got {type(obstacle).__name__}")
-    obstacle = ob.obstacle(obstacle.center, obstacle.radius, obstacle.velocity, dtype)
-    if obstacle.radius.ndim != 0:
-        raise ValueError(f"obstacle must be a single obstacle, got radius shape {obstacle.radius.shape}")
-    gap0 = float(jnp.linalg.norm(obstacle.center - start[:2]))
-    if gap0 <= float(obstacle.radius):
+    parts = {}
+    for field, size in (("center", 2), ("radius", 0), ("velocity", 2)):
+        arr = V.as_float_host(f"obstacle.{field}", getattr(obstacle, field), dtype)
+        if arr.shape != (size,) * (size > 0):
+            raise ValueError(f"obstacle must be a single obstacle: obstacle.{field} must have shape "
+                             f"{(size,) * (size > 0)}, got {tuple(arr.shape)}")  # fmt: skip
+        V.check_finite(f"obstacle.{field}", arr)
+        parts[field] = arr
+    V.check_nonnegative("obstacle.radius", parts["radius"])
+    gap0 = float(np.hypot(*(np.asarray(parts["center"], float) - np.asarray(start, float)[:2])))
+    if gap0 <= float(parts["radius"]):
         raise ValueError(
-            f"obstacle overlaps the UAV at time 0: centre distance {gap0:.6g} <= radius {float(obstacle.radius):.6g}"
+            f"obstacle overlaps the UAV at time 0: centre distance {gap0:.6g} <= radius {float(parts['radius']):.6g}"
         )
-    if statics is not None:
-        centers = V.as_float_array("statics.centers", statics[0], dtype)
-        radii = V.as_float_array("statics.radii", statics[1], dtype)
-        V.check_trailing("statics.centers", centers, 2)
-        V.check_finite("statics.centers", centers)
-        V.check_nonnegative("statics.radii", radii)
-        if radii.ndim != 0 and radii.shape != centers.shape[:-1]:
-            raise ValueError(f"statics.radii must have one radius per centre: statics.centers has "
-                             f"{centers.shape[:-1]} centre(s), statics.radii has shape "
-                             f"{tuple(radii.shape)}")  # fmt: skip
-        statics = (centers.reshape(-1, 2), jnp.broadcast_to(radii, centers.shape[:-1]).reshape(-1))
+    statics = _check_statics(statics, dtype)
+    obstacle = ob.Obstacle(*(jnp.asarray(parts[f], dtype) for f in ("center", "radius", "velocity")))
+    start, goal = jnp.asarray(start, dtype), jnp.asarray(goal, dtype)
     key = jax.random.key(0) if key is None else key
     key_plan, key_replan = jax.random.split(key)
     if nominal is None:
@@ -1026,6 +1030,32 @@ def replan(
     if not bool(found):
         res = res._replace(status=jnp.asarray(NOT_DETECTED, jnp.int32), needed=jnp.asarray(False))
     return res
+
+
+def _check_statics(statics, dtype):
+    """The checked static circles of :func:`replan`: None, or ``(centers (K, 2), radii (K,))`` from
+    a ``(centers, radii)`` pair (``radii`` may be one number for all) or a static
+    :class:`phjax.Obstacle`; a ValueError names ``statics.*`` for a bad type, shape or value."""
+    if statics is None:
+        return None
+    if isinstance(statics, ob.Obstacle):
+        centers, radii = ob.static_arrays(statics, dtype, "statics")
+        return jnp.asarray(centers.reshape(-1, 2)), jnp.asarray(radii.reshape(-1))
+    if not (isinstance(statics, (tuple, list)) and len(statics) == 2):
+        raise ValueError(f"statics must be a (centers (K, 2), radii (K,)) pair or a static phjax.Obstacle, "
+                         f"got {type(statics).__name__} {statics!r:.60}")  # fmt: skip
+    centers = V.as_float_host("statics.centers", statics[0], dtype)
+    radii = V.as_float_host("statics.radii", statics[1], dtype)
+    V.check_trailing("statics.centers", centers, 2)
+    V.check_finite("statics.centers", centers)
+    V.check_nonnegative("statics.radii", radii)
+    if radii.ndim != 0 and radii.shape != centers.shape[:-1]:
+        raise ValueError(f"statics.radii must have one radius per centre: statics.centers has "
+                         f"{centers.shape[:-1]} centre(s), statics.radii has shape "
+                         f"{tuple(radii.shape)}")  # fmt: skip
+    xp = np if isinstance(radii, np.ndarray) else jnp
+    radii = xp.broadcast_to(radii, centers.shape[:-1])
+    return jnp.asarray(centers.reshape(-1, 2)), jnp.asarray(radii.reshape(-1))
 
 
 def random_encounters(nominal: ph.PHQuintic, n: int, seed: int = 0, speed: float = 50.0,

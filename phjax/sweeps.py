@@ -297,14 +297,14 @@ def _chunk(flat, axis_values, fixed, *, shape, names, point_fn, relative, by, zi
 
 def _as_axis(name: str, x, dtype):
     """Scalar -> (False, scalar array); 1-D -> (True, array). Names the key on bad input."""
-    arr = V.as_float_array(name, x, dtype)
+    arr = V.as_float_host(name, x, dtype)  # checked on the host, then moved: no compilation
     if name != "kappa_max":  # kappa_max = inf means "unconstrained"
         V.check_finite(name, arr)
     if arr.ndim > 1:
         raise ValueError(f"{name} must be a scalar or a 1-D sequence, got shape {tuple(arr.shape)}")
     if arr.ndim == 1 and arr.shape[0] == 0:
         raise ValueError(f"{name} must not be an empty range")
-    return arr.ndim == 1, arr
+    return arr.ndim == 1, jax.device_put(arr) if isinstance(arr, np.ndarray) else arr
 
 
 def sweep(
@@ -367,6 +367,8 @@ def sweep(
         raise ValueError(f"by must be one of {sorted(_SELECT)}, got {by!r}")
     if not isinstance(chunk_size, int) or isinstance(chunk_size, bool) or chunk_size < 1:
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    for name, flag in (("relative", relative), ("grid", grid), ("store", store)):
+        V.check_bool(name, flag)
     if eps is not None and (eps0 is not None or eps1 is not None):
         raise ValueError("give either eps (eps0 = eps1) or eps0 and eps1, not both")
     if point_fn is None and eps is None and (eps0 is None or eps1 is None):
@@ -378,8 +380,9 @@ def sweep(
     if not jnp.issubdtype(dtype, jnp.floating):
         raise ValueError(f"dtype must be floating, got {dtype}")
 
-    starts = V.as_float_array("start", start, dtype)
-    goals = V.as_float_array("goal", goal, dtype)
+    # the poses are checked as host values (a bad one costs no compilation), then moved once
+    starts = np.asarray(V.as_float_host("start", start, dtype))
+    goals = np.asarray(V.as_float_host("goal", goal, dtype))
     V.check_trailing("start", starts, 3)
     V.check_trailing("goal", goals, 3)
     V.check_finite("start", starts)
@@ -389,15 +392,16 @@ def sweep(
             f"start and goal must be (3,) or (P, 3), got {starts.shape}, {goals.shape}"
         )
     try:
-        starts, goals = jnp.broadcast_arrays(jnp.atleast_2d(starts), jnp.atleast_2d(goals))
+        starts, goals = np.broadcast_arrays(np.atleast_2d(starts), np.atleast_2d(goals))
     except ValueError as exc:
         raise ValueError(
             f"start and goal must broadcast, got {starts.shape}, {goals.shape}"
         ) from exc
     if starts.shape[0] == 0:
         raise ValueError(f"start and goal must hold at least one pose, got shapes {starts.shape}, {goals.shape}")
-    if np.any(np.all(np.asarray(starts)[:, :2] == np.asarray(goals)[:, :2], axis=-1)):
+    if np.any(np.all(starts[:, :2] == goals[:, :2], axis=-1)):
         raise ValueError("start and goal positions must differ for every problem")
+    starts, goals = jax.device_put(starts), jax.device_put(goals)
 
     named: dict[str, Any] = {
         "theta_s": theta_s, "theta_f": theta_f, "eps0": eps0, "eps1": eps1, "eps": eps,

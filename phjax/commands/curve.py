@@ -71,6 +71,9 @@ def _settings(args) -> dict:
             raise ValueError(f"{key} is required (give a config file or --eps)")
         if not (cfg[key] > 0 and math.isfinite(cfg[key])):
             raise ValueError(f"{key} must be positive and finite, got {cfg[key]}")
+    k = cfg["kappa_max"]
+    if k is not None and not (k > 0 and math.isfinite(k)):
+        raise ValueError(f"--kappa-max must be positive and finite, got {k}")
     return cfg
 
 

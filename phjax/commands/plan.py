@@ -169,9 +169,11 @@ def export_options(cfg_export: dict, args) -> dict | None:
     home = opts.pop("home")
     if home is None:
         return None
-    from phjax.export import _check_home
+    from phjax.export import _check_home, check_options
 
     opts["home"] = _check_home(home)
+    check_options(opts["altitude"], opts["takeoff_altitude"], opts["spacing"], opts["chord_tolerance"],
+                  acceptance_radius=opts["acceptance_radius"])  # fmt: skip
     vehicle = Vehicle(opts.pop("vehicle"), opts.pop("speed"), opts.pop("max_bank_deg"), opts.pop("max_lateral_accel"))
     opts["vehicle"] = vehicle
     if opts["loiter_to_alt"] and vehicle.kind != "fixed-wing":

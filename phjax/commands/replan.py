@@ -142,6 +142,7 @@ def _summary(res):
 
 
 def run(args) -> int:
+    cfg = load_config(args.config, SCHEMA)  # checked before the (slow) imports
     import numpy as np
 
     from phjax import ph
@@ -149,7 +150,6 @@ def run(args) -> int:
     from phjax.plot import replan as rplot
     from phjax.progress import compile_notice, iterate
 
-    cfg = load_config(args.config, SCHEMA)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with compile_notice("the nominal planner and the re-planner", prefix="phjax replan"):

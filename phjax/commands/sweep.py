@@ -123,6 +123,30 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
     return out, scalars
 
 
+def _check_size(data: dict) -> None:
+    """Refuse a grid of more than :data:`MAX_POINTS` points from the sizes alone (a ``*_range``'s
+    ``num``, a list's length), before any ``*_range`` is expanded; the sizes are checked again,
+    with the types, once the config is parsed."""
+    grid, run = data["grid"], data.get("run", {})
+    if not isinstance(grid, dict) or not isinstance(run, dict):
+        return  # parse_config names it
+    sizes = []
+    for key, val in grid.items():
+        if key.endswith("_range") and isinstance(val, list) and len(val) == 3 and type(val[2]) is int:
+            if val[2] > MAX_AXIS:
+                return  # _prepare_grid names the axis before it expands anything
+            sizes.append(val[2])
+        elif isinstance(val, list) and key != "relative":
+            sizes.append(len(val))
+    problem = data.get("problem", {})
+    starts = problem.get("starts") if isinstance(problem, dict) else None
+    sizes.append(len(starts) if isinstance(starts, list) else 1)
+    sizes = [n for n in sizes if n > 0]  # an empty axis is reported as such later
+    total = math.prod(sizes) if run.get("mode", "grid") == "grid" else max(sizes)
+    if total > MAX_POINTS:
+        raise ValueError(f"the grid has {total} points ({' x '.join(map(str, sizes))}); at most {MAX_POINTS}")
+
+
 def config_to_kwargs(data: dict) -> tuple[dict, bool]:
     """Check a parsed TOML dict; return :func:`phjax.sweeps.sweep` kwargs and ``run.csv``."""
     if not isinstance(data, dict):
@@ -130,6 +154,7 @@ def config_to_kwargs(data: dict) -> tuple[dict, bool]:
     data = dict(data)
     scalars: set = set()
     if "grid" in data:
+        _check_size(data)
         data["grid"], scalars = _prepare_grid(data["grid"])
     cfg = parse_config(data, SCHEMA)
     prob, grid, run = cfg["problem"], cfg["grid"], cfg["run"]
