@@ -503,8 +503,9 @@ def plan_fleet(
       obstacles: ``None``, one :class:`phjax.Obstacle` of ``K`` static circles (``center (K, 2)``,
         ``radius (K,)``: :func:`phjax.obstacles.obstacle`), a list of objects with ``center`` and
         ``radius`` (e.g. :class:`phjax.Obstacle`) or a pair ``(centers (K, 2), radii (K,))``.
-      key: ``jax.random`` key (default ``PRNGKey(0)``).  seed: an integer instead of ``key``
-        (``seed=3`` is ``key=jax.random.key(3)``; give one of the two).
+      key: one ``jax.random`` key (default ``PRNGKey(0)``).  seed: an integer in
+        ``[0, 2**32 - 1]`` instead of ``key`` (``seed=3`` is ``key=jax.random.key(3)``; give one
+        of the two).
       lam1, lam2: weights of length and bending energy.
       eda_params: :class:`phjax.EDAParams` (default ``EDAParams()``).
       n_pop, n_gen, n_intervals: EDA sizes (static).

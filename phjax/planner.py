@@ -207,8 +207,9 @@ def plan(
       kappa_max: curvature bound, scalar or broadcastable to ``B`` (> 0).
       key: PRNG key (default ``jax.random.key(0)``); a single key is split over ``B``, or pass a
         key array of shape ``B``.  The same key gives the same result bit for bit.
-      seed: an integer instead of ``key``: ``seed=3`` is ``key=jax.random.key(3)`` (give one of
-        the two; an integer passed as ``key`` is a ``ValueError`` that suggests ``seed=``).
+      seed: an integer in ``[0, 2**32 - 1]`` instead of ``key``: ``seed=3`` is
+        ``key=jax.random.key(3)`` (give one of the two; an integer passed as ``key`` is a
+        ``ValueError`` that suggests ``seed=``).
       params: :class:`phjax.EDAParams` (paper defaults).
       lam1, lam2: objective weights (>= 0; paper 0.008 and 40), scalars or broadcastable to ``B``.
       n_pop, n_gen, n_intervals, stall, n_local: the EDA's static sizes and stall stop

@@ -947,9 +947,11 @@ def replan(
       start, goal: ``(3,)`` poses ``(x, y, heading rad)``.
       obstacle: one :class:`phjax.Obstacle` (centre at time 0, radius, velocity).
       speed: UAV speed ``V > 0``.  detect_distance: ``S_t > 0``.  safety_radius: ``R_s >= 0``.
-      kappa_max: curvature bound.  statics: optional ``(centers (K, 2), radii (K,))``.
-      key: PRNG key (default ``jax.random.key(0)``).  seed: an integer instead of ``key``
-        (``seed=3`` is ``key=jax.random.key(3)``; give one of the two).
+      kappa_max: curvature bound.  statics: optional ``(centers (K, 2), radii (K,))`` (``radii``
+        may be one number) or a static :class:`phjax.Obstacle` of ``K`` circles.
+      key: one PRNG key (default ``jax.random.key(0)``).  seed: an integer in
+        ``[0, 2**32 - 1]`` instead of ``key`` (``seed=3`` is ``key=jax.random.key(3)``; give one
+        of the two).
       n_pop, n_gen, stall: the EDA of each candidate turn (see :func:`replan_at`).
       turn_order: ``"behind"`` (default) or ``"smallest"``, see :data:`TURN_ORDER`.
       variant: the EDA of the nominal plan and of each candidate turn: ``"improved"`` (default)
