@@ -234,6 +234,10 @@ def run(args) -> int:
         e["n_gen"] = args.n_gen
     params = eda.EDAParams(*(e[name] for name in eda.EDAParams._fields))
     prob, objective = cfg["problem"], cfg["objective"]
+    from phjax import _validate as V
+
+    for name in ("start", "goal"):  # a value beyond the dtype (1e300 in float32) is named, without a warning
+        V.as_float_host(f"problem.{name}", prob[name])
     kw = dict(n_pop=e["n_pop"], n_gen=e["n_gen"], n_intervals=e["n_intervals"],
               stall=e["stall"] or None, variant=e["variant"])
     _progress(f"phjax plan: {source}: N = {kw['n_pop']}, G = {kw['n_gen']}, "
