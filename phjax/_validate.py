@@ -127,11 +127,29 @@ def _host_values(x: Any):
     return x if isinstance(x, (int, float)) else np.asarray(x)
 
 
+#: Finite values are also bounded: at most ``finfo(dtype).max * 2**-20`` in magnitude (about 3.2e32
+#: in float32, 1.7e302 in float64), so that every construction and measure of a curve built from
+#: them (``120 (p5 - p0)``, squared tangents, lengths) stays finite: a value between that and the
+#: dtype's own limit would turn into a NaN or inf inside the compiled code instead of an error.
+RANGE_MARGIN = 2.0**-20
+
+
 def check_finite(name: str, x: Any) -> None:
-    """Raise when a concrete ``x`` has a NaN or infinite entry."""
+    """Raise when a concrete ``x`` has a NaN or infinite entry, or one beyond the range its dtype
+    carries through the geometry (:data:`RANGE_MARGIN`)."""
     arr = _host_values(x)
-    if arr is not None and not bool(np.isfinite(arr).all()):
+    if arr is None:
+        return
+    if not bool(np.isfinite(arr).all()):
         raise ValueError(f"{name} must be finite, got {_describe(arr)}")
+    if isinstance(arr, (int, float)):  # a plain number: checked again once converted
+        return
+    if arr.dtype.kind == "f" and arr.size:
+        limit = float(np.finfo(arr.dtype).max) * RANGE_MARGIN
+        big = np.abs(arr) > limit
+        if bool(big.any()):
+            raise ValueError(f"{name} = {float(arr[big].flat[0]):g} is beyond the {arr.dtype} range phjax carries "
+                             f"through the geometry (|value| <= {limit:.3g}); use larger units or x64")
 
 
 def check_positive(name: str, x: Any, allow_inf: bool = False) -> None:

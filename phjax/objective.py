@@ -320,6 +320,12 @@ def boundary_vaccine(start, goal, params: ObjectiveParams, lower, upper, max_fac
     return vaccine
 
 
+#: Relative margin inside ``kappa_max`` at which :func:`end_curvature_projection` aims, by
+#: ``dtype.itemsize >= 8``: more than the rounding bound of the certified maximum curvature at an
+#: end point (a few ulps, times the ratio of the largest preimage coefficient to ``|w|`` there).
+PROJECTION_MARGIN = {True: 2.0**-36, False: 2.0**-12}
+
+
 def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper, steps: int = 8):
     r"""System information for ``variant="improved"``: the closed-form end curvatures.
 
@@ -351,7 +357,9 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
         return jnp.where(jnp.any(ev.feasible), jnp.argmin(ev.J), jnp.argmin(ev.raw))
 
     def newton(x, b, active):
-        k = kmax.astype(x.dtype)
+        # aim just inside the bound: the certified maximum curvature (phjax.ph.max_curvature) is
+        # an upper bound that exceeds kappa_max by a few ulps at a point exactly on it
+        k = kmax.astype(x.dtype) * (1.0 - PROJECTION_MARGIN[x.dtype.itemsize >= 8])
         target = jnp.sign(ends(x, b)) * k
 
         def step(_, e):  # one Newton step; a loop, not unrolled: one copy of the Jacobian to compile

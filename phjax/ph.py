@@ -67,6 +67,11 @@ __all__ = [
     "curvature_polynomials",
     "preimage_roots",
     "max_abs_curvature_poly",
+    "stationary_points",
+    "normalised_preimage",
+    "near_cusp",
+    "preimage_measures",
+    "abs_curvature_bound",
     "bending_energy_poly",
     "hermite_branches",
     "csqrt_parts",
@@ -81,23 +86,18 @@ __all__ = [
 #: ``d0`` and ``w2 = (sign) * sqrt(d1)`` (principal root), see :func:`hermite`.
 BRANCHES: tuple[tuple[int, int], ...] = ((1, 1), (1, -1), (-1, 1), (-1, -1))
 
-#: Default number of uniform samples used to bracket the curvature maximum (float64).
-DEFAULT_CURVATURE_SAMPLES = 32
-#: Default Gauss-Legendre rule for the bending energy: panels x nodes per piece (float64).
+#: Newton steps per stationary point of the curvature (:func:`max_curvature`), by
+#: ``dtype.itemsize >= 8`` (float64: True).
+CURVATURE_STEPS = {True: 12, False: 8}
+#: Near-cusp tolerance of :func:`near_cusp` on the distance of a root of ``w`` from ``[0, 1]``
+#: (in ``t``), by ``dtype.itemsize >= 8``: below it the curvature peak's rounding error
+#: (``~ eps / |Im z|`` relative) exceeds the certified tolerance, and the curvature and energy are
+#: reported as ``+inf``.  ``docs/geometry.md`` has the derivation and the measurements.
+CUSP_TOLERANCE = {big: 64 * float(np.finfo(np.float64 if big else np.float32).eps) for big in (True, False)}
+#: Default Gauss-Legendre rule for the bending energy: panels x nodes per piece (float64;
+#: float32 uses 1 x 12, at float32's own rounding level).
 DEFAULT_ENERGY_PANELS = 2
 DEFAULT_ENERGY_NODES = 20
-# Work per curve by precision: (samples, peaks, Newton steps, panels, nodes).  float32 carries
-# ~7 digits: its lighter rule sits at float32's own rounding level (f32 against f64 on the same
-# coefficients: median 1.7e-6 for max |kappa| and 7e-6 for the energy with either rule).  Two
-# Newton steps, not four: on 41 389 planner curves (random poses, d in [200, 1000], eps in the
-# box, max |kappa| < 0.1) the float32 maximum's error against a dense float64 evaluation of the
-# same coefficients is the same with 2, 3, 4 or 6 steps (max 1.08e-4, 99.9th percentile 6.4e-5:
-# float32's evaluation of kappa, not the iteration, sets it); 1 step is worse (3.8e-3).  Fewer
-# Gauss nodes would not be free: 10 raise the energy's median error 2.7e-6 -> 1.2e-5.
-_SETTINGS = {
-    8: (DEFAULT_CURVATURE_SAMPLES, 3, 8, DEFAULT_ENERGY_PANELS, DEFAULT_ENERGY_NODES),
-    4: (12, 2, 2, 1, 12),
-}
 #: Batches larger than this many curves are evaluated chunk by chunk (``lax.map``) so that the
 #: per-curve work stays in cache while each op is still big enough to use every core, and memory
 #: stays bounded (``docs/performance.md``).
@@ -293,6 +293,8 @@ def from_poses(start, goal, eps0, eps1) -> PHQuintic:
     eps1 = V.as_float_array("eps1", eps1, dtype)
     V.check_positive("eps0", eps0)
     V.check_positive("eps1", eps1)
+    V.check_finite("eps0", eps0)  # and within the range the geometry carries
+    V.check_finite("eps1", eps1)
     for name, e in (("eps0", eps0), ("eps1", eps1)):
         _check_eps_normal(name, e)
     try:
@@ -633,13 +635,22 @@ def preimage_roots(uv, floor: float = 0.0):
 
 def _energy_pieces(roots):
     """[0, 1] cut between the real parts of the two roots: ``(lo, hi, Re z, |Im z|)`` per piece,
-    each piece with the root nearer to it (see :func:`bending_energy`)."""
+    each piece with the root nearer to it (distance from the piece, not from its cut: a far root
+    whose real part happens to sit on one side must not take that piece from a near one; see
+    :func:`bending_energy`)."""
     (ra, ia), (rb, ib) = roots
     swap = rb < ra
     ra, rb, ia, ib = (jnp.where(swap, rb, ra), jnp.where(swap, ra, rb), jnp.where(swap, ib, ia),
                       jnp.where(swap, ia, ib))
     mid = jnp.clip(0.5 * (ra + rb), 0.0, 1.0)
-    return ((0.0, mid, ra, ia), (mid, 1.0, rb, ib))
+
+    def nearer(lo, hi):
+        da = jnp.hypot(jnp.maximum(jnp.maximum(lo - ra, ra - hi), 0.0), ia)
+        db = jnp.hypot(jnp.maximum(jnp.maximum(lo - rb, rb - hi), 0.0), ib)
+        b = db < da
+        return jnp.where(b, rb, ra), jnp.where(b, ib, ia)
+
+    return ((0.0, mid) + nearer(0.0, mid), (mid, 1.0) + nearer(mid, 1.0))
 
 
 def bracketed_newton(fn, t0, lo, hi, iterations: int, unroll: int = 1):
@@ -661,48 +672,56 @@ def bracketed_newton(fn, t0, lo, hi, iterations: int, unroll: int = 1):
     return t
 
 
-def _refine_max(uv, t0, lo, hi, iterations, unroll: int = 1):
-    """Bracketed Newton for a local maximum of ``|kappa| = 2|n|/s^2`` in [lo, hi], started at t0.
+#: Rounding-error constants of :func:`abs_curvature_bound`, in units of the machine epsilon times
+#: the largest |coefficient| of ``u, v`` (power basis): bounds on the absolute error of ``u, v``
+#: and of ``u', v'`` at a ``t`` in ``[0, 1]``, covering the Horner evaluation (at most 3 terms of
+#: 4 |w_k| each) and the conversion from the Bernstein coefficients, with a margin of 2.
+_ROUNDING_W, _ROUNDING_DW = 4.0, 8.0
+#: Floor of |Im z| in the energy's Cauchy map, in units of the machine epsilon.
+_ENERGY_IM_FLOOR = 16.0
 
-    Newton runs on the stationarity quintic ``P = n' s - 2 n s'`` (``sign(n) P`` has the sign of
-    ``d|kappa|/dt``), with ``P`` and ``P'`` formed at ``t`` from the six power-basis coefficients
-    ``uv = ((a0, a1, a2), (b0, b1, b2))`` of ``u`` and ``v``: no derived coefficient arrays, so each
-    step streams 6 arrays instead of 15 and does one division (faster than the log-derivative form
-    ``n'/n - 2 s'/s`` with its five divisions, same accuracy in the tests).
-    A step that leaves the bracket or meets a non-concave point bisects instead.
+
+def abs_curvature_bound(uv, t, big=None):
+    r"""An upper bound of ``|kappa(t)|`` including the rounding of its own evaluation.
+
+    ``u, v, u', v'`` are evaluated at ``t`` from the power basis ``uv`` (broadcast against ``t``;
+    ``big`` its largest ``|coefficient|``, computed if None), with absolute error at most ``e_w = 32 eps M`` and ``e_dw = 64 eps M`` (``M`` the
+    largest ``|coefficient|``).  Then ``|w| >= |w|_lo = |w~| - sqrt(2) e_w`` and
+    ``|n| <= |n~| + e_w (|u'| + |v'|) + e_dw (|u| + |v|) + 2 e_w e_dw + 3 eps (|u v'| + |u' v|)``,
+    and ``|kappa| <= 2 |n|_hi / |w|_lo^4 (1 + 8 eps)``; ``+inf`` where ``|w|_lo = 0``, i.e. where
+    ``w`` vanishes within its rounding (a cusp).  Away from cusps the bound exceeds the
+    computed value by a few ulps; near one it grows like ``eps M / |w(t)|``, which is the
+    condition number of the peak itself.  ``sigma = |w|^2`` is formed from ``w(t)``, not from the
+    expanded quartic, whose cancellation near a root of ``w`` would cost ``eps M^2 / |w|^2``.
     """
     (a0, a1, a2), (b0, b1, b2) = uv
-
-    def fn(t):
-        u = (a2 * t + a1) * t + a0
-        v = (b2 * t + b1) * t + b0
-        du = 2.0 * a2 * t + a1
-        dv = 2.0 * b2 * t + b1
-        n = u * dv - du * v
-        dn = 2.0 * (u * b2 - a2 * v)  # n' = u v'' - u'' v
-        d2n = 2.0 * (du * b2 - a2 * dv)  # n'' = u' v'' - u'' v'
-        s = u * u + v * v
-        ds = 2.0 * (u * du + v * dv)
-        d2s = 2.0 * (du * du + dv * dv) + 4.0 * (u * a2 + v * b2)
-        sg = jnp.where(n < 0, 1.0, -1.0)  # -sign(n): -sign(n) P increases through a maximum
-        return sg * (dn * s - 2.0 * n * ds), sg * (d2n * s - dn * ds - 2.0 * n * d2s)
-
-    return bracketed_newton(fn, t0, lo, hi, iterations, unroll)
-
-
-def _abs_kappa(n, s, t):
-    sv = horner(s, t)
-    return jnp.where(sv > 0, 2.0 * jnp.abs(horner(n, t)) / (sv * sv), jnp.inf)
+    dtype = t.dtype
+    eps = float(np.finfo(dtype).eps)
+    big = _max_abs(uv) if big is None else big
+    u = (a2 * t + a1) * t + a0
+    v = (b2 * t + b1) * t + b0
+    du = 2.0 * a2 * t + a1
+    dv = 2.0 * b2 * t + b1
+    ew, edw = _ROUNDING_W * eps * big, _ROUNDING_DW * eps * big
+    w_lo = jnp.maximum(jnp.sqrt(u * u + v * v) - 1.4142135623730951 * ew, 0.0)
+    n = jnp.abs(u * dv - du * v)
+    n_hi = (n + ew * (jnp.abs(du) + jnp.abs(dv)) + edw * (jnp.abs(u) + jnp.abs(v)) + 2.0 * ew * edw
+            + 2.0 * eps * (jnp.abs(u * dv) + jnp.abs(du * v)))
+    s_lo = w_lo * w_lo
+    ok = s_lo > 0
+    return jnp.where(ok, 2.0 * n_hi / jnp.where(ok, s_lo * s_lo, 1.0) * (1.0 + 4.0 * eps), jnp.inf)
 
 
-def _settings(dtype, samples=None, panels=None, nodes=None):
-    base = _SETTINGS[8 if jnp.dtype(dtype).itemsize >= 8 else 4]
-    samples = base[0] if samples is None else int(samples)
-    panels = base[3] if panels is None else int(panels)
-    nodes = base[4] if nodes is None else int(nodes)
-    if samples < 2 or panels < 1 or nodes < 1:
-        raise ValueError(f"samples must be >= 2 and panels, nodes >= 1, got {samples}, {panels}, {nodes}")
-    return samples, base[1], base[2], panels, nodes
+def _settings(dtype, iterations=None, panels=None, nodes=None):
+    """``(Newton steps per stationary point, energy panels, nodes, cusp tolerance)`` for ``dtype``."""
+    big = jnp.dtype(dtype).itemsize >= 8
+    base = (CURVATURE_STEPS[big], DEFAULT_ENERGY_PANELS if big else 1, DEFAULT_ENERGY_NODES if big else 12)
+    iterations = base[0] if iterations is None else int(iterations)
+    panels = base[1] if panels is None else int(panels)
+    nodes = base[2] if nodes is None else int(nodes)
+    if iterations < 1 or panels < 1 or nodes < 1:
+        raise ValueError(f"iterations, panels and nodes must be >= 1, got {iterations}, {panels}, {nodes}")
+    return iterations, panels, nodes, CUSP_TOLERANCE[big]
 
 
 def _chunked(fn, c: PHQuintic, chunk: int = CHUNK):
@@ -756,85 +775,192 @@ def _flat_map(fn, chunk: int):
     return run
 
 
-@cache
-def _sample_grid(samples: int, dtype) -> np.ndarray:
-    """``jnp.linspace(0, 1, samples + 1)`` in ``dtype``, computed once on the host (bit for bit
-    the same values), so that compiled code sees a constant."""
-    with jax.ensure_compile_time_eval():
-        return np.asarray(jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype))
+def _monotone_roots(fn, knots, iterations: int, unroll: int = 1, seeds=()):
+    """The root of ``f`` in each interval between consecutive ``knots`` over which ``f`` is
+    monotone (the knots are the sorted roots of ``f'`` with the end points 0 and 1), found by a
+    bracketed Newton iteration; an interval without a sign change gives its left knot.
 
-
-def max_abs_curvature_poly(uv, n, s, roots, samples: int, peaks: int = 3, iterations: int = 8, small: bool = False):
-    """max_t |2 n / s^2| on [0, 1]; ``uv`` the power basis of u, v (:func:`power_coefficients`), n, s
-    ascending coefficient tuples and ``roots`` the w-roots (:func:`preimage_roots`), all with a
-    common batch shape.
-
-    Candidate peaks, each bracketed and then refined together by a bracketed Newton iteration
-    on the stationarity condition n' s - 2 n s' = 0 (a quintic, so at most five interior
-    extrema; see :func:`_refine_max`):
-      * the ``peaks`` largest local maxima among ``samples + 1`` uniform samples (end points
-        included), since the largest sample need not lie next to the largest peak;
-      * for each root z of w(t): Re z, bracketed by Re z +- 4 |Im z|.  sigma = |w|^2 nearly
-        vanishes there and |kappa| has a near-cusp peak of width ~|Im z| that uniform samples
-        miss.
-    Samples and candidates sit on a trailing axis (faster on a CPU than a leading axis).
-    ``small`` unrolls the Newton loop (for a few curves, where the loop's fixed cost per iteration
-    exceeds its arithmetic).
+    ``fn(t) -> (f, f')`` on batch-shaped arrays; ``knots`` a list of batch-shaped arrays;
+    ``seeds`` optional starting points (the first inside an interval starts its iteration, else
+    the secant point of the bracket does).  Every interval is its own batch-shaped array (no
+    stacked candidate axis: each operation runs over the whole batch, fully vectorised) and all
+    of them advance in one loop.  Returns the list of roots (sorted, ``len(knots) - 1``).
     """
-    dtype = n[0].dtype
-    h = 1.0 / samples
-    ex = lambda p: tuple(x[..., None] for x in p)  # noqa: E731
-    tk = _sample_grid(samples, np.dtype(dtype))
-    fk = _abs_kappa(ex(n), ex(s), tk)  # (*batch, samples + 1)
-    best = jnp.max(fk, axis=-1)
-    if jnp.dtype(dtype).itemsize < 8:
-        # float32 (13 samples): each sample's neighbours evaluated in place (the same t values,
-        # so the same numbers as shifting fk, elementwise: one fused pass instead of two shifted
-        # copies; a warm single plan 0.97x).  At float64's 33 samples the two extra evaluations
-        # cost more than the copies (an avoided float64 re-plan 1.06x), so it keeps the shifts.
-        first, last = np.arange(samples + 1) == 0, np.arange(samples + 1) == samples
-        left = jnp.where(first, -jnp.inf, _abs_kappa(ex(n), ex(s), np.roll(tk, 1)))
-        right = jnp.where(last, -jnp.inf, _abs_kappa(ex(n), ex(s), np.roll(tk, -1)))
-    else:
-        pad = jnp.full(fk.shape[:-1] + (1,), -jnp.inf, dtype)
-        left = jnp.concatenate([pad, fk[..., :-1]], axis=-1)
-        right = jnp.concatenate([fk[..., 1:], pad], axis=-1)
-    score = jnp.where((fk >= left) & (fk >= right), fk, -jnp.inf)
-    cands = []
-    for _ in range(peaks):  # the `peaks` largest local maxima (cheaper than top_k's sort on CPU)
-        j = jnp.argmax(score, axis=-1)
-        score = jnp.where(jnp.arange(samples + 1) == j[..., None], -jnp.inf, score)
-        t_j = j.astype(dtype) * h
-        cands.append((t_j, jnp.clip(t_j - h, 0.0, 1.0), jnp.clip(t_j + h, 0.0, 1.0)))
-    for re, im in roots:
-        # seed Newton at Re z itself, bracketed by +-4 |Im z| (the peak's width is ~|Im z|)
-        cands.append((jnp.clip(re, 0.0, 1.0), jnp.clip(re - 4.0 * im, 0.0, 1.0), jnp.clip(re + 4.0 * im, 0.0, 1.0)))
-    # all candidates refined together along a trailing axis: one loop of `iterations` steps
-    t0, lo, hi = (jnp.stack(x, axis=-1) for x in zip(*cands))
-    t = _refine_max(tuple(tuple(x[..., None] for x in p) for p in uv), t0, lo, hi, iterations,
-                    iterations if small else 1)
-    return jnp.maximum(best, jnp.max(_abs_kappa(ex(n), ex(s), t), axis=-1))
+    f_k = [fn(k)[0] for k in knots]  # each knot once: it ends one interval and starts the next
+    state, orient, has = [], [], []
+    for j in range(len(knots) - 1):
+        lo, hi, f_lo, f_hi = knots[j], knots[j + 1], f_k[j], f_k[j + 1]
+        has.append((f_lo <= 0) != (f_hi < 0))  # a sign change (or a zero at an end) in [lo, hi]
+        orient.append(jnp.where(f_hi >= f_lo, 1.0, -1.0).astype(lo.dtype))
+        # start at the secant point of the bracket (regula falsi), or at a seed inside it
+        den = f_hi - f_lo
+        t0 = lo - f_lo * (hi - lo) / jnp.where(den != 0, den, 1.0)
+        t0 = jnp.clip(jnp.where(jnp.isfinite(t0), t0, 0.5 * (lo + hi)), lo, hi)
+        for seed in reversed(seeds):
+            t0 = jnp.where((seed >= lo) & (seed <= hi), seed, t0)
+        state.append((t0, lo, hi))
+
+    def body(_, state):
+        out = []
+        for (t, lo, hi), sg in zip(state, orient):
+            f, df = fn(t)
+            f, df = sg * f, sg * df
+            lo = jnp.where(f < 0, t, lo)
+            hi = jnp.where(f >= 0, t, hi)
+            tn = t - f / jnp.where(df > 0, df, 1.0)
+            ok = (df > 0) & (tn >= lo) & (tn <= hi)
+            out.append((jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi))
+        return out
+
+    state = jax.lax.fori_loop(0, iterations, body, state, unroll=unroll)
+    return [jnp.where(h, t, k) for (t, _, _), h, k in zip(state, has, knots[:-1])]
 
 
-@partial(jax.jit, static_argnames=("samples",))
-def max_curvature(c: PHQuintic, samples: int | None = None) -> jax.Array:
-    r"""Maximum of ``|kappa(t)|`` over ``t in [0, 1]``.
+def _poly_eval_fn(coeffs):
+    dc = polynomial_derivative(coeffs)
+    return lambda t: (horner(coeffs, t), horner(dc, t))
 
-    ``kappa = 2 n / sigma^2`` is rational; its interior extrema are roots of the quintic
-    ``n' sigma - 2 n sigma'``.  ``samples + 1`` uniform samples bracket the largest value and a
-    bracketed Newton iteration refines it to rounding level (tested at 1e-9 relative in float64
-    against dense sampling with root polishing).  ``+inf`` at a cusp and for invalid curves.
+
+def stationary_points(uv, n, s, iterations: int, small: bool = False):
+    r"""Every interior stationary point of the curvature ``kappa = 2 n / sigma^2`` on ``[0, 1]``.
+
+    They are the real roots in ``(0, 1)`` of the quintic ``P = n' sigma - 2 n sigma'``
+    (``kappa' = 2 P / sigma^3``).  Roots of a polynomial are isolated by those of its derivative:
+    between two consecutive real roots of ``P'`` (or an end point) ``P`` is monotone, so it has at
+    most one root there, and it has one exactly when it changes sign.  The chain
+    ``P''' (quadratic, closed form) -> P'' -> P' -> P`` therefore gives every real root of ``P`` in
+    ``[0, 1]``, each by a bracketed Newton iteration (bisection where a Newton step leaves its
+    bracket) on an interval that contains exactly one root: a root cannot be skipped, however
+    narrow the peak.  Only comparisons, products and sums: it runs on every backend.
 
     Args:
-      samples: number of uniform intervals used to bracket the maximum (static); default 32 in
-        float64 and 12 in float32 (with fewer Newton steps, see ``_SETTINGS``).
+      uv: power-basis coefficients of ``u, v`` (:func:`power_coefficients`), preferably
+        normalised (:func:`normalised_preimage`); n, s: :func:`curvature_polynomials` of ``uv``.
+      iterations: Newton steps per root (static).
+
+    Returns:
+      ``(roots of P, roots of P')``: lists of five and four batch-shaped arrays (a missing root is
+      replaced by a knot; the roots of ``P'`` are extra candidates, see
+      :func:`max_abs_curvature_poly`).
     """
-    samples, peaks, iters, _, _ = _settings(c.dtype, samples)
+    dn, ds = polynomial_derivative(n), polynomial_derivative(s)
+    p = tuple(x - 2.0 * y for x, y in zip(_poly_mul(dn, s), _poly_mul(n, ds)))  # degree 5
+    p1 = polynomial_derivative(p)
+    p2 = polynomial_derivative(p1)
+    p3 = polynomial_derivative(p2)
+    zero, one = jnp.zeros_like(n[0]), jnp.ones_like(n[0])
+    r3a, r3b = _quadratic_roots01(p3)
+    # the knots only delimit monotone intervals: a knot off by a little moves an interval's end
+    # where the next polynomial is flat, so fewer steps suffice there than for the roots of P
+    knot_steps = max(2, iterations // 2)
+    unroll = knot_steps if small else 1
+    r2 = _monotone_roots(_poly_eval_fn(p2), [zero, r3a, r3b, one], knot_steps, unroll)
+    r1 = _monotone_roots(_poly_eval_fn(p1), [zero, *r2, one], knot_steps, unroll)
+    unroll = iterations if small else 1
+    k1 = [zero, *r1, one]
+    # a narrow peak sits at the real part of a root of w (near-cusp: kappa ~ 2 |Im z| / (|A|^2
+    # ((t - Re z)^2 + Im z^2)^2)): Newton started there converges at once, where from the secant
+    # point it would creep along the steep quintic
+    seeds = [re for re, _ in preimage_roots(uv)]
+    r0 = _monotone_roots(_poly_eval_fn(p), k1, iterations, unroll, seeds)
+    return r0, r1
+
+
+def max_abs_curvature_poly(uv, n, s, iterations: int, small: bool = False):
+    r"""max_t |2 n / s^2| on [0, 1], certified: the largest of ``|kappa|`` at the two end points,
+    at every interior stationary point of ``kappa`` (:func:`stationary_points`) and at the roots
+    of ``P'`` (which guard a near-double root of ``P`` on a knot).
+
+    Proof sketch: ``|kappa|`` is continuous on ``[0, 1]`` wherever ``sigma > 0``, so its maximum
+    is at an end point or at an interior stationary point of ``kappa``; every such point is a root
+    of ``P`` and is among the candidates (each isolated in its own monotone interval, then refined
+    to rounding level).  The value returned is therefore the true maximum up to the rounding of
+    the candidates' evaluation, never a sample that missed a peak.  Near-cusps, where that
+    rounding is not small, are the caller's to flag (:func:`near_cusp`).
+
+    Args:
+      uv, n, s: as for :func:`stationary_points` (normalised: :func:`normalised_preimage`).
+      iterations: Newton steps per root (static).
+      small: unroll the Newton loops (a few curves per call).
+    """
+    r0, r1 = stationary_points(uv, n, s, iterations, small)
+    near = [jnp.clip(re, 0.0, 1.0) for re, _ in preimage_roots(uv)]  # a cusp's own parameter
+    ends = [jnp.zeros_like(n[0]), jnp.ones_like(n[0])]
+    big = _max_abs(uv)
+    out = None
+    for t in ends + near + r0 + r1:
+        k = abs_curvature_bound(uv, t, big)
+        out = k if out is None else jnp.maximum(out, k)
+    return out
+
+
+def normalised_preimage(uv):
+    """``(uv / m, 1 / m^2)`` with ``m`` the power of two at the largest ``|coefficient|`` of ``uv``.
+
+    Every measure is homogeneous in ``w``: ``kappa`` and the bending energy scale as ``1/m^2``,
+    the length as ``m^2``, the rotation index not at all, and ``t`` (so every root and stationary
+    point) is unchanged.  Computing them from the normalised preimage (coefficients in
+    ``[0.5, 1)``) and scaling back by the exact power of two makes them scale-free: no overflow
+    of ``sigma^2`` or ``sigma^3`` for huge curves, no underflow for tiny ones, and the same bits
+    at every scale ``4^k``.
+    """
+    big = _max_abs(uv)
+    _, e = jnp.frexp(jnp.where(big > 0, big, 1.0))
+    scale = jnp.ldexp(jnp.ones_like(big), -e)
+    inv_m2 = jnp.ldexp(jnp.ones_like(big), -2 * e)
+    return tuple(tuple(x * scale for x in p) for p in uv), inv_m2
+
+
+def _max_abs(uv):
+    out = None
+    for p in uv:
+        for x in p:
+            a = jnp.abs(x)
+            out = a if out is None else jnp.maximum(out, a)
+    return jnp.where(jnp.isfinite(out), out, 1.0)
+
+
+def near_cusp(uv, tol):
+    """True where ``w`` has a root within ``tol`` of the segment ``[0, 1]`` of the real axis.
+
+    A root ``z`` of ``w`` on ``[0, 1]`` is a cusp (``sigma(Re z) = 0``).  Near one, ``kappa``
+    peaks at about ``2 / (|A|^2 |Im z|^3)`` (``A = w'(z)``) and the peak's value carries a
+    relative rounding error of order ``eps / |Im z|``: below the tolerance the measures cannot be
+    certified in the working precision and are reported as ``+inf`` (an upper bound, the safe
+    side for a feasibility check).  Roots are invariant under scaling ``w``, so the test is
+    scale-free.
+    """
+    out = jnp.zeros(uv[0][0].shape, bool)
+    for re, im in _w_roots_real_parts(uv):
+        dx = jnp.maximum(jnp.maximum(-re, re - 1.0), 0.0)
+        d = jnp.hypot(dx, im)
+        out = out | (jnp.isfinite(d) & (d <= tol))
+    return out
+
+
+@partial(jax.jit, static_argnames=("iterations",))
+def max_curvature(c: PHQuintic, iterations: int | None = None) -> jax.Array:
+    r"""Maximum of ``|kappa(t)|`` over ``t in [0, 1]``, certified: never below the true maximum
+    beyond rounding.
+
+    ``kappa = 2 n / sigma^2`` is rational; its interior extrema are roots of the quintic
+    ``P = n' sigma - 2 n sigma'``.  Every real root of ``P`` in ``[0, 1]`` is isolated by the roots
+    of its derivatives (the third derivative's in closed form, then the second's, the first's and
+    ``P``'s, each polynomial monotone between the roots of its derivative;
+    :func:`stationary_points`) and refined by a bracketed Newton iteration, and the maximum is
+    taken over them and the two end points (:func:`max_abs_curvature_poly`).  No peak can be
+    skipped, however narrow.  Computed on the normalised preimage (:func:`normalised_preimage`):
+    scale-free in both dtypes.  ``+inf`` at a cusp and at a near-cusp whose peak the working
+    precision cannot resolve (:func:`near_cusp`, tolerance :data:`CUSP_TOLERANCE`), and for
+    invalid curves.  Method and measurements: ``docs/geometry.md``.
+
+    Args:
+      iterations: Newton steps per root (static); default by dtype (:data:`CURVATURE_STEPS`).
+    """
+    iterations, panels, nodes, tol = _settings(c.dtype, iterations)
 
     def one(uv, valid):
-        n, s = curvature_polynomials(uv)
-        kmax = max_abs_curvature_poly(uv, n, s, preimage_roots(uv), samples, peaks, iters)
-        return jnp.where(valid, kmax, jnp.inf)
+        return preimage_measures(uv, valid, iterations, panels, nodes, tol, energy=False, rot=False)[0]
 
     return _chunked(one, c)
 
@@ -848,38 +974,50 @@ def _gauss_legendre(panels: int, nodes: int):
     return t, wt
 
 
-def bending_energy_poly(n, s, roots, panels: int, nodes: int, small: bool = False):
-    """int_0^1 4 n^2 / s^3 dt by Gauss-Legendre in the rational Cauchy variable of each w-root.
+def _ns_at(uv, t):
+    """``(n(t), sigma(t))`` formed from ``u, v, u', v'`` at ``t`` (``uv`` broadcast against ``t``):
+    near a root of ``w`` this loses ``eps M / |w|`` where the expanded quartic of ``sigma`` would
+    lose ``eps M^2 / |w|^2`` (``M`` the largest coefficient)."""
+    (a0, a1, a2), (b0, b1, b2) = uv
+    u = (a2 * t + a1) * t + a0
+    v = (b2 * t + b1) * t + b0
+    du = 2.0 * a2 * t + a1
+    dv = 2.0 * b2 * t + b1
+    return u * dv - du * v, u * u + v * v
+
+
+def bending_energy_poly(uv, roots, panels: int, nodes: int, small: bool = False):
+    """int_0^1 4 n^2 / sigma^3 dt by Gauss-Legendre in the rational Cauchy variable of each w-root;
+    ``uv`` the power basis of ``u, v`` (normalised: :func:`normalised_preimage`), ``roots`` from
+    :func:`preimage_roots`.  The integrand is formed from ``w(t)`` and ``w'(t)`` (:func:`_ns_at`).
 
     The node loop is a ``fori_loop`` over batch-shaped accumulators: XLA then fuses each node into
     one pass instead of materialising ``batch x nodes`` intermediates.  With
     ``small`` (a few curves) the nodes sit on a trailing axis instead and are summed at once: no
     loop, whose fixed cost per node would exceed the arithmetic.
     """
-    dtype = n[0].dtype
+    dtype = uv[0][0].dtype
     u, wu = _gauss_legendre(panels, nodes)
     u = jnp.asarray(u, dtype)
     wu = jnp.asarray(4.0 * wu, dtype)
-    # |Im z| is floored at sqrt(eps): below it the map's x would round to +-1 (and 1 - x^2 to 0);
-    # such a branch is an (almost) exact cusp with energy ~ |Im z|^-5, far above any useful value.
-    floor = float(np.sqrt(np.finfo(dtype).eps))
+    # |Im z| is floored where the map's x would round to +-1 (and 1 - x^2 to 0); such a branch is
+    # a cusp to rounding (:func:`near_cusp`), whose energy is reported as +inf by the callers
+    floor = float(_ENERGY_IM_FLOOR * np.finfo(dtype).eps)
     roots = [(re, jnp.maximum(im, floor)) for re, im in roots]
-    total = jnp.zeros(n[0].shape, dtype)
+    total = jnp.zeros(uv[0][0].shape, dtype)
     for lo, hi, re, im in _energy_pieces(roots):
         x0 = _cauchy_x((lo - re) / im)
         dx = _cauchy_x((hi - re) / im) - x0
         if small:
             t, dtdx = _cauchy_t(re[..., None], im[..., None], x0[..., None] + dx[..., None] * u)
-            nv = horner(tuple(k[..., None] for k in n), t)
-            sv = horner(tuple(k[..., None] for k in s), t)
+            nv, sv = _ns_at(tuple(tuple(k[..., None] for k in p) for p in uv), t)
             f = jnp.where(sv > 0, nv * nv / (sv * sv * sv), jnp.inf)
             total = total + jnp.where(dx != 0, jnp.sum(wu * f * dtdx, axis=-1) * dx, 0.0)
             continue
 
         def body(k, acc, re=re, im=im, x0=x0, dx=dx):
             t, dtdx = _cauchy_t(re, im, x0 + dx * u[k])
-            nv = horner(n, t)
-            sv = horner(s, t)
+            nv, sv = _ns_at(uv, t)
             f = jnp.where(sv > 0, nv * nv / (sv * sv * sv), jnp.inf)
             # an empty piece (dx = 0) contributes nothing, even where the integrand is infinite
             return acc + jnp.where(dx != 0, wu[k] * f * (dtdx * dx), 0.0)
@@ -899,15 +1037,15 @@ def bending_energy(c: PHQuintic, panels: int | None = None, nodes: int | None = 
     sharp peak of width |Im z|.  [0, 1] is therefore cut between the real parts of the two roots
     and each piece is integrated by Gauss-Legendre (``panels`` x ``nodes``, static) in the
     variable x of t = Re z + |Im z| x/(1 - x^2), a rational map that flattens the peak of its
-    root (like the Cauchy substitution t = Re z + |Im z| tan(phi), without transcendentals).  The
-    default 2 x 20 rule per piece (80 nodes; float32: 1 x 12) matches adaptive quadrature to
-    1e-8 relative on selected branches and 1e-5 on arbitrary branches in float64 (see the tests).
+    root (like the Cauchy substitution t = Re z + |Im z| tan(phi), without transcendentals).
+    Computed on the normalised preimage (:func:`normalised_preimage`): scale-free in both dtypes.
+    ``+inf`` at a (near-)cusp (:func:`near_cusp`, tolerance :data:`CUSP_TOLERANCE`) and for
+    invalid curves.  Accuracy of the default rule against adaptive quadrature: ``docs/geometry.md``.
     """
-    _, _, _, panels, nodes = _settings(c.dtype, None, panels, nodes)
+    iterations, panels, nodes, tol = _settings(c.dtype, None, panels, nodes)
 
     def one(uv, valid):
-        n, s = curvature_polynomials(uv)
-        return jnp.where(valid, bending_energy_poly(n, s, preimage_roots(uv), panels, nodes), jnp.inf)
+        return preimage_measures(uv, valid, iterations, panels, nodes, tol, kmax=False, rot=False)[1]
 
     return _chunked(one, c)
 
@@ -959,17 +1097,43 @@ def rotation_index(c: PHQuintic) -> jax.Array:
     The tangent angle is ``theta = 2 arg w(t)`` and ``d(arg w)/dt = n/sigma``, so between the
     (at most two) real roots of the quadratic ``n`` in ``(0, 1)`` the angle is monotone and its
     exact change follows from ``w`` at the knots.  Farouki & Neff pick the interpolant that
-    minimises this quantity.
+    minimises this quantity.  Finite through a cusp (the tangent reverses there).
     """
-    uv = power_coefficients(c)
-    n, _ = curvature_polynomials(uv)
-    return _inf_if_invalid(c, _rotation(uv, n))
+    uvn, _ = normalised_preimage(power_coefficients(c))
+    n, _ = curvature_polynomials(uvn)
+    return _inf_if_invalid(c, _rotation(uvn, n))
 
 
-@partial(jax.jit, static_argnames=("samples", "panels", "nodes", "small", "unroll"))
+def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=False, unroll=True, kmax=True,
+                      energy=True, rot=True):
+    """``(max |kappa|, energy, rotation index)`` of the curves with power basis ``uv`` (entries not
+    asked for are None), on the normalised preimage (:func:`normalised_preimage`) and scaled back;
+    ``+inf`` where not ``valid`` and, for the curvature and the energy, at a cusp (:func:`near_cusp`
+    with ``tol``, default :data:`CUSP_TOLERANCE` of the dtype).  The one place the measures'
+    kernels are composed: :func:`metrics`, :func:`max_curvature`, :func:`bending_energy` and the
+    re-planner's fitness call it.  ``small``: energy nodes summed at once (no loop) and, with
+    ``unroll``, the Newton loops unrolled."""
+    if tol is None:
+        tol = CUSP_TOLERANCE[uv[0][0].dtype.itemsize >= 8]
+    uvn, inv_m2 = normalised_preimage(uv)
+    n, s = curvature_polynomials(uvn)
+    bad = ~valid | near_cusp(uvn, tol)
+    out = [None, None, None]
+    if kmax:
+        k = max_abs_curvature_poly(uvn, n, s, iterations) * inv_m2  # rolled: as fast, compiles once
+        out[0] = jnp.where(bad, jnp.inf, k)
+    if energy:
+        e = bending_energy_poly(uvn, preimage_roots(uvn), panels, nodes, small=small) * inv_m2
+        out[1] = jnp.where(bad, jnp.inf, e)
+    if rot:
+        out[2] = jnp.where(valid, _rotation(uvn, n), jnp.inf)
+    return tuple(out)
+
+
+@partial(jax.jit, static_argnames=("iterations", "panels", "nodes", "small", "unroll"))
 def metrics(
     c: PHQuintic,
-    samples: int | None = None,
+    iterations: int | None = None,
     panels: int | None = None,
     nodes: int | None = None,
     small: bool = False,
@@ -978,40 +1142,28 @@ def metrics(
     """Length, max |curvature|, bending energy and rotation index in one fused pass.
 
     Settings as for :func:`max_curvature` and :func:`bending_energy` (defaults by dtype).
-    ``small`` evaluates the same measures (default settings) with the Newton loop unrolled and
-    the Gauss nodes summed at once: faster for a few curves per call (at most
-    :data:`SMALL_BATCH`), where each loop iteration's fixed cost dominates; ``unroll=False`` keeps
-    that Newton loop rolled (the same steps, compiled once: for callers whose compile time matters).
+    ``small`` evaluates the same measures with the Newton loops unrolled and the Gauss nodes
+    summed at once: faster for a few curves per call (at most :data:`SMALL_BATCH`), where each
+    loop iteration's fixed cost dominates; ``unroll=False`` keeps the Newton loops rolled (the
+    same steps, compiled once: for callers whose compile time matters).
     """
+    iterations, panels, nodes, tol = _settings(c.dtype, iterations, panels, nodes)
     if small:
-        return _metrics_small(c, unroll)
-    samples, peaks, iters, panels, nodes = _settings(c.dtype, samples, panels, nodes)
+        uv = power_coefficients(c)
+        kmax, energy, rot = preimage_measures(uv, c.valid, iterations, panels, nodes, tol, small=True,
+                                            unroll=unroll)
+        return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
 
     def one(uv, valid):
-        n, s = curvature_polynomials(uv)
-        roots = preimage_roots(uv)
-        kmax = max_abs_curvature_poly(uv, n, s, roots, samples, peaks, iters)
-        energy = bending_energy_poly(n, s, roots, panels, nodes)
-        rot = _rotation(uv, n)
-        return tuple(jnp.where(valid, x, jnp.inf) for x in (kmax, energy, rot))
+        return preimage_measures(uv, valid, iterations, panels, nodes, tol)
 
     kmax, energy, rot = _chunked(one, c)
     return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
 
 
-@partial(jax.jit, static_argnames=("unroll",))
 def _metrics_small(c: PHQuintic, unroll: bool = True):
-    """``metrics(c, small=True)``: see :func:`metrics` and ``small`` in :func:`bending_energy_poly`.  ``unroll``
-    unrolls the Newton loop of the curvature maximum (False: the same steps in a loop, compiled once)."""
-    samples, peaks, iters, panels, nodes = _settings(c.dtype)
-    uv = power_coefficients(c)
-    n, s = curvature_polynomials(uv)
-    roots = preimage_roots(uv)
-    kmax = max_abs_curvature_poly(uv, n, s, roots, samples, peaks, iters, small=unroll)
-    energy = bending_energy_poly(n, s, roots, panels, nodes, small=True)
-    rot = _rotation(uv, n)
-    kmax, energy, rot = (_inf_if_invalid(c, x) for x in (kmax, energy, rot))
-    return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
+    """``metrics(c, small=True, unroll=unroll)``."""
+    return metrics(c, small=True, unroll=unroll)
 
 
 _SELECTORS = {

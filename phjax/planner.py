@@ -392,7 +392,8 @@ def _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, ke
     if host.shape != (9 + len(params),):
         return None
     v = host.tolist()
-    finite = all(map(math.isfinite, v[:9])) and math.isfinite(b1)
+    limit = _range_limit(host.dtype)  # as V.check_finite: within the range the geometry carries
+    finite = all(math.isfinite(x) and abs(x) <= limit for x in v[:9]) and math.isfinite(b1)
     if not (finite and v[6] > 0 and v[7] >= 0 and v[8] >= 0 and v[0:2] != v[3:5] and 0 < b0 < b1):
         return None
     try:
@@ -400,6 +401,11 @@ def _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, ke
     except (TypeError, ValueError):
         return None
     return host
+
+
+@lru_cache(maxsize=4)
+def _range_limit(dtype):
+    return float(np.finfo(dtype).max) * V.RANGE_MARGIN
 
 
 def _pose_dtype(x):

@@ -236,13 +236,12 @@ def _unit(a):
 # ---------------------------------------------------------------------------------------------
 # fast, vectorised measures for the EDA fitness (the exact ones are used for the final check)
 
-#: Uniform samples of |kappa| and of the squared obstacle distance inside the fitness.
+#: Uniform samples of the squared obstacle distance inside the fitness.
 FIT_SAMPLES = 32
 #: Gauss-Legendre nodes per piece of the bending-energy quadrature inside the fitness.
 FIT_ENERGY_NODES = 8
-#: Largest sampled local maxima of |kappa| and Newton steps (a rolled loop: compiled once) refining them in the fitness.
-FIT_PEAKS = 2
-FIT_NEWTON = 3
+#: Newton steps per stationary point of |kappa| in the fitness (rolled loops: compiled once).
+FIT_NEWTON = 6
 #: Grid points bracketing the roots of the curvature-continuity equation; refinement steps.
 ROOT_GRID = 12
 ROOT_STEPS_FIT = 4
@@ -444,10 +443,9 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     separate real and imaginary parts (structure of arrays).
 
     The same continuity root, branch choice and penalty; the measures from the power-basis
-    coefficients of ``u, v``: exact length, max |kappa| by :func:`phjax.ph.max_abs_curvature_poly`
-    (:data:`FIT_SAMPLES` samples, the :data:`FIT_PEAKS` largest local maxima and the two near-cusp
-    candidates, :data:`FIT_NEWTON` Newton steps), energy by :func:`phjax.ph.bending_energy_poly`
-    (1 x :data:`FIT_ENERGY_NODES` Gauss nodes per piece in the Cauchy variable), clearance from the
+    coefficients of ``u, v``: exact length, the certified max |kappa| and the energy by
+    :func:`phjax.ph.preimage_measures` (:data:`FIT_NEWTON` Newton steps per stationary point,
+    1 x :data:`FIT_ENERGY_NODES` Gauss nodes per piece in the Cauchy variable), clearance from the
     power basis of ``q(t) = r(t) - c - v (tau0 + s(t)/V)`` (:func:`_fit_distance`).  No ``(..., 2)``
     pairs, stacks or gathers (fewer XLA kernels than the :class:`phjax.ph.PHQuintic`-based reference
     decoder ``_decode(..., exact=False)``, which it equals: J to 1e-12, same feasibility; tested).
@@ -472,9 +470,8 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     k1 = jnp.where(jnp.isfinite(k1), k1, 0.0)  # as _decode: an undefined join curvature is 0
     a, b = ph.preimage_power_coefficients(w0x, w0y, w1x, w1y, w2x, w2y)
     n, sig = ph.curvature_polynomials((a, b))
-    roots = ph.preimage_roots((a, b))
-    kap = ph.max_abs_curvature_poly((a, b), n, sig, roots, FIT_SAMPLES, FIT_PEAKS, FIT_NEWTON, small=False)
-    energy = ph.bending_energy_poly(n, sig, roots, 1, FIT_ENERGY_NODES, small=True)
+    kap, energy, _ = ph.preimage_measures((a, b), ok, FIT_NEWTON, 1, FIT_ENERGY_NODES, small=True, unroll=False,
+                                          rot=False)
     rx, ry, arc = ph.displacement_polynomials((a, b), sig)
     length = sum(arc[1:])
     sx, sy = start[..., 0, None], start[..., 1, None]

@@ -40,8 +40,10 @@ def _fast_metrics(c: ph.PHQuintic, samples: int = 32, nodes: int = 8):
     j = jnp.argmax(f, axis=-1)
     t0 = jnp.take_along_axis(tt, j[..., None], -1)[..., 0]
     h = 1.0 / samples
-    tr = ph._refine_max(ph.power_coefficients(c), t0, jnp.clip(t0 - h, 0.0, 1.0), jnp.clip(t0 + h, 0.0, 1.0), 2)
-    kmax = jnp.maximum(jnp.max(f, axis=-1), ph._abs_kappa(n, s, tr))
+    tr = _refine_max(ph.power_coefficients(c), t0, jnp.clip(t0 - h, 0.0, 1.0), jnp.clip(t0 + h, 0.0, 1.0), 2)
+    str_ = _poly_t(s, tr[..., None])[..., 0]
+    ktr = jnp.where(str_ > 0, 2.0 * jnp.abs(_poly_t(n, tr[..., None])[..., 0]) / (str_ * str_), jnp.inf)
+    kmax = jnp.maximum(jnp.max(f, axis=-1), ktr)
     # energy: int 4 n^2/s^3 dt, two pieces split between the root real parts
     u, wu = ph._gauss_legendre(1, nodes)
     u, wu = jnp.asarray(u, dtype), jnp.asarray(4.0 * wu, dtype)
@@ -100,3 +102,20 @@ def _fast_clearance(curves, obstacle, speed, time0, statics):
 
 #: The ``measures`` argument of ``replan._decode`` for the reference fitness decoder.
 REFERENCE_MEASURES = (_fast_metrics, _fast_clearance)
+
+
+def _refine_max(uv, t0, lo, hi, iterations):
+    """Bracketed Newton for a local maximum of |kappa| on the stationarity quintic n' s - 2 n s'
+    (the reference's own, independent of the certified search in :mod:`phjax.ph`)."""
+    (a0, a1, a2), (b0, b1, b2) = uv
+
+    def fn(t):
+        u, v = (a2 * t + a1) * t + a0, (b2 * t + b1) * t + b0
+        du, dv = 2.0 * a2 * t + a1, 2.0 * b2 * t + b1
+        n, dn, d2n = u * dv - du * v, 2.0 * (u * b2 - a2 * v), 2.0 * (du * b2 - a2 * dv)
+        s, ds = u * u + v * v, 2.0 * (u * du + v * dv)
+        d2s = 2.0 * (du * du + dv * dv) + 4.0 * (u * a2 + v * b2)
+        sg = jnp.where(n < 0, 1.0, -1.0)
+        return sg * (dn * s - 2.0 * n * ds), sg * (d2n * s - dn * ds - 2.0 * n * d2s)
+
+    return ph.bracketed_newton(fn, t0, lo, hi, iterations)

@@ -91,13 +91,13 @@ def test_max_abs_curvature_and_energy_poly_against_dense_sampling_and_quadrature
     uv = ph.power_coefficients(c)
     n, s = ph.curvature_polynomials(uv)
     roots = ph.preimage_roots(uv)
-    kmax = np.asarray(ph.max_abs_curvature_poly(uv, n, s, roots, 32, 3, 8))
+    kmax = np.asarray(ph.max_abs_curvature_poly(uv, n, s, 12))
     tt = jnp.linspace(0.0, 1.0, 200001)
     dense = np.max(np.abs(np.asarray(ph.curvature(c, tt))), axis=-1)
     assert np.all(kmax >= dense * (1 - 1e-12))  # never below a sample (near-cusp peaks exceed them)
     fine = kmax < 10.0  # no near-cusp peak narrower than the sampling
     np.testing.assert_allclose(kmax[fine], dense[fine], rtol=1e-6)
-    energy = np.asarray(ph.bending_energy_poly(n, s, roots, 2, 20))
+    energy = np.asarray(ph.bending_energy_poly(uv, roots, 2, 20))
     for i in range(3):
         for b in range(4):
             if not fine[i, b]:

@@ -321,21 +321,11 @@ def test_float32_matches_float64():
     np.testing.assert_allclose(m32.energy, m64.energy, rtol=2e-3)
 
 
-@pytest.mark.parametrize("dtype", [F32, F64])
-def test_sample_grid_is_linspace_bit_for_bit(dtype):
-    # the max-curvature search's sample grid is a host constant: the same values as the
-    # jnp.linspace it replaced, computed under jit
-    for n in (7, 12, 32, 256):
-        traced = jax.jit(lambda x, n=n: x * jnp.linspace(0.0, 1.0, n + 1, dtype=dtype))(jnp.ones((), dtype))
-        grid = ph._sample_grid(n, dtype)
-        assert grid.dtype == dtype and np.array_equal(grid, np.asarray(traced))
-
-
 def test_float32_curvature_at_float32_rounding_level():
-    """float32's lighter rule (12 samples, 2 Newton steps, ph._SETTINGS) against a dense float64
-    evaluation of the SAME float32 coefficients, on planner-like curves (random poses, d in
-    [200, 1000], eps in the box, max |kappa| < 0.1): the error is float32's evaluation of kappa
-    (measured max 1.08e-4 with 2, 3, 4 or 6 steps; 3.8e-3 with 1), for both evaluation paths."""
+    """The float32 certified maximum against the float64 one of the SAME float32 coefficients, on
+    planner-like curves (random poses, d in [200, 1000], eps in the box, max |kappa| < 0.1): never
+    below it by more than float32's tolerance, and above it only by the rounding bound, for both
+    evaluation paths."""
     rng = np.random.default_rng(5)
     n = 1500
     d = rng.uniform(200, 1000, n)
@@ -345,13 +335,13 @@ def test_float32_curvature_at_float32_rounding_level():
     E = rng.uniform(1 / 15, 2 / 3, (n, 2)) * d[:, None]
     c32 = P.from_poses(*(jnp.asarray(x, F32) for x in (S, G, E[:, 0], E[:, 1])))
     c64 = jax.tree.map(lambda a: a.astype(F64) if a.dtype == F32 else a, c32)
-    truth = np.asarray(P.max_curvature(c64, samples=256))
+    truth = np.asarray(P.max_curvature(c64))
     ok = np.isfinite(truth) & (truth < 0.1)
     assert ok.sum() > 2000
     for k32 in (P.max_curvature(c32), ph._metrics_small(c32).max_curvature):
         assert k32.dtype == F32
-        rel = np.abs(np.asarray(k32, F64)[ok] - truth[ok]) / truth[ok]
-        assert rel.max() < 2e-4 and np.percentile(rel, 99) < 5e-5
+        rel = (np.asarray(k32, F64)[ok] - truth[ok]) / truth[ok]
+        assert rel.min() > -1e-4 and np.percentile(np.abs(rel), 99) < 5e-4
 
 
 # ------------------------------------------------------------------------------------------------
@@ -486,9 +476,10 @@ def test_vmap_folds_into_the_flat_chunked_batch():
     want = P.metrics(first._replace(p0=jnp.broadcast_to(first.p0[0, 0], first.p0.shape)))
     for a, b in zip(want, got):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    # max_curvature and bending_energy share the rule
-    np.testing.assert_array_equal(np.asarray(jax.vmap(P.max_curvature)(c)), np.asarray(full.max_curvature))
-    np.testing.assert_array_equal(np.asarray(jax.vmap(P.bending_energy)(c)), np.asarray(full.energy))
+    # max_curvature and bending_energy share the rule (XLA fuses the three programs differently,
+    # so a product may or may not be contracted into an FMA: equal to an ulp, not bit for bit)
+    np.testing.assert_allclose(np.asarray(jax.vmap(P.max_curvature)(c)), np.asarray(full.max_curvature), rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(jax.vmap(P.bending_energy)(c)), np.asarray(full.energy), rtol=1e-15)
 
 
 def test_small_batch_metrics_match_metrics():

@@ -1,0 +1,227 @@
+"""Certified measures (docs/geometry.md): the maximum curvature is never under-reported, cusps are
++inf in both dtypes, the measures are scale-free, the energy meets its stated tolerance, and
+values beyond the dtype's range are refused by name.  References are independent: companion-
+matrix roots of the stationarity quintic (NumPy/LAPACK) with dense samples, and adaptive
+quadrature."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import quad
+
+import phjax as P
+from phjax import ph
+
+F32, F64 = np.float32, np.float64
+N = 512  # curves per batch: one compiled shape per dtype for the whole file
+
+
+def _c128(c):
+    z = lambda a: np.asarray(a, F64)[..., 0] + 1j * np.asarray(a, F64)[..., 1]  # noqa: E731
+    return z(c.w0).ravel(), z(c.w1).ravel(), z(c.w2).ravel()
+
+
+def _kappa(w, t):
+    w0, w1, w2 = (x[:, None] for x in w)
+    one_t = 1 - t
+    ww = w0 * one_t**2 + 2 * w1 * one_t * t + w2 * t * t
+    dw = 2 * ((w1 - w0) * one_t + (w2 - w1) * t)
+    s = np.abs(ww) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(s > 0, 2 * np.abs((np.conj(ww) * dw).imag) / (s * s), np.inf)
+
+
+def reference_max_curvature(w):
+    """max |kappa| over the companion-matrix roots of P = n' s - 2 n s' in [0, 1] (polished in
+    long double), the end points and 2001 samples."""
+    w0, w1, w2 = w
+    m = len(w0)
+    A = (w0, 2 * (w1 - w0), w0 - 2 * w1 + w2)
+    a = np.stack([x.real for x in A], -1)
+    b = np.stack([x.imag for x in A], -1)
+    pm = np.polynomial.polynomial
+    roots = np.zeros((m, 5))
+    for k in range(m):
+        n = pm.polysub(pm.polymul(a[k], pm.polyder(b[k])), pm.polymul(pm.polyder(a[k]), b[k]))
+        s = pm.polyadd(pm.polymul(a[k], a[k]), pm.polymul(b[k], b[k]))
+        p = pm.polysub(pm.polymul(pm.polyder(n), s), 2 * pm.polymul(n, pm.polyder(s)))
+        r = pm.polyroots(p) if np.any(p != 0) else np.array([])
+        r = r[(np.abs(r.imag) < 1e-6) & (r.real > -1e-9) & (r.real < 1 + 1e-9)].real
+        roots[k, : min(5, r.size)] = np.clip(r[:5], 0, 1)
+    W = tuple(x.astype(np.clongdouble) for x in w)
+    t = np.concatenate([roots, np.linspace(0, 1, 2001)[None].repeat(m, 0)], -1).astype(np.longdouble)
+    ddw = 2 * (W[0] - 2 * W[1] + W[2])[:, None]
+    for _ in range(4):  # Newton on P in long double, the roots only
+        tr = t[:, :5]
+        one_t = 1 - tr
+        ww = W[0][:, None] * one_t**2 + 2 * W[1][:, None] * one_t * tr + W[2][:, None] * tr * tr
+        dw = 2 * ((W[1] - W[0])[:, None] * one_t + (W[2] - W[1])[:, None] * tr)
+        cw = np.conj(ww)
+        s, ds = (ww * cw).real, 2 * (cw * dw).real
+        d2s = 2 * ((dw * np.conj(dw)).real + (cw * ddw).real)
+        n, dn, d2n = (cw * dw).imag, (cw * ddw).imag, (np.conj(dw) * ddw).imag
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tn = tr - (dn * s - 2 * n * ds) / (d2n * s - dn * ds - 2 * n * d2s)
+        t[:, :5] = np.where(np.isfinite(tn) & (np.abs(tn - tr) < 1e-3), np.clip(tn, 0, 1), tr)
+    return np.max(_kappa(W, t), axis=-1).astype(F64)
+
+
+def random_problems(seed, n=N // 4):
+    """Planner-box problems and harder ones (short tangents, loops): (start, goal, eps0, eps1)."""
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(200, 1000, n)
+    b = rng.uniform(-np.pi, np.pi, n)
+    start = np.c_[rng.uniform(-500, 500, (n, 2)), rng.uniform(-np.pi, np.pi, n)]
+    goal = np.c_[start[:, 0] + d * np.cos(b), start[:, 1] + d * np.sin(b), rng.uniform(-np.pi, np.pi, n)]
+    box = rng.uniform(1 / 15, 2 / 3, (n, 2))  # the planner's box, and wild lengths for half
+    e = d[:, None] * np.where(rng.random((n, 1)) < 0.5, box, 10.0 ** rng.uniform(-4, 0.7, (n, 2)))
+    return start, goal, e[:, 0], e[:, 1]
+
+
+@pytest.mark.parametrize("dtype,tol", [(F64, 1e-9), (F32, 1e-4)])
+def test_max_curvature_is_never_under_reported(dtype, tol):
+    c = P.from_poses(*(jnp.asarray(x, dtype) for x in random_problems(3)))
+    km = np.asarray(P.max_curvature(c), F64).ravel()
+    ref = reference_max_curvature(_c128(c))
+    fin = np.isfinite(ref)
+    assert np.all(km[fin] >= ref[fin] * (1 - tol))
+    # and tight where the curve is regular (the rounding bound's margin only)
+    length = np.asarray(P.arc_length(c), F64).ravel()
+    regular = fin & (ref * length < 50.0)  # no near-cusp peak: turning radius above L / 50
+    assert regular.sum() > 100
+    np.testing.assert_allclose(km[regular], ref[regular], rtol=1e-9 if dtype == F64 else 2e-3)
+
+
+def test_narrow_peak_next_to_an_end_point_is_found():
+    """The issue's F1 reproducer: sampling kept the end point (110.048)."""
+    c = P.from_poses(jnp.array([-0.006823231391772961, 0.0020166922451683705, -2.7922334519457617]),
+                     jnp.array([-0.04655392726551316, -0.008568156670230012, -2.9425548497197345]),
+                     3.244207788365553e-05, 0.016926317206415575)  # fmt: skip
+    km = np.asarray(P.max_curvature(c))
+    ref = reference_max_curvature(_c128(c))
+    assert km[0] == pytest.approx(ref[0], rel=1e-9) and km[0] > 118.447
+    assert np.all(km >= ref * (1 - 1e-9))
+
+
+def test_float32_near_cusp_is_infinite():
+    """F2: a float32 branch whose speed vanishes to rounding: +inf curvature and energy."""
+    start = np.array([2.1956146, 10.344118, 1.8889148], F32)
+    goal = np.array([-21.462349, 61.319248, 2.2320671], F32)
+    c = P.from_poses(start, goal, np.float32(33.171814), np.float32(10.107295))
+    m = P.metrics(c)
+    assert np.isinf(m.max_curvature[2]) and np.isinf(m.energy[2])
+    assert np.all(np.isfinite(np.asarray(m.rotation_index)))
+
+
+@pytest.mark.parametrize("dtype", [F32, F64])
+@pytest.mark.parametrize("root", [0.0, 0.37, 1.0])
+def test_exact_cusp_is_infinite_and_a_near_one_is_a_bound(dtype, root):
+    """w = a (t - z1)(t - z2) with z1 on [0, 1] (a cusp) or 1e-3 above it (a near-cusp)."""
+    z2, a = 0.4 + 1.3j, 0.7 - 0.2j
+    ws = []
+    for z1 in (root, root + 1e-3j):
+        w0 = a * z1 * z2
+        ws.append((w0, w0 - 0.5 * a * (z1 + z2), a * (1 - z1) * (1 - z2)))
+    pair = lambda z: np.array([[z[0].real, z[0].imag], [z[1].real, z[1].imag]], dtype)  # noqa: E731
+    w0, w1, w2 = (pair([ws[0][k], ws[1][k]]) for k in range(3))
+    c = ph.PHQuintic(np.zeros_like(w0), w0, w1, w2, np.ones(2, bool))
+    m = P.metrics(c)
+    assert np.isinf(m.max_curvature[0]) and np.isinf(m.energy[0])
+    assert np.isfinite(m.max_curvature[1])
+    ref = reference_max_curvature(_c128(c))[1]
+    assert float(m.max_curvature[1]) >= ref * (1 - (1e-9 if dtype == F64 else 1e-4))
+
+
+def _quad_energy(w, i):
+    W = tuple(x[i] for x in w)
+
+    def f(t):
+        ww = W[0] * (1 - t) ** 2 + 2 * W[1] * (1 - t) * t + W[2] * t * t
+        dw = 2 * ((W[1] - W[0]) * (1 - t) + (W[2] - W[1]) * t)
+        return 4 * ((np.conj(ww) * dw).imag) ** 2 / np.abs(ww) ** 6
+
+    a, b, c0 = W[0] - 2 * W[1] + W[2], 2 * (W[1] - W[0]), W[0]
+    pts = sorted({min(max(z.real, 0.0), 1.0) for z in np.roots([a, b, c0])} - {0.0, 1.0})
+    return quad(f, 0, 1, points=pts or None, limit=500, epsabs=0, epsrel=1e-12)[0]
+
+
+def test_energy_on_the_shared_root_branch():
+    """F3: both roots of w with real part 1/2, one far (Im 20) and one near (Im 0.0125): the far
+    root's Cauchy map took a piece (+1.29e-4); each piece now uses the nearer root."""
+    c = P.from_poses(jnp.array([0.0, 0.0, np.pi / 2]), jnp.array([0.0, 1.0, np.pi / 2]), 0.6006, 0.6006)
+    e = np.asarray(P.bending_energy(c))
+    w = _c128(c)
+    assert e[2] == pytest.approx(_quad_energy(w, 2), rel=1e-10)
+
+
+@pytest.mark.parametrize("dtype", [F32, F64])
+def test_energy_within_its_stated_tolerance(dtype):
+    c = P.from_poses(*(jnp.asarray(x, dtype) for x in random_problems(4, 16)))
+    e = np.asarray(P.bending_energy(c), F64).ravel()
+    length = np.asarray(P.arc_length(c), F64).ravel()
+    w = _c128(c)
+    roots = np.stack([np.roots([a, b, c0]) if abs(a) > 0 else np.array([np.inf, np.inf])
+                      for a, b, c0 in zip(w[0] - 2 * w[1] + w[2], 2 * (w[1] - w[0]), w[0])])  # fmt: skip
+    dist = np.min(np.hypot(np.maximum(np.maximum(-roots.real, roots.real - 1), 0), roots.imag), axis=-1)
+    checked = 0
+    for i in range(len(e)):
+        if not np.isfinite(e[i]) or dist[i] < 1e-3:
+            continue
+        ref = _quad_energy(w, i)
+        err = abs(e[i] - ref) / max(ref, 1.0 / length[i])
+        tol = (2e-7 if dist[i] >= 0.1 else 1e-2) if dtype == F64 else (5e-5 if dist[i] >= 0.1 else 5e-2)
+        assert err < tol, (i, dist[i], e[i], ref)
+        checked += 1
+    assert checked > 30
+
+
+@pytest.mark.parametrize("dtype", [F32, F64])
+def test_measures_are_scale_free(dtype):
+    """One problem at d = 1e-30..1e30: no NaN, the same answer to the dtype's rounding, and at
+    d = 4^k exactly the same bits (the normalisation scales by exact powers of two)."""
+    d = np.concatenate([10.0 ** np.arange(-30, 31, 6), 4.0 ** np.arange(-40, 41, 20)])
+    start = np.c_[np.zeros((d.size, 2)), np.full(d.size, 0.5236)]
+    goal = np.c_[0.6 * d, 0.8 * d, np.full(d.size, 2.0944)]
+    m = P.metrics(P.from_poses(*(np.asarray(x, dtype) for x in (start, goal, d / 5, d / 5))))
+    scaled = {"length": 1 / d, "max_curvature": d, "energy": d, "rotation_index": np.ones_like(d)}
+    base = np.flatnonzero(d == 1.0)[0]
+    for field, sc in scaled.items():
+        v = np.asarray(getattr(m, field), F64) * sc[:, None]
+        assert np.all(np.isfinite(v)), field
+        np.testing.assert_allclose(v, np.broadcast_to(v[base], v.shape), rtol=2e-3 if dtype == F32 else 1e-12)
+        pow4 = np.flatnonzero(np.isin(d, 4.0 ** np.arange(-40, 41, 20)))
+        got = np.asarray(getattr(m, field))[pow4] * np.asarray(sc[pow4, None], dtype)
+        assert np.array_equal(got, np.broadcast_to(got[len(pow4) // 2], got.shape)), field
+
+
+def test_values_beyond_the_dtype_range_are_refused_by_name():
+    with pytest.raises(ValueError, match="goal"):
+        P.from_poses(np.array([0, 0, 0.5236], F32), np.array([3e38, 0, 0], F32), np.float32(1.0), np.float32(1.0))
+    with pytest.raises(ValueError, match="goal"):  # (float64 here: the suite runs with x64)
+        P.plan(np.array([0, 0, 0.5236]), np.array([1e303, 0, 0]), kappa_max=0.02, seed=0)
+    with pytest.raises(ValueError, match="eps0"):
+        P.from_poses(np.array([0, 0, 0], F32), np.array([1, 0, 0], F32), np.float32(1e35), np.float32(1.0))
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), log_scale=st.floats(-20, 20), f32=st.booleans())
+def test_fuzz_no_nan_and_never_below_the_samples(seed, log_scale, f32):
+    """Random Hermite data at any scale: no NaN in any measure, and the maximum curvature never
+    below a dense float64 sample of the same curve's curvature (both dtypes; one compiled shape)."""
+    dtype = F32 if f32 else F64
+    rng = np.random.default_rng(seed)
+    scale = 10.0**log_scale
+    z = lambda k: rng.normal(size=(N // 4, 2)) * k * scale  # noqa: E731
+    c = P.hermite(*(np.asarray(x, dtype) for x in (z(1), z(3) + scale, z(5), z(5))))
+    m = P.metrics(c)
+    for field in ("length", "max_curvature", "energy", "rotation_index"):
+        assert not np.any(np.isnan(np.asarray(getattr(m, field)))), field
+    # dense samples of the same coefficients in float64 (the float32 curvature() itself rounds)
+    dense = np.max(_kappa(_c128(c), np.linspace(0, 1, 257)), axis=-1)
+    km = np.asarray(m.max_curvature, F64).ravel()
+    ok = np.isfinite(dense)
+    assert np.all(km[ok] >= dense[ok] * (1 - (1e-9 if dtype == F64 else 1e-4)))
