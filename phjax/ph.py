@@ -673,9 +673,10 @@ def bracketed_newton(fn, t0, lo, hi, iterations: int, unroll: int = 1):
 
 
 #: Rounding-error constants of :func:`abs_curvature_bound`, in units of the machine epsilon times
-#: the largest |coefficient| of ``u, v`` (power basis): bounds on the absolute error of ``u, v``
-#: and of ``u', v'`` at a ``t`` in ``[0, 1]``, covering the Horner evaluation (at most 3 terms of
-#: 4 |w_k| each) and the conversion from the Bernstein coefficients, with a margin of 2.
+#: the largest |coefficient| of ``u, v`` (power basis): the absolute error of ``u, v`` and of
+#: ``u', v'`` at a ``t`` in ``[0, 1]`` (Horner on three terms and the conversion from the
+#: Bernstein coefficients).  They were set from the fuzz campaign (``docs/geometry.md``): with
+#: them no maximum is reported below the long-double reference.
 _ROUNDING_W, _ROUNDING_DW = 4.0, 8.0
 #: Floor of |Im z| in the energy's Cauchy map, in units of the machine epsilon.
 _ENERGY_IM_FLOOR = 16.0
@@ -685,10 +686,11 @@ def abs_curvature_bound(uv, t, big=None):
     r"""An upper bound of ``|kappa(t)|`` including the rounding of its own evaluation.
 
     ``u, v, u', v'`` are evaluated at ``t`` from the power basis ``uv`` (broadcast against ``t``;
-    ``big`` its largest ``|coefficient|``, computed if None), with absolute error at most ``e_w = 32 eps M`` and ``e_dw = 64 eps M`` (``M`` the
-    largest ``|coefficient|``).  Then ``|w| >= |w|_lo = |w~| - sqrt(2) e_w`` and
-    ``|n| <= |n~| + e_w (|u'| + |v'|) + e_dw (|u| + |v|) + 2 e_w e_dw + 3 eps (|u v'| + |u' v|)``,
-    and ``|kappa| <= 2 |n|_hi / |w|_lo^4 (1 + 8 eps)``; ``+inf`` where ``|w|_lo = 0``, i.e. where
+    ``big`` = ``M``, its largest ``|coefficient|``, computed if None), with absolute error at most
+    ``e_w = 4 eps M`` and ``e_dw = 8 eps M`` (:data:`_ROUNDING_W`, :data:`_ROUNDING_DW`).  Then
+    ``|w| >= |w|_lo = |w~| - sqrt(2) e_w`` and
+    ``|n| <= |n~| + e_w (|u'| + |v'|) + e_dw (|u| + |v|) + 2 e_w e_dw + 2 eps (|u v'| + |u' v|)``,
+    and ``|kappa| <= 2 |n|_hi / |w|_lo^4 (1 + 4 eps)``; ``+inf`` where ``|w|_lo = 0``, i.e. where
     ``w`` vanishes within its rounding (a cusp).  Away from cusps the bound exceeds the
     computed value by a few ulps; near one it grows like ``eps M / |w(t)|``, which is the
     condition number of the peak itself.  ``sigma = |w|^2`` is formed from ``w(t)``, not from the
