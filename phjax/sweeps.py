@@ -33,6 +33,7 @@ Example:
 
 from __future__ import annotations
 
+import concurrent.futures
 import csv
 import math
 from collections.abc import Callable, Mapping
@@ -47,7 +48,9 @@ import numpy as np
 from phjax import _validate as V
 from phjax import ph
 from phjax import progress as _progress
-from phjax._entry import entry_point
+from phjax import runtime as _runtime
+from phjax._chunkstore import ChunkStore, run_chunks
+from phjax._entry import _stable, _Unstable, entry_point
 from phjax.objective import ObjectiveParams, path_cost
 
 __all__ = ["SweepResult", "sweep", "pose_metrics", "AXES", "FIELDS"]
@@ -329,6 +332,8 @@ def sweep(
     csv: str | Path | None = None,
     progress: bool | Callable[[int, int], None] = False,
     dtype=None,
+    executor: concurrent.futures.Executor | None = None,
+    chunks: str | Path | None = None,
 ) -> SweepResult:
     r"""Evaluate PH measures over a grid (or list) of problems and parameters, in chunks.
 
@@ -359,6 +364,16 @@ def sweep(
       progress: ``True`` shows a progress bar on stderr (:func:`phjax.progress.bar`); a callable
         is called as ``progress(done, total)`` after each chunk.
       dtype: floating dtype (default: float64 if x64 is enabled, else float32).
+      executor: run the chunks as tasks on this :class:`concurrent.futures.Executor` (a process
+        pool with the ``"spawn"`` context, ``dask.distributed.Client.get_executor()``); None runs
+        them here, sharded over the local devices.  The result is the same bit for bit (the
+        chunks are pure functions of the inputs and their index range, merged in index order);
+        ``point_fn`` must then be picklable.  Each worker compiles the chunk program once, or
+        loads it from the persistent compilation cache of this process (``docs/cluster.md``).
+      chunks: a directory keeping every finished chunk (:class:`phjax._chunkstore.ChunkStore`):
+        a rerun with the same inputs loads the verified chunks instead of computing them,
+        recomputes damaged ones and refuses a directory of a different sweep (``ValueError``
+        naming the differences).  :func:`phjax.distributed.read_chunks` reads it while it runs.
 
     Returns:
       :class:`SweepResult`.
@@ -458,9 +473,7 @@ def sweep(
             "jax.config.update('jax_enable_x64', True))"
         )
 
-    mesh = _mesh()
-    n_dev = 1 if mesh is None else mesh.size
-    chunk = -(-min(chunk_size, total) // n_dev) * n_dev
+    chunk = min(chunk_size, total)  # boundaries depend on chunk_size and total only
     kwargs = dict(
         shape=shape, names=tuple(names), point_fn=point_fn, relative=bool(relative), by=by,
         zipped=not grid,
@@ -471,32 +484,39 @@ def sweep(
 
     template = SweepResult(axes, coords, {}, {}, np.asarray(starts), np.asarray(goals),
                            {k: np.asarray(v) for k, v in fixed.items()}, shape)
+    task = _SweepTask(
+        {k: np.asarray(v) for k, v in axis_values.items()}, {k: np.asarray(v) for k, v in fixed.items()},
+        kwargs, chunk, total, bool(jax.config.jax_enable_x64), _runtime.compilation_cache_dir(),
+    )  # fmt: skip
+    chunk_store = None
+    if chunks is not None:
+        chunk_store = ChunkStore(chunks, task.config(str(dtype)), total, chunk)
     data: dict[str, np.ndarray] = {}
     summary: dict[str, Any] = {"n_points": total}
     best: dict[str, list] = {}
     bar = progress if callable(progress) else _progress.bar(total, "sweep", "pts", enabled=bool(progress))
     fh = open(csv, "w", newline="") if csv is not None else None  # noqa: SIM115
     writer = None
-    try:
-        for i0 in range(0, total, chunk):
-            host_idx = np.arange(i0, i0 + chunk, dtype=np.int64)
-            flat = _put(host_idx, mesh)
-            out = _chunk(flat, axis_values, fixed, **kwargs)
-            out = _to_host(out)
-            n = min(chunk, total - i0)
-            out = {k: v[:n] for k, v in out.items()}
-            if store:
-                if not data:
-                    data = {k: np.empty(total, dtype=v.dtype) for k, v in out.items()}
-                for k, v in out.items():
-                    data[k][i0 : i0 + n] = v
+
+    def consume(i0, out):
+        nonlocal data, writer
+        n = len(next(iter(out.values())))
+        if store:
+            if not data:
+                data = {k: np.empty(total, dtype=v.dtype) for k, v in out.items()}
             for k, v in out.items():
-                _reduce(best, k, v, i0)
-            if fh is not None:
-                if writer is None:
-                    writer = _CsvWriter(fh, template, list(out))
-                writer.write(host_idx[:n], out)
-            bar(i0 + n, total)
+                data[k][i0 : i0 + n] = v
+        for k, v in out.items():
+            _reduce(best, k, v, i0)
+        if fh is not None:
+            if writer is None:
+                writer = _CsvWriter(fh, template, list(out))
+            writer.write(np.arange(i0, i0 + n, dtype=np.int64), out)
+        bar(i0 + n, total)
+
+    try:
+        run_chunks(task if executor is not None else task.local, total, chunk, consume,
+                   executor=executor, store=chunk_store)  # fmt: skip
     finally:
         if fh is not None:
             fh.close()
@@ -507,6 +527,59 @@ def sweep(
     data = {k: v.reshape(shape) for k, v in data.items()}
     return SweepResult(axes, coords, data, summary, template.starts, template.goals,
                        template.fixed, shape)
+
+
+def _setup_worker(x64: bool, cache_dir: str | None) -> None:
+    """Match this process's JAX settings to the driver's (x64 flag, compilation cache); a no-op
+    in the driver itself."""
+    if bool(jax.config.jax_enable_x64) != x64:
+        jax.config.update("jax_enable_x64", x64)
+    if cache_dir is not None and _runtime.compilation_cache_dir() != cache_dir:
+        _runtime.enable_compilation_cache(cache_dir)
+
+
+def _describe(fn) -> str | None:
+    """A stable name of a point function for the config hash."""
+    if fn is None:
+        return None
+    try:
+        return _stable(fn)
+    except _Unstable:
+        return f"{getattr(fn, '__module__', '?')}:{getattr(fn, '__qualname__', type(fn).__qualname__)}"
+
+
+@dataclass(frozen=True)
+class _SweepTask:
+    """One sweep's chunk task: ``task(i0)`` evaluates the points ``[i0, i0 + chunk)`` (a pure
+    function of the inputs and ``i0``; picklable, so it runs in any worker process)."""
+
+    axis_values: dict
+    fixed: dict
+    kwargs: dict
+    chunk: int
+    total: int
+    x64: bool
+    cache_dir: str | None
+
+    def config(self, dtype: str) -> dict:
+        """The inputs that determine the results (hashed by the chunk store)."""
+        kw = dict(self.kwargs, point_fn=_describe(self.kwargs["point_fn"]))
+        return {"kind": "sweep", "dtype": dtype, "axis_values": self.axis_values, "fixed": self.fixed, **kw}
+
+    def __call__(self, i0: int) -> dict[str, np.ndarray]:
+        _setup_worker(self.x64, self.cache_dir)
+        return self.local(i0)
+
+    def local(self, i0: int) -> dict[str, np.ndarray]:
+        mesh = _mesh()
+        n_dev = 1 if mesh is None else mesh.size
+        size = -(-self.chunk // n_dev) * n_dev  # padding repeats the last point
+        flat = _put(np.arange(i0, i0 + size, dtype=np.int64), mesh)
+        axis_values = {k: jnp.asarray(v) for k, v in self.axis_values.items()}
+        fixed = {k: jnp.asarray(v) for k, v in self.fixed.items()}
+        out = _to_host(_chunk(flat, axis_values, fixed, **self.kwargs))
+        n = min(self.chunk, self.total - i0)
+        return {k: v[:n] for k, v in out.items()}
 
 
 def _put(host_idx: np.ndarray, mesh):
