@@ -6,6 +6,7 @@ so each loads the chunk program compiled here instead of compiling it again.
 """
 
 import concurrent.futures as cf
+import functools
 import math
 import multiprocessing as mp
 import os
@@ -13,6 +14,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -159,3 +161,143 @@ def _env():
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env["JAX_PLATFORMS"] = "cpu"
     return env
+
+
+# ---------------------------------------------------------------------------------------------
+# Dask
+
+dd = pytest.importorskip("dask.distributed")
+
+
+@pytest.fixture(scope="module")
+def dask_client():
+    from phjax import distributed
+
+    client = distributed.local_cluster(2, timeout=120)
+    yield client
+    client.close()
+    client.cluster.close()
+
+
+def test_dask_equals_local(reference, dask_client, tmp_path):
+    from phjax import distributed
+
+    ex = dask_client.get_executor(retries=2, pure=False)
+    same(sweep(START, GOAL, **KW, executor=ex, chunks=tmp_path / "c"), reference)
+    _, done, _ = distributed.read_chunks(tmp_path / "c")
+    assert done.all()
+
+
+def _delayed(fn, delay, i0):
+    time.sleep(delay)
+    return fn(i0)
+
+
+class Delayed(cf.Executor):
+    """Each task sleeps ``delay`` seconds in the worker first (so a kill finds tasks in flight)."""
+
+    def __init__(self, inner, delay):
+        self.inner, self.delay = inner, delay
+
+    def submit(self, fn, *args, **kwargs):
+        return self.inner.submit(functools.partial(_delayed, fn, self.delay), *args, **kwargs)
+
+
+@pytest.mark.slow
+def test_dask_worker_killed_mid_sweep(reference, dask_client, tmp_path):
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # _delayed runs in the workers
+    before = dask_client.run(os.getpid)
+    killed = []
+
+    def progress(done, total):
+        if not killed:  # the first chunk is in: kill a worker while the others run
+            killed.append(os.kill(next(iter(before.values())), signal.SIGKILL))
+
+    ex = Delayed(dask_client.get_executor(retries=2, pure=False), 1.0)
+    r = sweep(START, GOAL, **KW, executor=ex, chunks=tmp_path / "c", progress=progress)
+    same(r, reference)
+    assert killed
+    dask_client.wait_for_workers(2, timeout=120)
+    assert set(dask_client.run(os.getpid).values()) != set(before.values())  # a new worker took over
+
+
+def test_bad_scheduler_address_fails_fast():
+    import socket
+
+    from phjax import distributed
+
+    with socket.socket() as s:  # a port with nothing listening
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=rf"tcp://127\.0\.0\.1:{port}.*within 2 s"):
+        distributed.connect(f"tcp://127.0.0.1:{port}", timeout=2)
+    assert time.perf_counter() - t0 < 15
+    with pytest.raises(ValueError, match="nonsense"):
+        distributed.connect("nonsense", timeout=2)
+    with pytest.raises(ValueError, match="non-empty"):
+        distributed.connect("", timeout=2)
+
+
+CONFIG = """
+[problem]
+start_deg = [0, 0, 0]
+goal_deg = [600, 800, 120]
+[grid]
+theta_s_deg = [0, 60, 150]
+eps = [0.0666666666666666667, 0.2, 0.6666666666666667]
+relative = true
+kappa_max = 0.02
+[run]
+chunk_size = 2
+progress = false
+"""
+
+
+def test_cli_scheduler_equals_local(dask_client, tmp_path, capsys):
+    from phjax.cli import main
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(CONFIG)
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "a")]) == 0
+    address = dask_client.scheduler.address
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "b"), "--scheduler", address]) == 0
+    za, zb = np.load(tmp_path / "a" / "sweep.npz"), np.load(tmp_path / "b" / "sweep.npz")
+    for k in za.files:
+        assert np.array_equal(za[k], zb[k]), k
+    assert (tmp_path / "a" / "sweep.csv").read_bytes() == (tmp_path / "b" / "sweep.csv").read_bytes()
+    assert len(list((tmp_path / "b" / "chunks").glob("chunk-*.npz"))) == 5
+    capsys.readouterr()
+    cfg.write_text(CONFIG.replace("kappa_max = 0.02", "kappa_max = 0.03"))  # same --out, changed config
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "a")]) == 2
+    assert "kappa_max: stored 0.02, now 0.03" in capsys.readouterr().err
+
+
+def test_cli_bad_scheduler(tmp_path, capsys):
+    from phjax.cli import main
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(CONFIG)
+    t0 = time.perf_counter()
+    rc = main(["sweep", str(cfg), "--out", str(tmp_path / "a"), "--scheduler", "tcp://127.0.0.1:1",
+               "--connect-timeout", "2"])  # fmt: skip
+    assert rc == 2 and time.perf_counter() - t0 < 15
+    assert "cannot connect to the Dask scheduler at 'tcp://127.0.0.1:1' within 2 s" in capsys.readouterr().err
+
+
+def test_cli_workers_without_dask(tmp_path, capsys, monkeypatch):
+    from phjax.cli import main
+
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if the extra were not installed
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(CONFIG)
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "a"), "--workers", "2"]) == 2
+    assert "pip install 'phjax[cluster]'" in capsys.readouterr().err
+
+
+def test_core_import_does_not_import_dask():
+    code = "import sys, phjax, phjax.sweeps, phjax.distributed, phjax.cli; assert 'dask' not in sys.modules"
+    proc = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]

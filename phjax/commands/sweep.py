@@ -23,11 +23,16 @@ A ``*_range`` has at most :data:`MAX_AXIS` (10**6) points and the whole grid at 
 :data:`MAX_POINTS` (10**8), checked before anything is allocated.
 
 Writes ``DIR/sweep.npz``, ``DIR/sweep.csv``, ``DIR/summary.json`` and (two or more axes)
-``DIR/sweep.png``, a heat map of the max curvature.
+``DIR/sweep.png``, a heat map of the max curvature.  Every finished chunk is kept in
+``DIR/chunks/`` (:mod:`phjax._chunkstore`): running the same command again skips the chunks
+already written (a killed sweep resumes), and a changed config is refused there.
+``--workers N`` runs the chunks on a local Dask cluster of N processes, ``--scheduler ADDRESS``
+on an existing cluster (``docs/cluster.md``); the results are the same bit for bit.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from pathlib import Path
@@ -57,7 +62,9 @@ SCHEMA = {
         "store": Field(bool, True),
         "progress": Field(bool, True),
         "by": Field(
-            str, "energy", lambda v: v in ("energy", "rotation", "length"),
+            str,
+            "energy",
+            lambda v: v in ("energy", "rotation", "length"),
             'must be "energy", "rotation" or "length"',
         ),
         "csv": Field(bool, True),
@@ -80,12 +87,13 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
             if base not in _GRID_KEYS:
                 allowed = ", ".join(_GRID_KEYS)
                 raise ValueError(f"unknown key 'grid.{key}' (allowed here: {allowed})")
-            if (not isinstance(val, list) or len(val) != 3
-                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)
-                    or not isinstance(val[2], int)):
-                raise ValueError(
-                    f"grid.{key} must be [start, stop, num] with an integer num, got {val!r}"
-                )
+            if (
+                not isinstance(val, list)
+                or len(val) != 3
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)
+                or not isinstance(val[2], int)
+            ):
+                raise ValueError(f"grid.{key} must be [start, stop, num] with an integer num, got {val!r}")
             if val[2] < 1:
                 raise ValueError(f"grid.{key} is an empty range (num = {val[2]})")
             if val[2] > MAX_AXIS:
@@ -111,9 +119,7 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
                 if not isinstance(val, list) or not all(
                     isinstance(v, (int, float)) and not isinstance(v, bool) for v in val
                 ):
-                    raise ValueError(
-                        f"grid.{key} must be a number or a list of numbers, got {val!r}"
-                    )
+                    raise ValueError(f"grid.{key} must be a number or a list of numbers, got {val!r}")
                 val = [v * factor for v in val]
             if base in out:
                 raise ValueError(f"give grid.{base} once")
@@ -157,21 +163,67 @@ def config_to_kwargs(data: dict) -> tuple[dict, bool]:
     if total > MAX_POINTS:
         raise ValueError(f"the grid has {total} points ({' x '.join(map(str, sizes))}); at most {MAX_POINTS}")
     kwargs.update(
-        relative=grid["relative"], grid=run["mode"] == "grid", chunk_size=run["chunk_size"],
-        store=run["store"], progress=run["progress"], by=run["by"],
+        relative=grid["relative"],
+        grid=run["mode"] == "grid",
+        chunk_size=run["chunk_size"],
+        store=run["store"],
+        progress=run["progress"],
+        by=run["by"],
     )
     return kwargs, run["csv"]
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
-        "sweep", help="evaluate PH paths over a parameter grid from a TOML config",
+        "sweep",
+        help="evaluate PH paths over a parameter grid from a TOML config",
         description="Run a parameter sweep (problems x eps x kappa_max ...) from CONFIG.toml.",
     )
     p.add_argument("config", help="TOML config file (see configs/sweep_table1.toml)")
     p.add_argument("--out", required=True, help="output directory (created)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cluster_arguments(p)
     p.set_defaults(func=run)
+
+
+def add_cluster_arguments(p) -> None:
+    """``--workers N`` / ``--scheduler ADDRESS`` / ``--connect-timeout S`` (the Dask executor)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run the chunks on a local Dask cluster of N worker processes (needs phjax[cluster])",
+    )
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the chunks on the Dask cluster of this scheduler, e.g. tcp://host:8786 (docs/cluster.md)",
+    )
+    p.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="seconds to wait for the scheduler or the workers (default 30)",
+    )
+
+
+def cluster_executor(args):
+    """The :func:`phjax.distributed.executor` context of the parsed ``args`` (ValueError without
+    the ``cluster`` extra, naming it)."""
+    from phjax import distributed
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be a positive integer, got {args.workers}")
+    if args.workers is not None or args.scheduler is not None:
+        try:
+            distributed.require_dask()
+        except ImportError as exc:
+            raise ValueError(str(exc)) from exc
+    return distributed.executor(args.workers, args.scheduler, timeout=args.connect_timeout)
 
 
 def run(args) -> int:
@@ -184,8 +236,10 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "sweep.csv" if want_csv else None
-    with compile_notice("the sweep's chunk function", prefix="phjax sweep"):
-        result = sweep(**kwargs, csv=csv_path)
+    with cluster_executor(args) as executor:
+        notice = compile_notice("the sweep's chunk function", prefix="phjax sweep")
+        with notice if executor is None else contextlib.nullcontext():
+            result = sweep(**kwargs, csv=csv_path, executor=executor, chunks=out / "chunks")
     if result.data:
         result.to_npz(out / "sweep.npz")
         if sum(n > 1 for n in result.shape) >= 2:
