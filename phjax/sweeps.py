@@ -53,7 +53,8 @@ from phjax._chunkstore import ChunkStore, run_chunks
 from phjax._entry import _stable, _Unstable, entry_point
 from phjax.objective import ObjectiveParams, path_cost
 
-__all__ = ["SweepResult", "sweep", "pose_metrics", "AXES", "FIELDS"]
+__all__ = ["SweepResult", "sweep", "pose_metrics", "PlanPoint", "plan_point", "AXES", "FIELDS", "PLAN_FIELDS",
+           "PLAN_AXES"]
 
 #: Built-in parameter axes, in the order they appear in a result.
 AXES = ("problem", "theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
@@ -129,6 +130,78 @@ def pose_metrics(
         "valid": valid,
         "feasible": feasible,
     }
+
+
+#: Fields returned by :class:`PlanPoint` (one optimised plan per point).
+PLAN_FIELDS = ("J", "length", "max_curvature", "energy", "eps0", "eps1", "branch", "feasible", "n_evals")
+#: Extra axes a plan sweep understands (``extra=``): the start-goal distance and the numeric
+#: parameters of the EDA (:class:`phjax.EDAParams`).
+PLAN_AXES = ("distance", "p_e", "A", "B", "P_a", "p_c", "P_i", "p_u", "sigma", "mu", "shrink")
+
+
+@dataclass(frozen=True)
+class PlanPoint:
+    r"""Point function of a sweep of optimised plans: :func:`phjax.planner.plan_one` at each point.
+
+    Each point is one EDA run minimising :math:`J = \lambda_1 s + \lambda_2 E` (eq. 19) under
+    :math:`\max|\kappa| \le \kappa_{max}`, with the key ``fold_in(key(seed), flat index)``: a
+    point's plan depends on its index only, never on the chunking or the executor, and equals
+    :func:`phjax.plan` with that key.  A whole chunk is one vmapped, compiled call.  Build it with
+    :func:`plan_point`.
+
+    Call arguments (scalars; traced): ``start, goal`` ``(3,)``, ``kappa_max``, ``lambda1``,
+    ``lambda2``, ``index`` and optionally ``distance`` (the goal moved along the start-goal line
+    to this distance from the start) and any :class:`phjax.EDAParams` field.
+
+    Returns:
+      dict of scalars, keys :data:`PLAN_FIELDS` (``J`` is ``+inf`` where infeasible).
+    """
+
+    settings: Any
+    seed: int = 0
+    needs_index = True  # class attribute: the sweep passes the flat index
+
+    def __call__(self, start, goal, kappa_max, lambda1, lambda2, index, distance=None, **eda_params):
+        from phjax import eda
+        from phjax import objective as obj
+        from phjax.planner import plan_one
+
+        dtype = start.dtype
+        if distance is not None:
+            d = goal[:2] - start[:2]
+            goal = goal.at[:2].set(start[:2] + distance * d / jnp.hypot(d[0], d[1]))
+        key = jax.random.fold_in(jax.random.key(self.seed), index)
+        params = eda.EDAParams(**{k: jnp.asarray(eda_params.get(k, v), dtype)
+                                  for k, v in eda.EDAParams()._asdict().items()})  # fmt: skip
+        objective = obj.ObjectiveParams(jnp.asarray(lambda1, dtype), jnp.asarray(lambda2, dtype),
+                                        jnp.asarray(kappa_max, dtype))  # fmt: skip
+        r = plan_one(start, goal, key, objective, params, self.settings)
+        return {"J": r.J, "length": r.length, "max_curvature": r.max_curvature, "energy": r.energy,
+                "eps0": r.eps[0], "eps1": r.eps[1], "branch": r.branch.astype(jnp.int32), "feasible": r.feasible,
+                "n_evals": r.n_evals.astype(jnp.int32)}  # fmt: skip
+
+
+def plan_point(*, n_pop: int = 10, n_gen: int = 10, n_intervals: int = 10, stall: int | None = None,
+               variant: str | None = None, n_local: int | None = None, vaccine: bool = True,
+               seed: int = 0) -> PlanPoint:  # fmt: skip
+    """A checked :class:`PlanPoint`: ``sweep(..., point_fn=plan_point(n_gen=20), kappa_max=[...])``.
+
+    Args:
+      n_pop, n_gen, n_intervals, stall, n_local, variant: the EDA (as in :func:`phjax.plan`).
+      vaccine: the boundary-curvature vaccine.
+      seed: integer seed of the per-point keys.
+    """
+    from phjax import eda
+    from phjax import planner as pl
+
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ValueError(f"seed must be an integer, got {seed!r}")
+    variant = eda.DEFAULT_VARIANT if variant is None else variant
+    if variant not in eda.VARIANTS:
+        raise ValueError(f"variant must be one of {eda.VARIANTS}, got {variant!r}")
+    algorithm = pl._algorithm(variant, n_pop, n_gen, n_intervals, n_local, stall)
+    settings = pl._settings(algorithm, bool(vaccine), None, (pl.obj.EPS_LOW, pl.obj.EPS_HIGH))
+    return PlanPoint(settings, seed)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -293,6 +366,8 @@ def _chunk(flat, axis_values, fixed, *, shape, names, point_fn, relative, by, zi
             p["start"] = p["start"].at[2].set(p.pop("theta_s"))
         if "theta_f" in p:
             p["goal"] = p["goal"].at[2].set(p.pop("theta_f"))
+        if getattr(point_fn, "needs_index", False):
+            p["index"] = i
         return _point(p, point_fn, relative, by)
 
     return jax.vmap(one)(flat)

@@ -281,3 +281,93 @@ def test_bounded_memory_huge_grid():
     peak_mb = float(proc.stdout.split("PEAK_MB")[1])
     full_mb = 20000 * 20000 * 8 / 2**20
     assert peak_mb < 1500 < full_mb, (peak_mb, full_mb)
+
+
+# ---------------------------------------------------------------------------------------------
+# sweeps of optimised plans ([run] point = "plan")
+
+PLAN_START, PLAN_GOAL = [0.0, 0.0, 0.5236], [200.0, 500.0, 3.927]
+
+
+def test_plan_config_to_kwargs():
+    from phjax.sweeps import PlanPoint
+
+    kw, _ = config_to_kwargs({
+        "problem": {"start": [0, 0, 0], "goal": [600, 800, 0]},
+        "grid": {"theta_f_deg_range": [0, 180, 3], "kappa_max": [0.01, 0.02], "distance": [500, 1000], "mu": 3.0},
+        "plan": {"n_gen": 5, "seed": 7},
+        "run": {"point": "plan"},
+    })  # fmt: skip
+    assert isinstance(kw["point_fn"], PlanPoint) and kw["point_fn"].seed == 7
+    assert kw["point_fn"].settings.algorithm.n_gen == 5
+    assert kw["extra"] == {"distance": [500, 1000], "mu": 3.0}
+    assert kw["lambda1"] == 0.008 and kw["lambda2"] == 40.0 and "eps" not in kw
+    np.testing.assert_allclose(kw["theta_f"], np.radians([0, 90, 180]))
+
+
+@pytest.mark.parametrize(
+    "data, match",
+    [
+        ({"grid": {"eps": [0.1], "kappa_max": 0.02}, "run": {"point": "plan"}}, "grid.eps: a sweep of plans"),
+        ({"grid": {"eps": [0.1], "distance": [100.0]}}, r"grid.distance is an axis of a sweep of plans"),
+        ({"grid": {"eps": [0.1]}, "plan": {"n_gen": 3}}, r"\[plan\] table needs"),
+        ({"grid": {"kappa_max": [0.02, 0.0]}, "run": {"point": "plan"}}, "grid.kappa_max must be positive, got 0.0"),
+        ({"grid": {"distance": [-1.0]}, "run": {"point": "plan"}}, "grid.distance must be positive"),
+        ({"grid": {}, "plan": {"variant": "best"}, "run": {"point": "plan"}}, "plan.variant"),
+        ({"grid": {}, "run": {"point": "optimum"}}, "run.point"),
+    ],
+)
+def test_bad_plan_configs_name_the_key(data, match):
+    base = {"problem": {"start": [0, 0, 0], "goal": [600, 800, 0]}}
+    with pytest.raises(ValueError, match=match):
+        config_to_kwargs({**base, **data})
+
+
+@pytest.fixture(scope="module")
+def plans():
+    from phjax.sweeps import plan_point
+
+    return sweep(PLAN_START, PLAN_GOAL, point_fn=plan_point(seed=3), kappa_max=[0.01, 0.02], lambda1=0.008,
+                 lambda2=40.0, extra={"distance": [300.0, 600.0]}, chunk_size=4)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_plan_sweep_equals_planner(plans):
+    """Each point is phjax.plan at its (moved) goal with the key fold_in(key(seed), index)."""
+    import jax
+
+    from phjax import planner
+
+    assert plans.axes == ("problem", "kappa_max", "distance") and plans.shape == (1, 2, 2)
+    d = math.hypot(PLAN_GOAL[0], PLAN_GOAL[1])
+    for flat, (_, i, j) in enumerate(np.ndindex(plans.shape)):
+        dist, kmax = [300.0, 600.0][j], [0.01, 0.02][i]
+        goal = [PLAN_GOAL[0] * dist / d, PLAN_GOAL[1] * dist / d, PLAN_GOAL[2]]
+        ref = planner.plan(PLAN_START, goal, kmax, key=jax.random.fold_in(jax.random.key(3), flat), lam1=0.008,
+                           lam2=40.0)  # fmt: skip
+        at = (0, i, j)
+        assert bool(ref.feasible) == bool(plans["feasible"][at])
+        assert int(ref.branch) == int(plans["branch"][at])
+        np.testing.assert_allclose([plans["eps0"][at], plans["eps1"][at]], ref.eps, rtol=1e-10)
+        np.testing.assert_allclose(plans["J"][at], ref.J, rtol=1e-10)
+    feas = plans["feasible"]
+    assert feas.any()
+    assert np.all(plans["max_curvature"][feas] <= np.asarray([0.01, 0.02])[None, :, None].repeat(2, -1)[feas])
+    np.testing.assert_allclose(plans["J"][feas], 0.008 * plans["length"][feas] + 40.0 * plans["energy"][feas],
+                               rtol=1e-12)  # fmt: skip
+    assert np.all(np.isinf(plans["J"][~feas]))
+
+
+@pytest.mark.slow
+def test_plan_sweep_chunking_and_cli(plans, tmp_path):
+    from phjax.cli import main
+    from phjax.sweeps import plan_point
+
+    r = sweep(PLAN_START, PLAN_GOAL, point_fn=plan_point(seed=3), kappa_max=[0.01, 0.02], lambda1=0.008,
+              lambda2=40.0, extra={"distance": [300.0, 600.0]}, chunk_size=4, chunks=tmp_path / "c")  # fmt: skip
+    for k in plans.data:
+        assert np.array_equal(r[k], plans[k]), k
+    cfg = os.path.join(os.path.dirname(__file__), "..", "configs", "sweep_plans.toml")
+    assert main(["--x64", "sweep", cfg, "--out", str(tmp_path / "o"), "--no-progress"]) == 0
+    z = np.load(tmp_path / "o" / "sweep.npz")
+    assert z["J"].shape == (1, 7, 4) and (tmp_path / "o" / "sweep.png").exists()

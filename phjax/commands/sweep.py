@@ -19,6 +19,14 @@ Config layout (see ``configs/sweep_table1.toml``)::
     progress = true
     by = "energy"
 
+A sweep of optimised plans names the planner as its point function: ``[run] point = "plan"``,
+no ``eps`` (it is optimised); the axes are the headings, ``kappa_max``, ``lambda1``, ``lambda2``
+(default the paper's 0.008 and 40), ``distance`` (the goal moved along the start-goal line) and
+the numeric EDA parameters (``p_e``, ``A``, ``B``, ``P_a``, ``p_c``, ``P_i``, ``p_u``, ``sigma``,
+``mu``, ``shrink``); the EDA's sizes go in a ``[plan]`` table (``n_pop``, ``n_gen``,
+``n_intervals``, ``stall``, ``variant``, ``vaccine``, ``seed``; see ``configs/sweep_plans.toml``)
+and the fields are :data:`phjax.sweeps.PLAN_FIELDS`; the figure is a heat map of ``J``.
+
 A ``*_range`` has at most :data:`MAX_AXIS` (10**6) points and the whole grid at most
 :data:`MAX_POINTS` (10**8), checked before anything is allocated.
 
@@ -37,9 +45,13 @@ import json
 import math
 from pathlib import Path
 
-from phjax.config import Field, parse_config, read_toml
+from phjax.config import SEED, Field, parse_config, read_toml
 
 _GRID_KEYS = ("theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
+#: Grid keys of a sweep of plans (``[run] point = "plan"``) beyond the common ones: the
+#: start-goal distance and the numeric EDA parameters (:data:`phjax.sweeps.PLAN_AXES`).
+_PLAN_KEYS = ("distance", "p_e", "A", "B", "P_a", "p_c", "P_i", "p_u", "sigma", "mu", "shrink")
+_ALL_KEYS = _GRID_KEYS + _PLAN_KEYS
 _ANGLES = ("theta_s", "theta_f")
 #: Bounds checked before anything is allocated: points of one ``*_range`` axis, and of the grid.
 MAX_AXIS = 10**6
@@ -53,8 +65,17 @@ SCHEMA = {
         "goals": Field("poses", None),
     },
     "grid": {
-        **{k: Field("floats", None) for k in _GRID_KEYS},
+        **{k: Field("floats", None) for k in _ALL_KEYS},
         "relative": Field(bool, False),
+    },
+    "plan": {
+        "n_pop": Field(int, 10, lambda v: v >= 2, "must be >= 2"),
+        "n_gen": Field(int, 10, lambda v: v >= 1, "must be >= 1"),
+        "n_intervals": Field(int, 10, lambda v: v >= 1, "must be >= 1"),
+        "stall": Field(int, 0, lambda v: v >= 0, "must be >= 0 (0: none)"),
+        "variant": Field(str, "improved", lambda v: v in ("improved", "paper"), 'must be "improved" or "paper"'),
+        "vaccine": Field(bool, True),
+        "seed": SEED,
     },
     "run": {
         "mode": Field(str, "grid", lambda v: v in ("grid", "list"), 'must be "grid" or "list"'),
@@ -68,6 +89,7 @@ SCHEMA = {
             'must be "energy", "rotation" or "length"',
         ),
         "csv": Field(bool, True),
+        "point": Field(str, "metrics", lambda v: v in ("metrics", "plan"), 'must be "metrics" or "plan"'),
     },
 }
 
@@ -84,8 +106,8 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
             deg = base.endswith("_deg")
             if deg:
                 base = base[: -len("_deg")]
-            if base not in _GRID_KEYS:
-                allowed = ", ".join(_GRID_KEYS)
+            if base not in _ALL_KEYS:
+                allowed = ", ".join(_ALL_KEYS)
                 raise ValueError(f"unknown key 'grid.{key}' (allowed here: {allowed})")
             if (
                 not isinstance(val, list)
@@ -109,7 +131,7 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
             base, factor = key[: -len("_deg")], math.pi / 180.0
             if base in grid:
                 raise ValueError(f"give either grid.{base} or grid.{key}, not both")
-        if base in _ANGLES or base in _GRID_KEYS:
+        if base in _ANGLES or base in _ALL_KEYS:
             if isinstance(val, (int, float)) and not isinstance(val, bool):
                 scalars.add(base)
                 val = [val]
@@ -146,18 +168,41 @@ def config_to_kwargs(data: dict) -> tuple[dict, bool]:
     start = prob["start"] if prob["start"] is not None else prob["starts"]
     goal = prob["goal"] if prob["goal"] is not None else prob["goals"]
     kwargs = {"start": start, "goal": goal}
-    for k in _GRID_KEYS:
+    plan = run["point"] == "plan"
+    if "plan" in data and not plan:
+        raise ValueError('the [plan] table needs [run] point = "plan"')
+    for k in _ALL_KEYS:
         v = grid[k]
         if v is not None:
+            if k in _PLAN_KEYS and not plan:
+                raise ValueError(f'grid.{k} is an axis of a sweep of plans only ([run] point = "plan")')
+            if k in ("eps", "eps0", "eps1") and plan:
+                raise ValueError(f'grid.{k}: a sweep of plans optimises eps (drop it, or use point = "metrics")')
             kwargs[k] = v[0] if k in scalars else v
-    if "eps" in kwargs and ("eps0" in kwargs or "eps1" in kwargs):
-        raise ValueError("give either grid.eps or grid.eps0 and grid.eps1, not both")
-    if "eps" not in kwargs and ("eps0" not in kwargs or "eps1" not in kwargs):
-        raise ValueError("grid.eps (or both grid.eps0 and grid.eps1) is required")
-    for k in ("eps", "eps0", "eps1"):
-        if k in kwargs and any(v <= 0 for v in ([kwargs[k]] if k in scalars else kwargs[k])):
-            raise ValueError(f"grid.{k} must be positive, got {kwargs[k]!r}")
-    sizes = [len(v) for k, v in kwargs.items() if k in _GRID_KEYS and k not in scalars]
+    if plan:
+        for k, lo, what in (
+            ("kappa_max", 0.0, "positive"),
+            ("distance", 0.0, "positive"),
+            ("lambda1", None, "finite and >= 0"),
+            ("lambda2", None, "finite and >= 0"),
+        ):
+            vals = [kwargs[k]] if k in scalars else kwargs.get(k, [])
+            bad = [v for v in vals if not math.isfinite(v) or (v <= lo if lo is not None else v < 0)]
+            if bad:
+                raise ValueError(f"grid.{k} must be {what}, got {bad[0]!r}")
+        kwargs.setdefault("kappa_max", 0.02)
+        kwargs.setdefault("lambda1", 0.008)  # the paper's weights (as phjax.plan)
+        kwargs.setdefault("lambda2", 40.0)
+        scalars = scalars | {k for k in ("kappa_max", "lambda1", "lambda2") if not isinstance(kwargs[k], list)}
+    else:
+        if "eps" in kwargs and ("eps0" in kwargs or "eps1" in kwargs):
+            raise ValueError("give either grid.eps or grid.eps0 and grid.eps1, not both")
+        if "eps" not in kwargs and ("eps0" not in kwargs or "eps1" not in kwargs):
+            raise ValueError("grid.eps (or both grid.eps0 and grid.eps1) is required")
+        for k in ("eps", "eps0", "eps1"):
+            if k in kwargs and any(v <= 0 for v in ([kwargs[k]] if k in scalars else kwargs[k])):
+                raise ValueError(f"grid.{k} must be positive, got {kwargs[k]!r}")
+    sizes = [len(v) for k, v in kwargs.items() if k in _ALL_KEYS and k not in scalars]
     sizes.append(len(start) if prob["starts"] is not None else 1)
     total = math.prod(sizes) if run["mode"] == "grid" else max(sizes)
     if total > MAX_POINTS:
@@ -170,6 +215,17 @@ def config_to_kwargs(data: dict) -> tuple[dict, bool]:
         progress=run["progress"],
         by=run["by"],
     )
+    if plan:
+        from phjax.sweeps import plan_point
+
+        extra = {k: kwargs.pop(k) for k in _PLAN_KEYS if k in kwargs}
+        if extra:
+            kwargs["extra"] = extra
+        pl = cfg["plan"]
+        kwargs["point_fn"] = plan_point(n_pop=pl["n_pop"], n_gen=pl["n_gen"], n_intervals=pl["n_intervals"],
+                                        stall=pl["stall"] or None, variant=pl["variant"], vaccine=pl["vaccine"],
+                                        seed=pl["seed"])  # fmt: skip
+        del kwargs["relative"], kwargs["by"]
     return kwargs, run["csv"]
 
 
@@ -245,7 +301,8 @@ def run(args) -> int:
         if sum(n > 1 for n in result.shape) >= 2:
             from phjax.plot.sweep import heatmap
 
-            heatmap(result, "max_curvature").savefig(out / "sweep.png", dpi=80)
+            field = "J" if "J" in result.data else "max_curvature"
+            heatmap(result, field).savefig(out / "sweep.png", dpi=80)
     summary = {"axes": list(result.axes), "shape": list(result.shape), **result.summary}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
     sizes = dict(zip(result.axes, result.shape, strict=True))
