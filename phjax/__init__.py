@@ -68,6 +68,8 @@ _LAZY = {
     "replanning": "phjax.replanning",
     "fleet": "phjax.fleet",
     "sweeps": "phjax.sweeps",
+    "montecarlo": "phjax.montecarlo",
+    "distributed": "phjax.distributed",
     "sampling": "phjax.sampling",
     "plot": "phjax.plot",
     "config": "phjax.config",

@@ -1,4 +1,4 @@
-"""The ``phjax`` command line: ``phjax curve | plan | sweep | replan | fleet``.
+"""The ``phjax`` command line: ``phjax curve | plan | sweep | replan | fleet | montecarlo``.
 
 Each subcommand lives in ``phjax/commands/<name>.py`` and exposes ``add_parser(subparsers)``,
 which registers its parser and sets ``func`` (a callable taking the parsed args and returning an
@@ -14,7 +14,7 @@ import importlib
 import sys
 import warnings
 
-COMMANDS = ("curve", "plan", "sweep", "replan", "fleet")
+COMMANDS = ("curve", "plan", "sweep", "replan", "fleet", "montecarlo")
 
 
 def build_parser() -> argparse.ArgumentParser:
