@@ -24,7 +24,7 @@ def test_building_the_parser_imports_only_the_command_modules():
     code = "import phjax\n" + PROBE  # what the package itself costs is measured by the next test
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     new = out.stdout.split()
-    commands = {f"phjax.commands.{n}" for n in ("curve", "plan", "sweep", "replan", "fleet")}
+    commands = {f"phjax.commands.{n}" for n in ("curve", "plan", "sweep", "replan", "fleet", "montecarlo")}
     allowed = {"phjax.cli", "phjax.commands", "phjax.config"} | commands
     assert set(new) <= allowed, sorted(set(new) - allowed)
 
