@@ -65,6 +65,13 @@ def pool():
         yield ex
 
 
+def test_core_imports_do_not_import_dask(pool):
+    # a fresh spawned process: phjax, its sweeps, the cluster helpers and the CLI leave Dask alone
+    probe = "[__import__(m) for m in ('phjax', 'phjax.sweeps', 'phjax.distributed', 'phjax.cli')] and " \
+            "sorted(m for m in __import__('sys').modules if m.split('.')[0] in ('dask', 'distributed'))"  # fmt: skip
+    assert pool.submit(eval, probe).result() == []
+
+
 def test_process_pool_equals_local_and_rerun_skips(reference, pool, tmp_path):
     r = sweep(START, GOAL, **KW, executor=pool, chunks=tmp_path / "c")
     same(r, reference)
@@ -295,9 +302,3 @@ def test_cli_workers_without_dask(tmp_path, capsys, monkeypatch):
     cfg.write_text(CONFIG)
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "a"), "--workers", "2"]) == 2
     assert "pip install 'phjax[cluster]'" in capsys.readouterr().err
-
-
-def test_core_import_does_not_import_dask():
-    code = "import sys, phjax, phjax.sweeps, phjax.distributed, phjax.cli; assert 'dask' not in sys.modules"
-    proc = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
