@@ -19,22 +19,39 @@ Config layout (see ``configs/sweep_table1.toml``)::
     progress = true
     by = "energy"
 
+A sweep of optimised plans names the planner as its point function: ``[run] point = "plan"``,
+no ``eps`` (it is optimised); the axes are the headings, ``kappa_max``, ``lambda1``, ``lambda2``
+(default the paper's 0.008 and 40), ``distance`` (the goal moved along the start-goal line) and
+the numeric EDA parameters (``p_e``, ``A``, ``B``, ``P_a``, ``p_c``, ``P_i``, ``p_u``, ``sigma``,
+``mu``, ``shrink``); the EDA's sizes go in a ``[plan]`` table (``n_pop``, ``n_gen``,
+``n_intervals``, ``stall``, ``variant``, ``vaccine``, ``seed``; see ``configs/sweep_plans.toml``)
+and the fields are :data:`phjax.sweeps.PLAN_FIELDS`; the figure is a heat map of ``J``.
+
 A ``*_range`` has at most :data:`MAX_AXIS` (10**6) points and the whole grid at most
 :data:`MAX_POINTS` (10**8), checked before anything is allocated.
 
 Writes ``DIR/sweep.npz``, ``DIR/sweep.csv``, ``DIR/summary.json`` and (two or more axes)
-``DIR/sweep.png``, a heat map of the max curvature.
+``DIR/sweep.png``, a heat map of the max curvature.  Every finished chunk is kept in
+``DIR/chunks/`` (:mod:`phjax._chunkstore`): running the same command again skips the chunks
+already written (a killed sweep resumes), and a changed config is refused there.
+``--workers N`` runs the chunks on a local Dask cluster of N processes, ``--scheduler ADDRESS``
+on an existing cluster (``docs/cluster.md``); the results are the same bit for bit.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from pathlib import Path
 
-from phjax.config import Field, parse_config, read_toml
+from phjax.config import SEED, Field, parse_config, read_toml
 
 _GRID_KEYS = ("theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
+#: Grid keys of a sweep of plans (``[run] point = "plan"``) beyond the common ones: the
+#: start-goal distance and the numeric EDA parameters (:data:`phjax.sweeps.PLAN_AXES`).
+_PLAN_KEYS = ("distance", "p_e", "A", "B", "P_a", "p_c", "P_i", "p_u", "sigma", "mu", "shrink")
+_ALL_KEYS = _GRID_KEYS + _PLAN_KEYS
 _ANGLES = ("theta_s", "theta_f")
 #: Bounds checked before anything is allocated: points of one ``*_range`` axis, and of the grid.
 MAX_AXIS = 10**6
@@ -48,8 +65,17 @@ SCHEMA = {
         "goals": Field("poses", None),
     },
     "grid": {
-        **{k: Field("floats", None) for k in _GRID_KEYS},
+        **{k: Field("floats", None) for k in _ALL_KEYS},
         "relative": Field(bool, False),
+    },
+    "plan": {
+        "n_pop": Field(int, 10, lambda v: v >= 2, "must be >= 2"),
+        "n_gen": Field(int, 10, lambda v: v >= 1, "must be >= 1"),
+        "n_intervals": Field(int, 10, lambda v: v >= 1, "must be >= 1"),
+        "stall": Field(int, 0, lambda v: v >= 0, "must be >= 0 (0: none)"),
+        "variant": Field(str, "improved", lambda v: v in ("improved", "paper"), 'must be "improved" or "paper"'),
+        "vaccine": Field(bool, True),
+        "seed": SEED,
     },
     "run": {
         "mode": Field(str, "grid", lambda v: v in ("grid", "list"), 'must be "grid" or "list"'),
@@ -57,10 +83,13 @@ SCHEMA = {
         "store": Field(bool, True),
         "progress": Field(bool, True),
         "by": Field(
-            str, "energy", lambda v: v in ("energy", "rotation", "length"),
+            str,
+            "energy",
+            lambda v: v in ("energy", "rotation", "length"),
             'must be "energy", "rotation" or "length"',
         ),
         "csv": Field(bool, True),
+        "point": Field(str, "metrics", lambda v: v in ("metrics", "plan"), 'must be "metrics" or "plan"'),
     },
 }
 
@@ -77,15 +106,16 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
             deg = base.endswith("_deg")
             if deg:
                 base = base[: -len("_deg")]
-            if base not in _GRID_KEYS:
-                allowed = ", ".join(_GRID_KEYS)
+            if base not in _ALL_KEYS:
+                allowed = ", ".join(_ALL_KEYS)
                 raise ValueError(f"unknown key 'grid.{key}' (allowed here: {allowed})")
-            if (not isinstance(val, list) or len(val) != 3
-                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)
-                    or not isinstance(val[2], int)):
-                raise ValueError(
-                    f"grid.{key} must be [start, stop, num] with an integer num, got {val!r}"
-                )
+            if (
+                not isinstance(val, list)
+                or len(val) != 3
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)
+                or not isinstance(val[2], int)
+            ):
+                raise ValueError(f"grid.{key} must be [start, stop, num] with an integer num, got {val!r}")
             if val[2] < 1:
                 raise ValueError(f"grid.{key} is an empty range (num = {val[2]})")
             if val[2] > MAX_AXIS:
@@ -101,7 +131,7 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
             base, factor = key[: -len("_deg")], math.pi / 180.0
             if base in grid:
                 raise ValueError(f"give either grid.{base} or grid.{key}, not both")
-        if base in _ANGLES or base in _GRID_KEYS:
+        if base in _ANGLES or base in _ALL_KEYS:
             if isinstance(val, (int, float)) and not isinstance(val, bool):
                 scalars.add(base)
                 val = [val]
@@ -111,9 +141,7 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
                 if not isinstance(val, list) or not all(
                     isinstance(v, (int, float)) and not isinstance(v, bool) for v in val
                 ):
-                    raise ValueError(
-                        f"grid.{key} must be a number or a list of numbers, got {val!r}"
-                    )
+                    raise ValueError(f"grid.{key} must be a number or a list of numbers, got {val!r}")
                 val = [v * factor for v in val]
             if base in out:
                 raise ValueError(f"give grid.{base} once")
@@ -165,38 +193,118 @@ def config_to_kwargs(data: dict) -> tuple[dict, bool]:
     start = prob["start"] if prob["start"] is not None else prob["starts"]
     goal = prob["goal"] if prob["goal"] is not None else prob["goals"]
     kwargs = {"start": start, "goal": goal}
-    for k in _GRID_KEYS:
+    plan = run["point"] == "plan"
+    if "plan" in data and not plan:
+        raise ValueError('the [plan] table needs [run] point = "plan"')
+    for k in _ALL_KEYS:
         v = grid[k]
         if v is not None:
+            if k in _PLAN_KEYS and not plan:
+                raise ValueError(f'grid.{k} is an axis of a sweep of plans only ([run] point = "plan")')
+            if k in ("eps", "eps0", "eps1") and plan:
+                raise ValueError(f'grid.{k}: a sweep of plans optimises eps (drop it, or use point = "metrics")')
             kwargs[k] = v[0] if k in scalars else v
-    if "eps" in kwargs and ("eps0" in kwargs or "eps1" in kwargs):
-        raise ValueError("give either grid.eps or grid.eps0 and grid.eps1, not both")
-    if "eps" not in kwargs and ("eps0" not in kwargs or "eps1" not in kwargs):
-        raise ValueError("grid.eps (or both grid.eps0 and grid.eps1) is required")
-    for k in ("eps", "eps0", "eps1"):
-        if k in kwargs and any(v <= 0 for v in ([kwargs[k]] if k in scalars else kwargs[k])):
-            raise ValueError(f"grid.{k} must be positive, got {kwargs[k]!r}")
-    sizes = [len(v) for k, v in kwargs.items() if k in _GRID_KEYS and k not in scalars]
+    if plan:
+        for k, lo, what in (
+            ("kappa_max", 0.0, "positive"),
+            ("distance", 0.0, "positive"),
+            ("lambda1", None, "finite and >= 0"),
+            ("lambda2", None, "finite and >= 0"),
+        ):
+            vals = [kwargs[k]] if k in scalars else kwargs.get(k, [])
+            bad = [v for v in vals if not math.isfinite(v) or (v <= lo if lo is not None else v < 0)]
+            if bad:
+                raise ValueError(f"grid.{k} must be {what}, got {bad[0]!r}")
+        kwargs.setdefault("kappa_max", 0.02)
+        kwargs.setdefault("lambda1", 0.008)  # the paper's weights (as phjax.plan)
+        kwargs.setdefault("lambda2", 40.0)
+        scalars = scalars | {k for k in ("kappa_max", "lambda1", "lambda2") if not isinstance(kwargs[k], list)}
+    else:
+        if "eps" in kwargs and ("eps0" in kwargs or "eps1" in kwargs):
+            raise ValueError("give either grid.eps or grid.eps0 and grid.eps1, not both")
+        if "eps" not in kwargs and ("eps0" not in kwargs or "eps1" not in kwargs):
+            raise ValueError("grid.eps (or both grid.eps0 and grid.eps1) is required")
+        for k in ("eps", "eps0", "eps1"):
+            if k in kwargs and any(v <= 0 for v in ([kwargs[k]] if k in scalars else kwargs[k])):
+                raise ValueError(f"grid.{k} must be positive, got {kwargs[k]!r}")
+    sizes = [len(v) for k, v in kwargs.items() if k in _ALL_KEYS and k not in scalars]
     sizes.append(len(start) if prob["starts"] is not None else 1)
     total = math.prod(sizes) if run["mode"] == "grid" else max(sizes)
     if total > MAX_POINTS:
         raise ValueError(f"the grid has {total} points ({' x '.join(map(str, sizes))}); at most {MAX_POINTS}")
     kwargs.update(
-        relative=grid["relative"], grid=run["mode"] == "grid", chunk_size=run["chunk_size"],
-        store=run["store"], progress=run["progress"], by=run["by"],
+        relative=grid["relative"],
+        grid=run["mode"] == "grid",
+        chunk_size=run["chunk_size"],
+        store=run["store"],
+        progress=run["progress"],
+        by=run["by"],
     )
+    if plan:
+        from phjax.sweeps import plan_point
+
+        extra = {k: kwargs.pop(k) for k in _PLAN_KEYS if k in kwargs}
+        if extra:
+            kwargs["extra"] = extra
+        pl = cfg["plan"]
+        kwargs["point_fn"] = plan_point(n_pop=pl["n_pop"], n_gen=pl["n_gen"], n_intervals=pl["n_intervals"],
+                                        stall=pl["stall"] or None, variant=pl["variant"], vaccine=pl["vaccine"],
+                                        seed=pl["seed"])  # fmt: skip
+        del kwargs["relative"], kwargs["by"]
     return kwargs, run["csv"]
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
-        "sweep", help="evaluate PH paths over a parameter grid from a TOML config",
+        "sweep",
+        help="evaluate PH paths over a parameter grid from a TOML config",
         description="Run a parameter sweep (problems x eps x kappa_max ...) from CONFIG.toml.",
     )
     p.add_argument("config", help="TOML config file (see configs/sweep_table1.toml)")
     p.add_argument("--out", required=True, help="output directory (created)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cluster_arguments(p)
     p.set_defaults(func=run)
+
+
+def add_cluster_arguments(p) -> None:
+    """``--workers N`` / ``--scheduler ADDRESS`` / ``--connect-timeout S`` (the Dask executor)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run the chunks on a local Dask cluster of N worker processes (needs phjax[cluster])",
+    )
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the chunks on the Dask cluster of this scheduler, e.g. tcp://host:8786 (docs/cluster.md)",
+    )
+    p.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="seconds to wait for the scheduler or the workers (default 30)",
+    )
+
+
+def cluster_executor(args):
+    """The :func:`phjax.distributed.executor` context of the parsed ``args`` (ValueError without
+    the ``cluster`` extra, naming it)."""
+    from phjax import distributed
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be a positive integer, got {args.workers}")
+    if args.workers is not None or args.scheduler is not None:
+        try:
+            distributed.require_dask()
+        except ImportError as exc:
+            raise ValueError(str(exc)) from exc
+    return distributed.executor(args.workers, args.scheduler, timeout=args.connect_timeout)
 
 
 def run(args) -> int:
@@ -209,14 +317,17 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "sweep.csv" if want_csv else None
-    with compile_notice("the sweep's chunk function", prefix="phjax sweep"):
-        result = sweep(**kwargs, csv=csv_path)
+    with cluster_executor(args) as executor:
+        notice = compile_notice("the sweep's chunk function", prefix="phjax sweep")
+        with notice if executor is None else contextlib.nullcontext():
+            result = sweep(**kwargs, csv=csv_path, executor=executor, chunks=out / "chunks")
     if result.data:
         result.to_npz(out / "sweep.npz")
         if sum(n > 1 for n in result.shape) >= 2:
             from phjax.plot.sweep import heatmap
 
-            heatmap(result, "max_curvature").savefig(out / "sweep.png", dpi=80)
+            field = "J" if "J" in result.data else "max_curvature"
+            heatmap(result, field).savefig(out / "sweep.png", dpi=80)
     summary = {"axes": list(result.axes), "shape": list(result.shape), **result.summary}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
     sizes = dict(zip(result.axes, result.shape, strict=True))
