@@ -73,6 +73,7 @@ _LAZY = {
     "config": "phjax.config",
     "export": "phjax.export",
     "runtime": "phjax.runtime",
+    "spatial": "phjax.spatial",
 }
 
 
