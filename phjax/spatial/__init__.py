@@ -26,6 +26,7 @@ from phjax.spatial._geometry import (
     speed,
     torsion,
 )
+from phjax.spatial._planner import SpatialConstraints, SpatialPlanResult, plan, spatial_problem
 
 __all__ = [
     "SpatialPHQuintic",
@@ -51,4 +52,8 @@ __all__ = [
     "bending_energy",
     "metrics",
     "embed_planar",
+    "plan",
+    "SpatialPlanResult",
+    "SpatialConstraints",
+    "spatial_problem",
 ]

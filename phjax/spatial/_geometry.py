@@ -830,6 +830,15 @@ def _extrema_poly(polys, samples, peaks, iterations):
     return kmax, tmax, lo, hi
 
 
+def max_abs_torsion_unchecked(c: SpatialPHQuintic, samples: int | None = None) -> jax.Array:
+    """:func:`max_abs_torsion`, traceable, without the other extrema (a smaller program)."""
+    samples, peaks, iters, _, _ = _settings(c.dtype, samples)
+    p = _polys(c)
+    P, Q = _stack([p.N, p.N], len(p.N)), _stack([p.D, p.D], len(p.D))
+    m = _maximise(P, Q, [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iters)
+    return jnp.where(c.valid, jnp.maximum(jnp.maximum(m[..., 0], m[..., 1]), 0.0), jnp.inf)
+
+
 @partial(jax.jit, static_argnames=("samples",))
 def _extrema(c: SpatialPHQuintic, samples: int | None = None):
     """:func:`_extrema_poly` of ``c`` (``+inf`` for invalid curves), compiled once for
@@ -904,22 +913,21 @@ def _energy(polys, panels, nodes, samples):
     u, wu = _gauss(panels, nodes)
     u, wu = jnp.asarray(u, dtype), jnp.asarray(wu, dtype)
     eps = jnp.finfo(dtype).eps
-    re = _ex(polys.rho)
-    total = jnp.zeros(t1.shape[:-1], dtype)
-    zero, one = jnp.zeros_like(t1), jnp.ones_like(t1)
-    for tk, pieces in ((t1, ((zero, t1), (t1, mid))), (t2, ((mid, t2), (t2, one)))):
-        c2 = _horner(d2, tk)
-        width = jnp.where(c2 > 0, jnp.sqrt(2.0 * _horner(se, tk) / jnp.where(c2 > 0, c2, 1.0)), 1.0)
-        width = jnp.clip(width, jnp.sqrt(eps), 1.0)
-        for a, b in pieces:
-            ya = jnp.arcsinh((a - tk) / width)
-            dy = jnp.arcsinh((b - tk) / width) - ya
-            y = ya + dy * u
-            t = tk + width * jnp.sinh(y)
-            sv = _horner(se, t)
-            f = jnp.where(sv > 0, _horner(re, t) / jnp.where(sv > 0, sv * sv * sv, 1.0), jnp.inf)
-            part = jnp.sum(wu * f * (width * jnp.cosh(y)), axis=-1) * dy[..., 0]
-            total = total + jnp.where(dy[..., 0] != 0, part, 0.0)
+    # the four pieces on one axis: [0, t1], [t1, mid] about t1; [mid, t2], [t2, 1] about t2
+    tk = jnp.concatenate([t1, t1, t2, t2], axis=-1)
+    a = jnp.concatenate([jnp.zeros_like(t1), t1, mid, t2], axis=-1)
+    b = jnp.concatenate([t1, mid, t2, jnp.ones_like(t1)], axis=-1)
+    c2 = _horner(d2, tk)
+    width = jnp.where(c2 > 0, jnp.sqrt(2.0 * _horner(se, tk) / jnp.where(c2 > 0, c2, 1.0)), 1.0)
+    width = jnp.clip(width, jnp.sqrt(eps), 1.0)
+    ya = jnp.arcsinh((a - tk) / width)
+    dy = jnp.arcsinh((b - tk) / width) - ya
+    y = ya[..., None] + dy[..., None] * u  # (..., 4, nodes)
+    t = tk[..., None] + width[..., None] * jnp.sinh(y)
+    sv = _horner(_ex(se), t)
+    f = jnp.where(sv > 0, _horner(_ex(polys.rho, 2), t) / jnp.where(sv > 0, sv * sv * sv, 1.0), jnp.inf)
+    part = jnp.sum(wu * f * (width[..., None] * jnp.cosh(y)), axis=-1) * dy
+    total = jnp.sum(jnp.where(dy != 0, part, 0.0), axis=-1)
     return jnp.where(jnp.isnan(total), jnp.inf, total)
 
 
