@@ -810,23 +810,24 @@ def _extrema_poly(polys, samples, peaks, iterations):
     ``max |tau|`` is None."""
     t1, t2, _, _ = _speed_minima(polys.sigma, samples)
     h = 1.0 / samples
-    torsion = polys.N is not None
-    Ps, Qs = [polys.rho, polys.zp, polys.zp], [polys.sigma, polys.sigma, polys.sigma]
-    k, sign, skip = [4.0, 1.0, 1.0], [1.0, 1.0, -1.0], [False, True, True]
-    if torsion:
-        Ps, Qs = Ps + [polys.N, polys.N], Qs + [polys.D, polys.D]
-        k, sign, skip = k + [1.0, 1.0], sign + [1.0, -1.0], skip + [True, True]
-    P = _stack(Ps, max(len(p) for p in Ps))
-    Q = _stack(Qs, max(len(q) for q in Qs))
     extra = []
     for t in (t1, t2):
-        t = jnp.broadcast_to(t, t.shape[:-1] + (len(k),))
+        t = jnp.broadcast_to(t, t.shape[:-1] + (3,))
         extra.append((t, jnp.clip(t - h, 0.0, 1.0), jnp.clip(t + h, 0.0, 1.0)))
-    m = _maximise(P, Q, k, sign, skip, samples, peaks, iterations, tuple(extra))
+    # two groups, so that the low-degree functions (over sigma) do not pay for the torsion's degree
+    P = _stack([polys.rho, polys.zp, polys.zp], 5)
+    Q = _stack([polys.sigma, polys.sigma, polys.sigma], 5)
+    m = _maximise(
+        P, Q, [4.0, 1.0, 1.0], [1.0, 1.0, -1.0], [False, True, True], samples, peaks, iterations, tuple(extra)
+    )
     kmax = jnp.sqrt(m[..., 0])
     hi = jnp.arcsin(jnp.clip(m[..., 1], -1.0, 1.0))
     lo = jnp.arcsin(jnp.clip(-m[..., 2], -1.0, 1.0))
-    tmax = jnp.maximum(jnp.maximum(m[..., 3], m[..., 4]), 0.0) if torsion else None
+    tmax = None
+    if polys.N is not None:
+        P, Q = _stack([polys.N, polys.N], len(polys.N)), _stack([polys.D, polys.D], len(polys.D))
+        m = _maximise(P, Q, [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iterations)
+        tmax = jnp.maximum(jnp.maximum(m[..., 0], m[..., 1]), 0.0)
     return kmax, tmax, lo, hi
 
 

@@ -1,0 +1,172 @@
+"""Spatial geometry and planning throughput, in one run.
+
+    python benchmarks/spatial.py [--n 20000] [--batch 256] [--repeat 3] [--json OUT]
+
+1. Geometry: :func:`phjax.spatial.metrics` (length, max curvature, max |torsion|, climb range,
+   bending energy of random spatial Hermite problems; jit, float64) against the same maths on
+   vectorised NumPy arrays: the very functions of :mod:`phjax.spatial._geometry`, run with a
+   NumPy namespace in place of ``jax.numpy`` and a NumPy loop for the bracketed Newton iteration
+   (so the two evaluate identical formulas, samples, Newton steps and Gauss nodes; checked to
+   agree to 1e-9).  Curves per second and their ratio.
+2. Planning: warm latency of one problem and throughput of a batch of ``--batch`` problems for
+   :func:`phjax.spatial.plan` (20 x 20 EDA) against :func:`phjax.plan` (planar, 10 x 10) on the
+   same machine, plus each first call (trace + compile, with JAX's persistent cache on when
+   ``PHJAX_CACHE_DIR`` is set).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import time
+import types
+
+import jax
+import numpy as np
+
+jax.config.update("jax_enable_x64", True)
+
+import phjax  # noqa: E402
+from phjax import ph  # noqa: E402
+from phjax import spatial as S  # noqa: E402
+from phjax.spatial import _geometry as G  # noqa: E402
+
+
+def _np_bracketed_newton(fn, t0, lo, hi, iterations, unroll=1):
+    t = t0
+    for _ in range(iterations):
+        f, df = fn(t)
+        lo = np.where(f < 0, t, lo)
+        hi = np.where(f >= 0, t, hi)
+        tn = t - f / np.where(df > 0, df, 1.0)
+        ok = (df > 0) & (tn >= lo) & (tn <= hi)
+        t = np.where(ok, tn, 0.5 * (lo + hi))
+    return t
+
+
+class _NumpyNamespace(types.SimpleNamespace):
+    """``jax.numpy`` names the geometry uses, as NumPy functions."""
+
+    def __getattr__(self, name):
+        return getattr(np, name)
+
+
+@contextlib.contextmanager
+def numpy_geometry():
+    """Run :mod:`phjax.spatial._geometry`'s metric functions on NumPy arrays."""
+    saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax)
+    fake_jax = types.SimpleNamespace(ensure_compile_time_eval=contextlib.nullcontext, Array=np.ndarray)
+    G.jnp, ph.bracketed_newton, G.arc_length, G.jax = (
+        _NumpyNamespace(),
+        _np_bracketed_newton,
+        G.arc_length.__wrapped__,
+        fake_jax,
+    )
+    try:
+        with np.errstate(all="ignore"):
+            yield
+    finally:
+        G.jnp, ph.bracketed_newton, G.arc_length, G.jax = saved
+
+
+def random_curves(n, seed=0):
+    rng = np.random.default_rng(seed)
+    start = np.c_[rng.normal(size=(n, 3)) * 100, rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.6, 0.6, n)]
+    goal = np.c_[rng.normal(size=(n, 3)) * 100 + 300, rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.6, 0.6, n)]
+    d = np.linalg.norm(goal[:, :3] - start[:, :3], axis=1)
+    eps0, eps1 = d * rng.uniform(1 / 15, 2 / 3, n), d * rng.uniform(1 / 15, 2 / 3, n)
+    phi0, phi2 = rng.uniform(-np.pi, np.pi, n), rng.uniform(-np.pi, np.pi, n)
+    return S.from_poses(start, goal, eps0, eps1, phi0, phi2)
+
+
+def _best(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def geometry(n, repeat):
+    c = random_curves(n)
+    jax.block_until_ready(S.metrics(c))
+    t_jax = _best(lambda: S.metrics(c), repeat)
+    cn = jax.tree.map(np.asarray, c)
+    with numpy_geometry():
+        t0 = time.perf_counter()
+        m_np = G.metrics_unchecked(cn)
+        t_np = time.perf_counter() - t0
+    m = S.metrics(c)
+    # relative differences; absolute for the climb angles (radians, often near 0)
+    diff = {}
+    for name, a, b in zip(m._fields[:6], m_np[:6], m[:6]):
+        a, b = np.asarray(a), np.asarray(b)
+        scale = 1.0 if name.startswith("climb") else np.maximum(np.abs(b), 1e-300)
+        diff[name] = float(np.quantile(np.abs(a - b) / scale, [0.5, 1.0])[1])
+    worst = max(v for k, v in diff.items() if k != "max_torsion")
+    return {"n": n, "jax_curves_per_s": n / t_jax, "numpy_curves_per_s": n / t_np, "ratio": t_np / t_jax,
+            "max_rel_diff": worst, "diff": diff}  # fmt: skip
+
+
+def problems(n, seed=1):
+    rng = np.random.default_rng(seed)
+    start = np.c_[rng.uniform(-50, 50, (n, 3)), rng.uniform(-np.pi, np.pi, n), np.zeros(n)]
+    ang, dist = rng.uniform(-np.pi, np.pi, n), rng.uniform(300, 800, n)
+    goal = np.c_[start[:, :2] + dist[:, None] * np.c_[np.cos(ang), np.sin(ang)], start[:, 2] + rng.uniform(-80, 80, n),
+                 rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.2, 0.2, n)]  # fmt: skip
+    return start, goal
+
+
+def planning(batch, repeat):
+    start, goal = problems(batch)
+    s2, g2 = start[:, [0, 1, 3]], goal[:, [0, 1, 3]]
+    runs = {
+        "spatial_one": lambda: S.plan(start[0], goal[0], kappa_max=0.01, climb=(-0.25, 0.3)).J,
+        "planar_one": lambda: phjax.plan(s2[0], g2[0], kappa_max=0.01).J,
+        "spatial_batch": lambda: S.plan(start, goal, kappa_max=0.01, climb=(-0.25, 0.3)).J,
+        "planar_batch": lambda: phjax.plan(s2, g2, kappa_max=0.01).J,
+    }
+    out = {"batch": batch}
+    for name, fn in runs.items():
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        out[name + "_first_s"] = time.perf_counter() - t0
+        out[name + "_warm_s"] = _best(fn, repeat)
+    for kind in ("spatial", "planar"):
+        out[kind + "_problems_per_s"] = batch / out[kind + "_batch_warm_s"]
+    out["latency_ratio"] = out["spatial_one_warm_s"] / out["planar_one_warm_s"]
+    out["throughput_ratio"] = out["planar_problems_per_s"] / out["spatial_problems_per_s"]
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=20_000)
+    ap.add_argument("--batch", type=int, default=256)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--skip-plan", action="store_true")
+    ap.add_argument("--json")
+    args = ap.parse_args(argv)
+    phjax.enable_compilation_cache()
+    res = {"device": str(jax.devices()[0]), "geometry": geometry(args.n, args.repeat)}
+    g = res["geometry"]
+    print(f"geometry ({g['n']} curves, float64): phjax {g['jax_curves_per_s']:.3g}/s, "
+          f"NumPy {g['numpy_curves_per_s']:.3g}/s, ratio {g['ratio']:.1f}x")  # fmt: skip
+    print("  largest NumPy - phjax difference: " + ", ".join(f"{k} {v:.1e}" for k, v in g["diff"].items()))
+    if not args.skip_plan:
+        p = res["plan"] = planning(args.batch, args.repeat)
+        print(f"plan one problem (warm): spatial {1e3 * p['spatial_one_warm_s']:.1f} ms, planar "
+              f"{1e3 * p['planar_one_warm_s']:.1f} ms ({p['latency_ratio']:.1f}x)")  # fmt: skip
+        print(f"plan {p['batch']} problems (warm): spatial {p['spatial_problems_per_s']:.0f}/s, planar "
+              f"{p['planar_problems_per_s']:.0f}/s ({p['throughput_ratio']:.1f}x)")  # fmt: skip
+        print("first calls (s): " + ", ".join(f"{k[:-8]} {v:.1f}" for k, v in p.items() if k.endswith("_first_s")))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(res, f, indent=1)
+    return res
+
+
+if __name__ == "__main__":
+    main()
