@@ -213,6 +213,11 @@ def _progress(msg: str) -> None:
 
 
 def run(args) -> int:
+    if args.config is not None:
+        from phjax.commands import plan3d
+
+        if plan3d.is_3d(read_toml(args.config)):  # a 3D scenario: phjax.spatial.plan
+            return plan3d.run(args)
     import jax
     import numpy as np
 

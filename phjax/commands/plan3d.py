@@ -1,0 +1,166 @@
+"""``phjax plan CONFIG`` for a 3D scenario: a spatial PH path with curvature, climb-angle and
+(optionally) torsion bounds (:func:`phjax.spatial.plan`).
+
+    phjax plan configs/climb3d.toml --out out/climb3d
+
+A config is 3D when its ``[problem]`` poses have five numbers ``[x, y, z, heading, flight_path_angle]``
+(radians; ``start_deg`` / ``goal_deg`` take the two angles in degrees) or it names ``climb`` /
+``climb_deg`` or ``torsion_max``.  Writes ``result.json`` and ``path3d.png`` (the path in 3D with
+its ground track) and ``profiles.png`` (altitude, curvature, torsion and climb angle against arc
+length, bounds dashed).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from phjax.config import SEED, Field, parse_config, read_toml
+
+_pos = dict(check=lambda v: v > 0, why="must be > 0")
+_five = dict(check=lambda v: len(v) == 5, why="must be [x, y, z, heading, flight_path_angle]")
+_pair = dict(
+    check=lambda v: len(v) == 2 and v[0] < v[1], why="must be [gamma_min, gamma_max] with gamma_min < gamma_max"
+)
+
+SCHEMA = {
+    "title": Field(str, None),
+    "seed": SEED,
+    "problem": {
+        "start": Field("floats", **_five),
+        "goal": Field("floats", **_five),
+        "kappa_max": Field(float, 0.02, **_pos),
+        "climb": Field("floats", [-math.pi / 2, math.pi / 2], **_pair),
+        "torsion_max": Field(float, None, **_pos),
+    },
+    "objective": {
+        "lam1": Field(float, 0.008, check=lambda v: v >= 0, why="must be >= 0"),
+        "lam2": Field(float, 40.0, check=lambda v: v >= 0, why="must be >= 0"),
+    },
+    "eda": {
+        "n_pop": Field(int, 20, check=lambda v: v >= 2, why="must be >= 2"),
+        "n_gen": Field(int, 20, check=lambda v: v >= 1, why="must be >= 1"),
+        "variant": Field(
+            str, "improved", check=lambda v: v in ("paper", "improved"), why="must be 'paper' or 'improved'"
+        ),
+    },
+}
+
+
+def is_3d(data: dict) -> bool:
+    """Whether a raw (parsed TOML) plan config describes a 3D problem."""
+    prob = data.get("problem", {}) if isinstance(data, dict) else {}
+    if not isinstance(prob, dict):
+        return False
+    if any(k in prob for k in ("climb", "climb_deg", "torsion_max")):
+        return True
+    pose = next((prob[k] for k in ("start", "start_deg", "goal", "goal_deg") if k in prob), None)
+    return isinstance(pose, list) and len(pose) == 5
+
+
+def _degrees(data: dict) -> dict:
+    """``start_deg``/``goal_deg`` (angles in degrees) and ``climb_deg`` as their radian keys."""
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    prob = data.get("problem", {})
+    for key in ("start", "goal", "climb"):
+        deg = key + "_deg"
+        if deg not in prob:
+            continue
+        if key in prob:
+            raise ValueError(f"give either problem.{key} or problem.{deg}, not both")
+        v = prob.pop(deg)
+        if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            raise ValueError(f"problem.{deg} must be a list of numbers, got {v!r}")
+        if key == "climb":
+            prob[key] = [math.radians(x) for x in v]
+        else:
+            if len(v) != 5:
+                raise ValueError(f"problem.{deg} must be [x, y, z, heading_deg, flight_path_deg], got {v!r}")
+            prob[key] = [*v[:3], math.radians(v[3]), math.radians(v[4])]
+    return data
+
+
+def load(path) -> tuple[dict, str]:
+    return parse_config(_degrees(read_toml(path)), SCHEMA), str(path)
+
+
+def _progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run(args) -> int:
+    import jax
+    import numpy as np
+
+    from phjax import spatial as S
+    from phjax.progress import compile_notice
+
+    cfg, source = load(args.config)
+    if getattr(args, "export_home", None) is not None:
+        raise ValueError("--export-home is not available for 3D plans (the mission export takes planar paths)")
+    seed = cfg["seed"] if args.seed is None else args.seed
+    if not SEED.check(seed):
+        raise ValueError(f"--seed {SEED.why}, got {seed}")
+    prob, objective, e = cfg["problem"], cfg["objective"], dict(cfg["eda"])
+    if args.n_gen is not None:
+        if args.n_gen < 1:
+            raise ValueError(f"--n-gen must be >= 1, got {args.n_gen}")
+        e["n_gen"] = args.n_gen
+    _progress(f"phjax plan (3D): {source}: N = {e['n_pop']}, G = {e['n_gen']}, variant {e['variant']}, seed {seed}")
+    t0 = time.perf_counter()
+    with compile_notice("the spatial planner for 1 problem", prefix="  phjax plan"):
+        res = S.plan(prob["start"], prob["goal"], kappa_max=prob["kappa_max"], climb=tuple(prob["climb"]),
+                     torsion_max=prob["torsion_max"], key=jax.random.key(seed), lam1=objective["lam1"],
+                     lam2=objective["lam2"], n_pop=e["n_pop"], n_gen=e["n_gen"], variant=e["variant"])  # fmt: skip
+        res.J.block_until_ready()
+    wall = time.perf_counter() - t0
+    hist = np.asarray(res.history_f)
+    for g, f in enumerate(hist):
+        _progress(f"  generation {g:3d}: best J = {f:.6f}")
+    _progress(f"  done in {wall:.2f} s ({int(res.n_evals)} fitness evaluations)")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cl = np.asarray(res.climb_range)
+    report = {
+        "config": source,
+        "title": cfg["title"],
+        "seed": seed,
+        "problem": prob,
+        "objective": objective,
+        "eda": e,
+        "result": {
+            "eps": np.asarray(res.eps).tolist(),
+            "phi": np.asarray(res.phi).tolist(),
+            "J": float(res.J),
+            "length": float(res.length),
+            "max_curvature": float(res.max_curvature),
+            "max_torsion": float(res.max_torsion),
+            "climb_range": cl.tolist(),
+            "climb_range_deg": np.degrees(cl).tolist(),
+            "energy": float(res.energy),
+            "feasible": bool(res.feasible),
+            "control_points": np.asarray(S.control_points(res.curve)).tolist(),
+            "history_f": [float(v) for v in hist],
+            "n_evals": int(res.n_evals),
+            "wall_s": wall,
+        },
+    }
+    path = out / "result.json"
+    path.write_text(json.dumps(report, indent=2, default=float))
+    _progress(f"  wrote {path}")
+    if not args.no_figures:
+        from phjax.plot import spatial as P
+
+        for name, fig in {"path3d.png": P.path3d(res, title=cfg["title"]), "profiles.png": P.profiles(res)}.items():
+            fig.savefig(out / name, dpi=120)
+            _progress(f"  wrote {out / name}")
+    r = report["result"]
+    print(
+        f"eps = ({r['eps'][0]:.2f}, {r['eps'][1]:.2f})  phi = ({r['phi'][0]:.3f}, {r['phi'][1]:.3f})  "
+        f"J = {r['J']:.6f}  s = {r['length']:.2f}  max kappa = {r['max_curvature']:.5f}  "
+        f"climb = [{r['climb_range_deg'][0]:.1f}, {r['climb_range_deg'][1]:.1f}] deg  feasible = {r['feasible']}"
+    )
+    return 0

@@ -1,0 +1,56 @@
+"""``phjax plan`` with a 3D config: dispatch, degree keys, errors naming the key; the full run (a
+plan compile) is slow."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from phjax.commands import plan3d
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_3d_configs_are_recognised_and_parsed():
+    for name in ("climb3d.toml", "terrain3d.toml"):
+        data = plan3d.read_toml(ROOT / "configs" / name)
+        assert plan3d.is_3d(data)
+        cfg, _ = plan3d.load(ROOT / "configs" / name)
+        assert len(cfg["problem"]["start"]) == 5 and cfg["problem"]["climb"][0] < cfg["problem"]["climb"][1]
+    assert not plan3d.is_3d(plan3d.read_toml(ROOT / "configs" / "paper_sim1.toml"))
+    cfg, _ = plan3d.load(ROOT / "configs" / "climb3d.toml")
+    assert cfg["problem"]["goal"][3] == pytest.approx(2.356194490192345)  # 135 degrees
+    assert cfg["problem"]["torsion_max"] is None
+
+
+@pytest.mark.parametrize(
+    "problem, match",
+    [
+        ({"start": [0, 0, 0, 0], "goal": [1, 0, 0, 0, 0]}, "problem.start"),
+        ({"start": [0, 0, 0, 0, 0], "goal": [1, 0, 0, 0, 0], "climb_deg": [10, -10]}, "problem.climb"),
+        ({"start": [0, 0, 0, 0, 0], "goal": [1, 0, 0, 0, 0], "kappa_max": -1.0}, "problem.kappa_max"),
+        ({"start_deg": [0, 0, 0, 0, 0], "start": [0, 0, 0, 0, 0], "goal": [1, 0, 0, 0, 0]}, "either"),
+    ],
+)
+def test_bad_3d_config_names_the_key(tmp_path, problem, match):
+    lines = ["[problem]"] + [f"{k} = {v}" for k, v in problem.items()]
+    path = tmp_path / "bad.toml"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=match):
+        plan3d.load(path)
+
+
+@pytest.mark.slow
+def test_phjax_plan_climb3d_writes_result_and_figures(tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "phjax", "plan", str(ROOT / "configs" / "climb3d.toml"), "--out", str(out),
+           "--n-gen", "4"]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads((out / "result.json").read_text())["result"]
+    assert set(r) >= {"eps", "phi", "J", "max_curvature", "max_torsion", "climb_range", "feasible"}
+    assert len(r["control_points"]) == 6 and len(r["control_points"][0]) == 3
+    for name in ("path3d.png", "profiles.png"):
+        assert (out / name).stat().st_size > 10_000
