@@ -12,6 +12,8 @@
    :func:`phjax.spatial.plan` (20 x 20 EDA) against :func:`phjax.plan` (planar, 10 x 10) on the
    same machine, plus each first call (trace + compile, with JAX's persistent cache on when
    ``PHJAX_CACHE_DIR`` is set).
+3. With ``--dubins N``: the PH plans' length against the Dubins airplane's (Chitsaz & LaValle
+   2007; the C1 shortest path with the same turn radius and climb bound) on N climbing problems.
 """
 
 from __future__ import annotations
@@ -141,12 +143,123 @@ def planning(batch, repeat):
     return out
 
 
+# ---------------------------------------------------------------------------------------------
+# the Dubins-airplane reference (C1, curvature- and climb-bounded shortest paths)
+
+
+def _mod2pi(x):
+    return np.mod(x, 2 * np.pi)
+
+
+def dubins_words(start, goal, radius):
+    """Lengths of the six planar Dubins words (Shkel & Lumelsky 2001) for poses ``(x, y, heading)``
+    ``(..., 3)`` and a turn radius; ``inf`` where a word does not exist.  Returns ``(..., 6)`` and
+    the segment parameters ``(t, p, q)`` in radians / radius units, each ``(..., 6)``."""
+    dx, dy = goal[..., 0] - start[..., 0], goal[..., 1] - start[..., 1]
+    d = np.hypot(dx, dy) / radius
+    phi = np.arctan2(dy, dx)
+    a, b = _mod2pi(start[..., 2] - phi), _mod2pi(goal[..., 2] - phi)
+    sa, sb, ca, cb, cab = np.sin(a), np.sin(b), np.cos(a), np.cos(b), np.cos(a - b)
+    out = []
+    with np.errstate(invalid="ignore"):
+        # LSL
+        p2 = 2 + d * d - 2 * cab + 2 * d * (sa - sb)
+        th = np.arctan2(cb - ca, d + sa - sb)
+        out.append((_mod2pi(-a + th), np.sqrt(p2), _mod2pi(b - th), p2 >= 0))
+        # RSR
+        p2 = 2 + d * d - 2 * cab + 2 * d * (sb - sa)
+        th = np.arctan2(ca - cb, d - sa + sb)
+        out.append((_mod2pi(a - th), np.sqrt(p2), _mod2pi(-b + th), p2 >= 0))
+        # LSR
+        p2 = -2 + d * d + 2 * cab + 2 * d * (sa + sb)
+        p = np.sqrt(np.maximum(p2, 0))
+        th = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
+        out.append((_mod2pi(-a + th), p, _mod2pi(-_mod2pi(b) + th), p2 >= 0))
+        # RSL
+        p2 = d * d - 2 + 2 * cab - 2 * d * (sa + sb)
+        p = np.sqrt(np.maximum(p2, 0))
+        th = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
+        out.append((_mod2pi(a - th), p, _mod2pi(b - th), p2 >= 0))
+        # RLR
+        tmp = (6 - d * d + 2 * cab + 2 * d * (sa - sb)) / 8
+        p = _mod2pi(2 * np.pi - np.arccos(np.clip(tmp, -1, 1)))
+        t = _mod2pi(a - np.arctan2(ca - cb, d - sa + sb) + p / 2)
+        out.append((t, p, _mod2pi(a - b - t + p), np.abs(tmp) <= 1))
+        # LRL
+        tmp = (6 - d * d + 2 * cab + 2 * d * (sb - sa)) / 8
+        p = _mod2pi(2 * np.pi - np.arccos(np.clip(tmp, -1, 1)))
+        t = _mod2pi(-a - np.arctan2(ca - cb, d + sa - sb) + p / 2)
+        out.append((t, p, _mod2pi(_mod2pi(b) - a - t + p), np.abs(tmp) <= 1))
+    words = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
+    t, p, q, ok = (np.stack([o[k] for o in out], -1) for k in range(4))
+    return np.where(ok, radius * (t + p + q), np.inf), (t, p, q), words
+
+
+def _simulate(start, radius, word, tpq, n=4000):
+    """End pose of a Dubins word flown from ``start`` (a check of :func:`dubins_words`)."""
+    x, y, h = start
+    for kind, ang in zip(word, tpq):
+        seg = ang * radius
+        for _ in range(n):
+            ds = seg / n
+            turn = {"L": 1.0, "R": -1.0, "S": 0.0}[kind] / radius
+            h2 = h + turn * ds
+            x += ds * np.cos(0.5 * (h + h2)) if turn else ds * np.cos(h)
+            y += ds * np.sin(0.5 * (h + h2)) if turn else ds * np.sin(h)
+            h = h2
+    return np.array([x, y, np.mod(h, 2 * np.pi)])
+
+
+def dubins_airplane_length(start, goal, kappa_max, gamma_max):
+    r"""Length of the shortest curvature- and climb-bounded C1 path (Dubins airplane, Chitsaz &
+    LaValle 2007), turn radius ``1/kappa_max`` in the horizontal projection (so the 3D curvature
+    is at most ``kappa_max cos^2 gamma <= kappa_max``) and ``|gamma| <= gamma_max``.
+
+    With ``L`` the planar Dubins length of the projection and ``h = |Δz|``: ``sqrt(L^2 + h^2)``
+    when ``h <= L tan(gamma_max)`` (low altitude: exact), else ``h / sin(gamma_max)`` (the
+    projection lengthened by helical turns; exact at high altitude, a lower bound in the medium
+    band).  Poses ``(..., 5)``; the end flight-path angles are not constrained (a lower bound for
+    poses that climb)."""
+    s2, g2 = start[..., [0, 1, 3]], goal[..., [0, 1, 3]]
+    L = np.min(dubins_words(s2, g2, 1.0 / kappa_max)[0], axis=-1)
+    h = np.abs(goal[..., 2] - start[..., 2])
+    low = h <= L * np.tan(gamma_max)
+    return np.where(low, np.hypot(L, h), h / np.sin(gamma_max)), low
+
+
+def dubins_comparison(n, seed=5):
+    """PH plans (kappa_max 0.01, climb +-15 deg, level end poses) against the Dubins airplane."""
+    rng = np.random.default_rng(seed)
+    start = np.c_[np.zeros((n, 3)), rng.uniform(-np.pi, np.pi, n), np.zeros(n)]
+    ang, dist = rng.uniform(-np.pi, np.pi, n), rng.uniform(300, 900, n)
+    goal = np.c_[dist[:, None] * np.c_[np.cos(ang), np.sin(ang)], rng.uniform(20, 150, n),
+                 rng.uniform(-np.pi, np.pi, n), np.zeros(n)]  # fmt: skip
+    # the word lengths agree with flying the words
+    L, tpq, words = dubins_words(start[:3, [0, 1, 3]], goal[:3, [0, 1, 3]], 100.0)
+    for i in range(3):
+        k = int(np.argmin(L[i]))
+        end = _simulate(start[i, [0, 1, 3]], 100.0, words[k], [x[i, k] for x in tpq])
+        err = np.hypot(*(end[:2] - goal[i, :2]))
+        assert err < 1e-3 * L[i, k], (words[k], err)
+    gmax = np.radians(15.0)
+    r = S.plan(start, goal, kappa_max=0.01, climb=(-gmax, gmax))
+    ref, low = dubins_airplane_length(start, goal, 0.01, gmax)
+    feas = np.asarray(r.feasible)
+    ratio = np.asarray(r.length)[feas] / ref[feas]
+    return {"n": n, "feasible": int(feas.sum()), "low_altitude": int(low.sum()),
+            "ratio_median": float(np.median(ratio)), "ratio_min": float(ratio.min()),
+            "ratio_max": float(ratio.max())}  # fmt: skip
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=20_000)
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--skip-plan", action="store_true")
+    ap.add_argument(
+        "--dubins", type=int, default=0, metavar="N", help="also compare N climbing problems with the Dubins airplane"
+    )
     ap.add_argument("--json")
     args = ap.parse_args(argv)
     phjax.enable_compilation_cache()
@@ -162,6 +275,11 @@ def main(argv=None):
         print(f"plan {p['batch']} problems (warm): spatial {p['spatial_problems_per_s']:.0f}/s, planar "
               f"{p['planar_problems_per_s']:.0f}/s ({p['throughput_ratio']:.1f}x)")  # fmt: skip
         print("first calls (s): " + ", ".join(f"{k[:-8]} {v:.1f}" for k, v in p.items() if k.endswith("_first_s")))
+    if args.dubins:
+        d = res["dubins"] = dubins_comparison(args.dubins)
+        print(f"Dubins airplane ({d['n']} climbing problems, {d['feasible']} PH plans feasible, {d['low_altitude']} "
+              f"low altitude): PH length / Dubins-airplane length median {d['ratio_median']:.3f}, "
+              f"range [{d['ratio_min']:.3f}, {d['ratio_max']:.3f}]")  # fmt: skip
     if args.json:
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1)
