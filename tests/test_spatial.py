@@ -152,8 +152,9 @@ def test_farouki_planar_case_embedded_in_3d():
     """Farouki's published case (ACM TOMS Alg. 952; PH_NOTES): the good interpolant has
     p2 = (2.837719, 2.514034), p3 = (2.162281, 2.485966), length 4.824164, energy 2.825699."""
     z = lambda v: np.r_[v, 0.0]  # noqa: E731
-    phi0, phi2 = np.array([0.0, 0.0, np.pi, np.pi]), np.array([0.0, np.pi, 0.0, np.pi])  # the batch shape of
-    c4 = S.hermite(z(FAROUKI["p0"]), z(FAROUKI["p5"]), z(FAROUKI["d0"]), z(FAROUKI["d1"]), phi0, phi2)  # the test below
+    # the four sign choices, tiled to the fixtures' batch N (their compiled programs are reused)
+    phi0, phi2 = np.tile([0.0, 0.0, np.pi, np.pi], N // 4), np.tile([0.0, np.pi, 0.0, np.pi], N // 4)
+    c4 = S.hermite(z(FAROUKI["p0"]), z(FAROUKI["p5"]), z(FAROUKI["d0"]), z(FAROUKI["d1"]), phi0, phi2)
     c = _one(c4, 0)
     cp = np.asarray(S.control_points(c))
     np.testing.assert_allclose(cp[2], [2.837719, 2.514034, 0.0], atol=5e-7)
@@ -164,7 +165,7 @@ def test_farouki_planar_case_embedded_in_3d():
     assert np.all(np.asarray(S.max_abs_torsion(c4)) < 1e-9)  # planar: no torsion
     # the other three: the same length with energy about 380, and two of length 6.130954
     np.testing.assert_allclose(
-        np.sort(np.asarray(S.arc_length(c4))), [4.824164, 4.824164, 6.130954, 6.130954], atol=5e-7
+        np.sort(np.asarray(S.arc_length(c4))[:4]), [4.824164, 4.824164, 6.130954, 6.130954], atol=5e-7
     )
 
 
@@ -177,9 +178,10 @@ def test_planar_branches_are_spatial_members(heading):
     length, energy and max curvature."""
     start, goal = np.array([10.0, -5.0, heading]), np.array([300.0, 420.0, heading + 2.1])
     planar = ph.from_poses(start, goal, 90.0, 140.0)
-    phi0, phi2 = np.array([0.0, 0.0, np.pi, np.pi]), np.array([0.0, np.pi, 0.0, np.pi])
+    phi0, phi2 = np.tile([0.0, 0.0, np.pi, np.pi], N // 4), np.tile([0.0, np.pi, 0.0, np.pi], N // 4)
     s3 = np.array([10.0, -5.0, 0.0, heading, 0.0]), np.array([300.0, 420.0, 0.0, heading + 2.1, 0.0])
-    spatial = S.from_poses(*s3, 90.0, 140.0, phi0, phi2)
+    spatial12 = S.from_poses(*s3, 90.0, 140.0, phi0, phi2)
+    spatial = _one(spatial12, slice(0, 4))
     cp2 = np.asarray(ph.control_points(planar))
     cp3 = np.asarray(S.control_points(spatial))
     np.testing.assert_allclose(cp3[..., 2], 0.0, atol=1e-10)
@@ -190,7 +192,9 @@ def test_planar_branches_are_spatial_members(heading):
     for name, f2, f3, rtol in (("length", ph.arc_length, S.arc_length, 1e-13),
                                ("kappa", ph.max_curvature, S.max_curvature, 1e-9),
                                ("energy", ph.bending_energy, S.bending_energy, 1e-6)):  # fmt: skip
-        np.testing.assert_allclose(np.asarray(f3(spatial)), np.asarray(f2(planar))[match], rtol=rtol, err_msg=name)
+        np.testing.assert_allclose(
+            np.asarray(f3(spatial12))[:4], np.asarray(f2(planar))[match], rtol=rtol, err_msg=name
+        )
     # embed_planar gives the same spatial curve as the construction
     emb = S.embed_planar(jax.tree.map(lambda a: a[match], planar))
     np.testing.assert_allclose(np.asarray(S.control_points(emb)), cp3, atol=1e-9)

@@ -840,14 +840,6 @@ def max_abs_torsion_unchecked(c: SpatialPHQuintic, samples: int | None = None) -
     return jnp.where(c.valid, jnp.maximum(jnp.maximum(m[..., 0], m[..., 1]), 0.0), jnp.inf)
 
 
-@partial(jax.jit, static_argnames=("samples",))
-def _extrema(c: SpatialPHQuintic, samples: int | None = None):
-    """:func:`_extrema_poly` of ``c`` (``+inf`` for invalid curves), compiled once for
-    :func:`max_curvature`, :func:`max_abs_torsion` and :func:`climb_angle_range`."""
-    samples, peaks, iters, _, _ = _settings(c.dtype, samples)
-    return tuple(jnp.where(c.valid, x, jnp.inf) for x in _extrema_poly(_polys(c), samples, peaks, iters))
-
-
 _GUARANTEE = """
     What is guaranteed: the value is attained on the curve (a lower bound of the true maximum
     that is never below any of ``samples + 1`` uniform samples); the largest sampled local maxima
@@ -864,7 +856,7 @@ def max_curvature(c: SpatialPHQuintic, samples: int | None = None) -> jax.Array:
     Seeds: the largest sampled local maxima and the smallest sampled speed (where a near-cusp
     peak sits).
     """
-    return _extrema(c, samples)[0]
+    return metrics(c, samples).max_curvature
 
 
 max_curvature.__doc__ += _GUARANTEE
@@ -876,7 +868,7 @@ def max_abs_torsion(c: SpatialPHQuintic, samples: int | None = None) -> jax.Arra
     Torsion is large where the curvature is small and the osculating plane turns fast: a nearly
     straight, non-planar stretch has large torsion.
     """
-    return _extrema(c, samples)[1]
+    return metrics(c, samples).max_torsion
 
 
 max_abs_torsion.__doc__ += _GUARANTEE
@@ -888,7 +880,8 @@ def climb_angle_range(c: SpatialPHQuintic, samples: int | None = None):
     ``(+inf, +inf)`` for invalid curves.  Both ends are computed on :math:`\sin\gamma = z'/\sigma`
     (a rational function with polynomial numerator and denominator) and mapped by ``arcsin``.
     """
-    return _extrema(c, samples)[2:]
+    m = metrics(c, samples)
+    return m.climb_min, m.climb_max
 
 
 climb_angle_range.__doc__ += _GUARANTEE.replace("maximum", "extremum")
@@ -932,7 +925,6 @@ def _energy(polys, panels, nodes, samples):
     return jnp.where(jnp.isnan(total), jnp.inf, total)
 
 
-@partial(jax.jit, static_argnames=("panels", "nodes"))
 def bending_energy(c: SpatialPHQuintic, panels: int | None = None, nodes: int | None = None) -> jax.Array:
     r"""Bending energy :math:`E = \int \kappa^2 ds = \int_0^1 4 (c_j^2 + c_k^2)/\sigma^3\,dt`.
 
@@ -942,10 +934,17 @@ def bending_energy(c: SpatialPHQuintic, panels: int | None = None, nodes: int | 
     quadrature to 1e-9 relative on the planner's curves in float64 (tests).  ``+inf`` for
     invalid curves.
     """
+    if panels is None and nodes is None:  # the default rule: the one compiled program of :func:`metrics`
+        return metrics(c).energy
+    return _bending_energy(c, panels, nodes)
+
+
+@partial(jax.jit, static_argnames=("panels", "nodes"))
+def _bending_energy(c, panels, nodes):
     base = _settings(c.dtype)
     panels = base[3] if panels is None else int(panels)
     nodes = base[4] if nodes is None else int(nodes)
-    return jnp.where(c.valid, _energy(_polys(c), panels, nodes, base[0]), jnp.inf)
+    return jnp.where(c.valid, _energy(_polys(c, torsion=False), panels, nodes, base[0]), jnp.inf)
 
 
 @partial(jax.jit, static_argnames=("samples",))
