@@ -75,6 +75,7 @@ _LAZY = {
     "config": "phjax.config",
     "export": "phjax.export",
     "runtime": "phjax.runtime",
+    "spatial": "phjax.spatial",
 }
 
 

@@ -8,7 +8,7 @@ the ``Axes``: the quick look.
 
 import importlib
 
-_SUBMODULES = ("curves", "planner", "replan", "fleet", "sweep", "paths")
+_SUBMODULES = ("curves", "planner", "replan", "fleet", "sweep", "paths", "spatial")
 _FUNCTIONS = {"path": "paths"}
 
 __all__ = ["path", *_SUBMODULES]
