@@ -823,6 +823,28 @@ def _poly_eval_fn(coeffs):
     return lambda t: (horner(coeffs, t), horner(dc, t))
 
 
+def _stationarity_fn(uv):
+    """``t -> (P, P')`` with ``P = n' sigma - 2 n sigma'`` formed at ``t`` from ``u, v`` and their
+    derivatives (power basis ``uv``, batch-shaped): near a root of ``w`` the expanded quintic's
+    cancellation would misplace a narrow peak's stationary point."""
+    (a0, a1, a2), (b0, b1, b2) = uv
+
+    def fn(t):
+        u = (a2 * t + a1) * t + a0
+        v = (b2 * t + b1) * t + b0
+        du = 2.0 * a2 * t + a1
+        dv = 2.0 * b2 * t + b1
+        n = u * dv - du * v
+        dn = 2.0 * (u * b2 - a2 * v)
+        d2n = 2.0 * (du * b2 - a2 * dv)
+        s = u * u + v * v
+        ds = 2.0 * (u * du + v * dv)
+        d2s = 2.0 * (du * du + dv * dv) + 4.0 * (u * a2 + v * b2)
+        return dn * s - 2.0 * n * ds, d2n * s - dn * ds - 2.0 * n * d2s
+
+    return fn
+
+
 def stationary_points(uv, n, s, iterations: int, small: bool = False):
     r"""Every interior stationary point of the curvature ``kappa = 2 n / sigma^2`` on ``[0, 1]``.
 
@@ -864,7 +886,7 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
     # ((t - Re z)^2 + Im z^2)^2)): Newton started there converges at once, where from the secant
     # point it would creep along the steep quintic
     seeds = [re for re, _ in preimage_roots(uv)]
-    r0 = _monotone_roots(_poly_eval_fn(p), k1, iterations, unroll, seeds)
+    r0 = _monotone_roots(_stationarity_fn(uv), k1, iterations, unroll, seeds)
     return r0, r1
 
 
