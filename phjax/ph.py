@@ -874,9 +874,9 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
     p3 = polynomial_derivative(p2)
     zero, one = jnp.zeros_like(n[0]), jnp.ones_like(n[0])
     r3a, r3b = _quadratic_roots01(p3)
-    # the knots only delimit monotone intervals: a knot off by a little moves an interval's end
-    # where the next polynomial is flat, so fewer steps suffice there than for the roots of P
-    knot_steps = max(2, iterations // 2)
+    # the knots get as many steps as the roots of P: with half as many, a knot a little off let
+    # two close roots of P share an interval (43 float64 near-cusp maxima under-reported, 7e-7)
+    knot_steps = iterations
     unroll = knot_steps if small else 1
     r2 = _monotone_roots(_poly_eval_fn(p2), [zero, r3a, r3b, one], knot_steps, unroll)
     r1 = _monotone_roots(_poly_eval_fn(p1), [zero, *r2, one], knot_steps, unroll)
