@@ -1172,14 +1172,8 @@ def metrics(
     same steps, compiled once: for callers whose compile time matters).
     """
     iterations, panels, nodes, tol = _settings(c.dtype, iterations, panels, nodes)
-    if small:
-        uv = power_coefficients(c)
-        kmax, energy, rot = preimage_measures(uv, c.valid, iterations, panels, nodes, tol, small=True,
-                                            unroll=unroll)
-        return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
-
     def one(uv, valid):
-        return preimage_measures(uv, valid, iterations, panels, nodes, tol)
+        return preimage_measures(uv, valid, iterations, panels, nodes, tol, small=small, unroll=unroll)
 
     kmax, energy, rot = _chunked(one, c)
     return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
