@@ -21,8 +21,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import sys
 import time
 import types
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -33,6 +35,9 @@ import phjax  # noqa: E402
 from phjax import ph  # noqa: E402
 from phjax import spatial as S  # noqa: E402
 from phjax.spatial import _geometry as G  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _spatial_reference import random_problems  # noqa: E402 (the curves tests/test_spatial.py checks)
 
 
 def _np_bracketed_newton(fn, t0, lo, hi, iterations, unroll=1):
@@ -73,13 +78,7 @@ def numpy_geometry():
 
 
 def random_curves(n, seed=0):
-    rng = np.random.default_rng(seed)
-    start = np.c_[rng.normal(size=(n, 3)) * 100, rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.6, 0.6, n)]
-    goal = np.c_[rng.normal(size=(n, 3)) * 100 + 300, rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.6, 0.6, n)]
-    d = np.linalg.norm(goal[:, :3] - start[:, :3], axis=1)
-    eps0, eps1 = d * rng.uniform(1 / 15, 2 / 3, n), d * rng.uniform(1 / 15, 2 / 3, n)
-    phi0, phi2 = rng.uniform(-np.pi, np.pi, n), rng.uniform(-np.pi, np.pi, n)
-    return S.from_poses(start, goal, eps0, eps1, phi0, phi2)
+    return S.from_poses(*random_problems(seed, n))
 
 
 def _best(fn, repeat):

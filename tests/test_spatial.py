@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _spatial_reference import random_problems
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
@@ -17,13 +18,7 @@ N = 12  # random problems per fixture
 
 
 def _random_problems(seed, n=N):
-    rng = np.random.default_rng(seed)
-    start = np.c_[rng.normal(size=(n, 3)) * 100, rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.6, 0.6, n)]
-    goal = np.c_[rng.normal(size=(n, 3)) * 100 + 300, rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.6, 0.6, n)]
-    d = np.linalg.norm(goal[:, :3] - start[:, :3], axis=1)
-    eps0, eps1 = d * rng.uniform(1 / 15, 2 / 3, n), d * rng.uniform(1 / 15, 2 / 3, n)
-    phi0, phi2 = rng.uniform(-np.pi, np.pi, n), rng.uniform(-np.pi, np.pi, n)
-    return start, goal, eps0, eps1, phi0, phi2
+    return random_problems(seed, n)
 
 
 def _one(c, b):

@@ -1,59 +1,8 @@
 """Spatial PH quintic paths: the geometry (:mod:`phjax.spatial._geometry`) and the planner with
 curvature, torsion and climb-angle bounds (:mod:`phjax.spatial._planner`)."""
 
-from phjax.spatial._geometry import (
-    SpatialMetrics,
-    SpatialPHQuintic,
-    arc_length,
-    arc_length_at,
-    arc_length_closed_form,
-    bending_energy,
-    climb_angle,
-    climb_angle_range,
-    control_points,
-    curvature,
-    embed_planar,
-    evaluate,
-    frame,
-    from_poses,
-    hermite,
-    hodograph,
-    max_abs_torsion,
-    max_curvature,
-    metrics,
-    param_at_length,
-    pose_tangent,
-    speed,
-    torsion,
-)
+from phjax.spatial import _geometry
+from phjax.spatial._geometry import *  # noqa: F403 (the public names of _geometry.__all__)
 from phjax.spatial._planner import SpatialConstraints, SpatialPlanResult, plan, spatial_problem
 
-__all__ = [
-    "SpatialPHQuintic",
-    "SpatialMetrics",
-    "hermite",
-    "from_poses",
-    "pose_tangent",
-    "control_points",
-    "evaluate",
-    "hodograph",
-    "speed",
-    "arc_length",
-    "arc_length_closed_form",
-    "arc_length_at",
-    "param_at_length",
-    "curvature",
-    "torsion",
-    "climb_angle",
-    "frame",
-    "max_curvature",
-    "max_abs_torsion",
-    "climb_angle_range",
-    "bending_energy",
-    "metrics",
-    "embed_planar",
-    "plan",
-    "SpatialPlanResult",
-    "SpatialConstraints",
-    "spatial_problem",
-]
+__all__ = [*_geometry.__all__, "plan", "SpatialPlanResult", "SpatialConstraints", "spatial_problem"]

@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from phjax import _validate as V
+from phjax import ph
 
 __all__ = [
     "SpatialPHQuintic",
@@ -81,13 +82,9 @@ class SpatialPHQuintic(NamedTuple):
     A2: jax.Array
     valid: jax.Array
 
-    @property
-    def batch_shape(self) -> tuple[int, ...]:
-        return tuple(self.valid.shape)
-
-    @property
-    def dtype(self):
-        return self.p0.dtype
+    # the planar curve's properties, read from the same fields (valid, p0)
+    batch_shape = ph.PHQuintic.batch_shape
+    dtype = ph.PHQuintic.dtype
 
 
 class SpatialMetrics(NamedTuple):
