@@ -88,6 +88,7 @@ __all__ = [
     "Mission",
     "flyability",
     "check_flyable",
+    "check_climb",
     "waypoint_layout",
     "build_mission",
     "enu_to_geodetic",
@@ -259,12 +260,15 @@ class Vehicle:
       max_bank_deg: largest bank (fixed wing) or tilt (multirotor) angle in degrees, in (0, 90);
         default 30 unless ``max_lateral_accel`` is given.
       max_lateral_accel: largest lateral acceleration (m/s^2 > 0), instead of ``max_bank_deg``.
+      max_climb_deg: steepest climb or descent (flight-path angle, degrees in (0, 90)); None: not
+        checked.  Only a 3D path climbs.
     """
 
     kind: str = "fixed-wing"
     speed: float | None = None
     max_bank_deg: float | None = None
     max_lateral_accel: float | None = None
+    max_climb_deg: float | None = None
 
     def __post_init__(self):
         if self.kind not in VEHICLES:
@@ -280,6 +284,11 @@ class Vehicle:
             if not bank < 90.0:
                 raise ValueError(f"max_bank_deg must be in (0, 90) degrees, got {bank!r}")
             fill(self, "max_bank_deg", bank)
+        if self.max_climb_deg is not None:
+            climb = _number("max_climb_deg", self.max_climb_deg)
+            if not climb < 90.0:
+                raise ValueError(f"max_climb_deg must be in (0, 90) degrees, got {climb!r}")
+            fill(self, "max_climb_deg", climb)
 
     @property
     def lateral_accel_limit(self) -> float:
@@ -304,12 +313,13 @@ class Vehicle:
         return MAV_TYPE_FIXED_WING if self.kind == "fixed-wing" else MAV_TYPE_QUADROTOR
 
 
-def _vehicle(vehicle, speed, max_bank_deg, max_lateral_accel) -> Vehicle:
+def _vehicle(vehicle, speed, max_bank_deg, max_lateral_accel, max_climb_deg=None) -> Vehicle:
     if isinstance(vehicle, Vehicle):
-        if any(v is not None for v in (speed, max_bank_deg, max_lateral_accel)):
-            raise ValueError("give speed, max_bank_deg and max_lateral_accel in the Vehicle, not beside it")
+        if any(v is not None for v in (speed, max_bank_deg, max_lateral_accel, max_climb_deg)):
+            raise ValueError("give speed, max_bank_deg, max_lateral_accel and max_climb_deg in the Vehicle, "
+                             "not beside it")  # fmt: skip
         return vehicle
-    return Vehicle(vehicle, speed, max_bank_deg, max_lateral_accel)
+    return Vehicle(vehicle, speed, max_bank_deg, max_lateral_accel, max_climb_deg)
 
 
 class Flyability(NamedTuple):
@@ -356,6 +366,22 @@ def check_flyable(max_curvature: float, vehicle: Vehicle, fit_speed: bool = Fals
         f"<= {math.floor(f.max_speed * 100) / 100:g} m/s (fit_speed, --fit-speed) or plan with kappa_max <= "
         f"{f.lateral_accel_limit / f.speed**2:.4g} 1/m"
     )
+
+
+def check_climb(climb_range, vehicle: Vehicle) -> None:
+    """A ``ValueError`` whose one line names the numbers when the path's steepest climb or
+    descent, ``max |gamma|`` over ``climb_range = (gamma_min, gamma_max)`` (radians), exceeds
+    ``vehicle.max_climb_deg``; nothing when the vehicle has no such limit."""
+    if vehicle.max_climb_deg is None:
+        return
+    lo, hi = (math.degrees(float(g)) for g in climb_range)
+    steepest = max(abs(lo), abs(hi))
+    if not steepest <= vehicle.max_climb_deg:
+        raise ValueError(
+            f"path not flyable by a {vehicle.kind}: its flight-path angle spans [{lo:.3g}, {hi:.3g}] deg, "
+            f"steeper than max_climb_deg = {vehicle.max_climb_deg:g} deg; plan with climb inside "
+            f"[-{vehicle.max_climb_deg:g}, {vehicle.max_climb_deg:g}] deg"
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -576,17 +602,60 @@ def qgc_wpl(points, home: Sequence[float], altitude: float = 50.0, acceptance_ra
     return _waypoint_mission(points, home, altitude, speed, acceptance_radius, vehicle_type, MAV_AUTOPILOT_PX4).to_wpl()
 
 
-def _samples(curve, n_legs: int) -> np.ndarray:
-    """``(n_legs + 1, 3)`` points ``(x, y, heading)`` of ``curve`` at equal arc length."""
-    import jax.numpy as jnp
+class _Path(NamedTuple):
+    """What a mission needs of one curve, planar (:class:`phjax.PHQuintic`) or spatial
+    (:class:`phjax.spatial.SpatialPHQuintic`): its length, ``max kappa`` (the 3D curvature for a
+    spatial curve), climb range (radians; ``(0, 0)`` in the plane), whether it starts and ends
+    turning left (counter-clockwise seen from above) and its points at equal arc length."""
 
+    curve: object
+    length: float
+    max_curvature: float
+    climb_range: tuple
+    left_start: bool
+    left_goal: bool
+    spatial: bool
+
+    def samples(self, n_legs: int):
+        """``(n_legs + 1, 3)`` points ``(x, y, heading)`` at equal arc length and their ``z``
+        (``(n_legs + 1,)``; None for a planar curve)."""
+        import jax.numpy as jnp
+
+        if self.spatial:
+            from phjax import spatial as geo
+        else:
+            from phjax import ph as geo
+        c = self.curve
+        t = geo.param_at_length(c, jnp.asarray(np.linspace(0.0, self.length, n_legs + 1), c.dtype))
+        t = t.at[0].set(0.0).at[-1].set(1.0)  # the exact end points
+        pts = np.asarray(geo.evaluate(c, t), float)
+        if not self.spatial:
+            return np.concatenate([pts, np.asarray(geo.tangent_angle(c, t), float)[:, None]], axis=1), None
+        h = np.asarray(geo.hodograph(c, t), float)
+        return np.c_[pts[:, :2], np.arctan2(h[:, 1], h[:, 0])], pts[:, 2]
+
+
+def _path(curve) -> _Path:
+    """The :class:`_Path` of one valid curve; ValueError for anything else."""
     from phjax import ph
+    from phjax import spatial as S
 
-    length = float(ph.arc_length(curve))
-    t = ph.param_at_length(curve, jnp.asarray(np.linspace(0.0, length, n_legs + 1), curve.dtype))
-    t = t.at[0].set(0.0).at[-1].set(1.0)  # the exact end points
-    xy = np.asarray(ph.evaluate(curve, t), float)
-    return np.concatenate([xy, np.asarray(ph.tangent_angle(curve, t), float)[:, None]], axis=1)
+    spatial = isinstance(curve, S.SpatialPHQuintic)
+    if not isinstance(curve, ph.PHQuintic) and not spatial or curve.batch_shape != ():
+        raise ValueError("curve must be one PHQuintic or SpatialPHQuintic without batch axes (e.g. PlanResult.curve)")
+    if not bool(curve.valid):
+        raise ValueError("curve is not a valid curve (valid=False)")
+    if not spatial:
+        k_start, k_goal = (float(k) for k in np.asarray(ph.curvature(curve, np.array([0.0, 1.0]))))
+        return _Path(curve, float(ph.arc_length(curve)), float(ph.max_curvature(curve)), (0.0, 0.0),
+                     k_start >= 0, k_goal >= 0, False)  # fmt: skip
+    m = S.metrics(curve)
+    # the turn's sense seen from above: the z part of r' x r'' at the ends, from the control polygon
+    # (r'(0) = 5 (p1 - p0), r''(0) = 20 (p2 - 2 p1 + p0), and their mirror images at t = 1)
+    p = np.asarray(S.control_points(curve), float)
+    cross = lambda a, b: a[0] * b[1] - a[1] * b[0]  # noqa: E731
+    return _Path(curve, float(m.length), float(m.max_curvature), (float(m.climb_min), float(m.climb_max)),
+                 cross(p[1] - p[0], p[2] - p[1]) >= 0, cross(p[4] - p[3], p[5] - p[4]) >= 0, True)  # fmt: skip
 
 
 def check_options(altitude, takeoff_altitude=None, spacing=None, chord_tolerance=CHORD_TOLERANCE,
@@ -608,15 +677,6 @@ def check_options(altitude, takeoff_altitude=None, spacing=None, chord_tolerance
     return altitude, takeoff_altitude
 
 
-def _check_curve(curve):
-    from phjax import ph
-
-    if not isinstance(curve, ph.PHQuintic) or curve.batch_shape != ():
-        raise ValueError("curve must be one PHQuintic without batch axes (e.g. PlanResult.curve)")
-    if not bool(curve.valid):
-        raise ValueError("curve is not a valid curve (valid=False)")
-
-
 def build_mission(
     curve,
     home: Sequence[float],
@@ -626,6 +686,7 @@ def build_mission(
     speed: float | None = None,
     max_bank_deg: float | None = None,
     max_lateral_accel: float | None = None,
+    max_climb_deg: float | None = None,
     fit_speed: bool = False,
     mission_end: str = "return",
     loiter_to_alt: bool = False,
@@ -639,16 +700,20 @@ def build_mission(
     """The mission that flies ``curve`` with ``vehicle`` (items and rules: module docstring).
 
     Args:
-      curve: one :class:`phjax.PHQuintic` (no batch axes), e.g. ``PlanResult.curve``.
+      curve: one :class:`phjax.PHQuintic` or :class:`phjax.spatial.SpatialPHQuintic` (no batch
+        axes), e.g. ``PlanResult.curve`` or ``SpatialPlanResult.curve``.
       home: ``(latitude deg, longitude deg, altitude m AMSL)`` of the planning frame's origin.
-      altitude: mission altitude above home (m > 0).
+      altitude: mission altitude above home (m > 0) of a planar path.  A spatial path's ``z`` is
+        its altitude above home: each waypoint flies at its own ``z`` (AMSL: home altitude + z),
+        the loiters at the start's and the goal's ``z``; ``altitude`` is then not used.
       vehicle: ``"fixed-wing"`` / ``"multirotor"`` with ``speed``, ``max_bank_deg`` or
-        ``max_lateral_accel`` (:class:`Vehicle`), or a :class:`Vehicle`.
+        ``max_lateral_accel`` and ``max_climb_deg`` (:class:`Vehicle`), or a :class:`Vehicle`.
       fit_speed: lower the speed to what the path's curvature allows instead of refusing.
       mission_end: ``"return"`` (default), ``"land"`` or ``"loiter"`` (at the goal).
       loiter_to_alt: fixed wing only: a loiter-to-altitude circle tangent to the start pose after
         the takeoff.
-      takeoff_altitude: altitude of the takeoff item (m, in (0, altitude]); default ``altitude``.
+      takeoff_altitude: altitude of the takeoff item (m, in (0, altitude]; for a spatial path in
+        (0, z of the start]); default ``altitude`` (the start's ``z``).
       spacing: largest waypoint spacing (m; default from ``chord_tolerance``).
       chord_tolerance: chord error allowed between waypoints (m).  min_leg_time: shortest leg (s
         of flight).  acceptance_radius: override of the rule (m, in (0, spacing / 2]).
@@ -656,35 +721,46 @@ def build_mission(
 
     Returns:
       :class:`Mission`; ``ValueError`` (one line naming the numbers) when the vehicle cannot fly
-      the path and ``fit_speed`` is off.
+      the path (``V^2 max kappa`` over its limit and ``fit_speed`` off, or a flight-path angle
+      steeper than ``max_climb_deg``) or a spatial path reaches ``z <= 0``.
     """
-    from phjax import ph
-
     home = _check_home(home)
-    vehicle = _vehicle(vehicle, speed, max_bank_deg, max_lateral_accel)
-    altitude, takeoff_altitude = check_options(altitude, takeoff_altitude, spacing, chord_tolerance, min_leg_time,
-                                               acceptance_radius)  # fmt: skip
+    vehicle = _vehicle(vehicle, speed, max_bank_deg, max_lateral_accel, max_climb_deg)
+    path = _path(curve)
+    asked_takeoff = takeoff_altitude
+    altitude, takeoff_altitude = check_options(altitude, None if path.spatial else takeoff_altitude, spacing,
+                                               chord_tolerance, min_leg_time, acceptance_radius)  # fmt: skip
     if mission_end not in MISSION_ENDS:
         raise ValueError(f"mission_end must be one of {MISSION_ENDS}, got {mission_end!r}")
     if loiter_to_alt and vehicle.kind != "fixed-wing":
         raise ValueError(f"loiter_to_alt is for a fixed wing, the vehicle is a {vehicle.kind}")
     if not isinstance(firmware_type, (int, np.integer)) or isinstance(firmware_type, bool):
         raise ValueError(f"firmware_type must be a MAV_AUTOPILOT integer (12 PX4, 3 ArduPilot), got {firmware_type!r}")
-    _check_curve(curve)
 
-    length = float(ph.arc_length(curve))
-    kappa = float(ph.max_curvature(curve))
+    length, kappa = path.length, path.max_curvature
     requested = vehicle.speed
     vehicle = check_flyable(kappa, vehicle, fit_speed)
+    check_climb(path.climb_range, vehicle)
     fly = flyability(kappa, vehicle)
     lay = waypoint_layout(length, kappa, vehicle, spacing=spacing, chord_tolerance=chord_tolerance,
                           min_leg_time=min_leg_time, acceptance_radius=acceptance_radius)  # fmt: skip
-    pts = _samples(curve, lay.n_legs)
+    pts, z = path.samples(lay.n_legs)
+    if z is None:  # planar: every waypoint at the mission altitude
+        alt = np.full(len(pts), altitude)
+    else:  # spatial: each waypoint at its own altitude above home
+        alt = z
+        low = int(np.argmin(z))
+        if not z[low] > 0:
+            raise ValueError(f"the path goes down to z = {z[low]:.3g} m at waypoint {low}: a 3D path's z is its "
+                             "altitude above home and must stay > 0")  # fmt: skip
+        takeoff_altitude = alt[0] if asked_takeoff is None else _number("takeoff_altitude", asked_takeoff)
+        if takeoff_altitude > alt[0]:
+            raise ValueError(f"takeoff_altitude must be <= the start's altitude ({alt[0]:g} m), got "
+                             f"{takeoff_altitude:g}")  # fmt: skip
     # the first waypoint at least min_leg_time of flight from home (the takeoff point); the goal stays
     clear = np.hypot(pts[:-1, 0], pts[:-1, 1]) >= vehicle.speed * min_leg_time
     first = int(np.argmax(clear)) if clear.any() else len(pts) - 1
     lat, lon = _geodetic(home, pts[:, 0], pts[:, 1])
-    k_start, k_goal = (float(k) for k in np.asarray(ph.curvature(curve, np.array([0.0, 1.0]))))
     radius = LOITER_MARGIN * vehicle.min_turn_radius
     fixed_wing = vehicle.kind == "fixed-wing"
 
@@ -692,19 +768,19 @@ def build_mission(
     items = [_positioned(MAV_CMD_NAV_TAKEOFF, home[0], home[1], takeoff_altitude, p1=pitch),
              _speed_item(vehicle.speed, vehicle.mav_type)]  # fmt: skip
     if loiter_to_alt:
-        left = k_start >= 0  # counter-clockwise when the path starts turning left
+        left = path.left_start  # counter-clockwise when the path starts turning left
         x0, y0, h0 = pts[0]
         side = 1.0 if left else -1.0
         cla, clo = _geodetic(home, x0 - side * radius * math.sin(h0), y0 + side * radius * math.cos(h0))
-        items.append(_positioned(MAV_CMD_NAV_LOITER_TO_ALT, cla, clo, altitude, p1=1.0,
+        items.append(_positioned(MAV_CMD_NAV_LOITER_TO_ALT, cla, clo, alt[0], p1=1.0,
                                  p2=-radius if left else radius, p3=0.0, p4=1.0))  # fmt: skip
-    items += [_positioned(MAV_CMD_NAV_WAYPOINT, la, lo, altitude, p2=lay.acceptance_radius)
-              for la, lo in zip(lat[first:], lon[first:])]  # fmt: skip
+    items += [_positioned(MAV_CMD_NAV_WAYPOINT, la, lo, a, p2=lay.acceptance_radius)
+              for la, lo, a in zip(lat[first:], lon[first:], alt[first:])]  # fmt: skip
     if mission_end == "land":
         items.append(_positioned(MAV_CMD_NAV_LAND, lat[-1], lon[-1], 0.0))
     elif mission_end == "loiter":
-        r_end = (-radius if k_goal >= 0 else radius) if fixed_wing else 0.0
-        items.append(_positioned(MAV_CMD_NAV_LOITER_UNLIM, lat[-1], lon[-1], altitude, p3=r_end))
+        r_end = (-radius if path.left_goal else radius) if fixed_wing else 0.0
+        items.append(_positioned(MAV_CMD_NAV_LOITER_UNLIM, lat[-1], lon[-1], alt[-1], p3=r_end))
     else:
         items.append(MissionItem(MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_FRAME_MISSION, (0, 0, 0, 0, 0, 0, 0)))
     cruise = vehicle.speed if fixed_wing else DEFAULT_SPEED["fixed-wing"]
@@ -725,6 +801,7 @@ def write_mission(
     vehicle: str | Vehicle = "fixed-wing",
     max_bank_deg: float | None = None,
     max_lateral_accel: float | None = None,
+    max_climb_deg: float | None = None,
     fit_speed: bool = False,
     mission_end: str = "return",
     loiter_to_alt: bool = False,
@@ -750,7 +827,7 @@ def write_mission(
         raise ValueError(f"stem must be a plain file name (no directory part), got {stem!r}")
     mission = build_mission(
         curve, home, altitude, vehicle=vehicle, speed=speed, max_bank_deg=max_bank_deg,
-        max_lateral_accel=max_lateral_accel, fit_speed=fit_speed, mission_end=mission_end,
+        max_lateral_accel=max_lateral_accel, max_climb_deg=max_climb_deg, fit_speed=fit_speed, mission_end=mission_end,
         loiter_to_alt=loiter_to_alt, takeoff_altitude=takeoff_altitude, spacing=spacing,
         chord_tolerance=chord_tolerance, min_leg_time=min_leg_time, acceptance_radius=acceptance_radius,
         firmware_type=firmware_type,

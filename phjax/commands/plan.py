@@ -17,9 +17,7 @@ refused (exit 2, the numbers on one line) unless ``--fit-speed`` lowers the spee
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import sys
 import time
 from importlib import resources
 from pathlib import Path
@@ -76,6 +74,7 @@ SCHEMA = {
         "speed": Field(float, None, **_pos),
         "max_bank_deg": Field(float, None, check=lambda v: 0 < v < 90, why="must be in (0, 90) degrees"),
         "max_lateral_accel": Field(float, None, **_pos),
+        "max_climb_deg": Field(float, None, check=lambda v: 0 < v < 90, why="must be in (0, 90) degrees"),
         "fit_speed": Field(bool, False),
         "mission_end": Field(str, "return", check=lambda v: v in MISSION_ENDS, why=f"must be one of {MISSION_ENDS}"),
         "loiter_to_alt": Field(bool, False),
@@ -114,6 +113,8 @@ def add_parser(sub) -> None:
                    help="largest bank / tilt angle, degrees (default 30)")
     x.add_argument("--max-lateral-accel", type=float, metavar="M/S2", default=None,
                    help="largest lateral acceleration, m/s^2 (instead of --max-bank-deg)")
+    x.add_argument("--max-climb-deg", type=float, metavar="DEG", default=None,
+                   help="steepest climb or descent of a 3D path, degrees (default: not checked)")
     x.add_argument("--fit-speed", action="store_true", default=None,
                    help="lower the speed to sqrt(g tan(bank) / max|kappa|) when the path is too curved for it "
                         "(default: refuse, exit 2)")
@@ -123,7 +124,7 @@ def add_parser(sub) -> None:
                    help="fixed wing: a loiter-to-altitude circle tangent to the start pose after the takeoff")
     x.add_argument("--takeoff-altitude", type=float, metavar="M", default=None, help="takeoff altitude above home, m")
     x.add_argument("--export-altitude", type=float, metavar="M", default=None,
-                   help="mission altitude above home, m (default 50)")
+                   help="mission altitude above home, m (default 50; a 3D path flies at its own z above home)")
     x.add_argument("--export-spacing", type=float, metavar="M", default=None,
                    help="largest arc length between waypoints, m (default: chord error <= --chord-tolerance; "
                         "never under 1 s of flight)")
@@ -149,7 +150,8 @@ def _parse_home(text: str) -> tuple[float, float, float]:
 
 _FLAGS = {  # [export] key -> argparse destination
     "home": "export_home", "altitude": "export_altitude", "vehicle": "vehicle", "speed": "export_speed",
-    "max_bank_deg": "max_bank_deg", "max_lateral_accel": "max_lateral_accel", "fit_speed": "fit_speed",
+    "max_bank_deg": "max_bank_deg", "max_lateral_accel": "max_lateral_accel", "max_climb_deg": "max_climb_deg",
+    "fit_speed": "fit_speed",
     "mission_end": "mission_end", "loiter_to_alt": "loiter_to_alt", "takeoff_altitude": "takeoff_altitude",
     "spacing": "export_spacing", "chord_tolerance": "chord_tolerance", "acceptance_radius": "acceptance_radius",
 }  # fmt: skip
@@ -174,7 +176,8 @@ def export_options(cfg_export: dict, args) -> dict | None:
     opts["home"] = _check_home(home)
     check_options(opts["altitude"], opts["takeoff_altitude"], opts["spacing"], opts["chord_tolerance"],
                   acceptance_radius=opts["acceptance_radius"])  # fmt: skip
-    vehicle = Vehicle(opts.pop("vehicle"), opts.pop("speed"), opts.pop("max_bank_deg"), opts.pop("max_lateral_accel"))
+    vehicle = Vehicle(opts.pop("vehicle"), opts.pop("speed"), opts.pop("max_bank_deg"), opts.pop("max_lateral_accel"),
+                      opts.pop("max_climb_deg"))  # fmt: skip
     opts["vehicle"] = vehicle
     if opts["loiter_to_alt"] and vehicle.kind != "fixed-wing":
         raise ValueError(f"--loiter-to-alt is for a fixed wing, the vehicle is a {vehicle.kind}")
@@ -210,10 +213,6 @@ def load(path: str | None) -> tuple[dict, str]:
     return parse_config(read_toml(path), SCHEMA), str(path)
 
 
-def _progress(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
-
-
 def run(args) -> int:
     if args.config is not None:
         from phjax.commands import plan3d
@@ -224,6 +223,7 @@ def run(args) -> int:
     import numpy as np
 
     from phjax import eda
+    from phjax.commands import _outputs as O
     from phjax.planner import plan
     from phjax.progress import compile_notice
 
@@ -245,7 +245,7 @@ def run(args) -> int:
         V.as_float_host(f"problem.{name}", prob[name])
     kw = dict(n_pop=e["n_pop"], n_gen=e["n_gen"], n_intervals=e["n_intervals"],
               stall=e["stall"] or None, variant=e["variant"])
-    _progress(f"phjax plan: {source}: N = {kw['n_pop']}, G = {kw['n_gen']}, "
+    O.progress(f"phjax plan: {source}: N = {kw['n_pop']}, G = {kw['n_gen']}, "
               f"variant {kw['variant']}, seed {seed}")
     t0 = time.perf_counter()
     with compile_notice("the planner for 1 problem", prefix="  phjax plan"):
@@ -253,13 +253,8 @@ def run(args) -> int:
                    lam1=objective["lam1"], lam2=objective["lam2"], **kw)
         res.J.block_until_ready()
     wall = time.perf_counter() - t0
-    hist = np.asarray(res.history_f)
-    for g, f in enumerate(hist):
-        _progress(f"  generation {g:3d}: best J = {f:.6f}")
-    _progress(f"  done in {wall:.2f} s ({int(res.n_evals)} fitness evaluations)")
-
+    hist = O.report_history(res.history_f, res.n_evals, wall)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     import jax.numpy as jnp
 
     from phjax import ph
@@ -283,7 +278,7 @@ def run(args) -> int:
             "feasible": bool(res.feasible),
             "branch": int(res.branch),
             "control_points": np.asarray(ph.control_points(res.curve)).tolist(),
-            "history_f": [float(v) for v in hist],
+            "history_f": hist,
             "last_generation_eps": np.asarray(res.history_x[-1]).tolist(),
             "n_evals": int(res.n_evals),
             "wall_s": wall,
@@ -306,35 +301,17 @@ def run(args) -> int:
             "J": np.asarray(ev.raw).tolist(),
             "feasible": np.asarray(ev.feasible).tolist(),
         }
-    path = out / "result.json"
-    path.write_text(json.dumps(report, indent=2, default=float))
-    _progress(f"  wrote {path}")
+    figures = None
     if not args.no_figures:
         from phjax.plot import planner as P
 
-        figs = {
-            "fig9_trajectories.png": P.trajectories(res, title=cfg["title"]),
-            "fig10_curvature.png": P.curvature_profiles(res),
-            "fig11_fitness.png": P.fitness_history(res),
-        }
-        for name, fig in figs.items():
-            fig.savefig(out / name, dpi=120)
-            _progress(f"  wrote {out / name}")
-    if export is not None:
-        if not bool(res.feasible):
-            _progress("  note: the planned path is infeasible; exporting it anyway")
-        from phjax.export import write_mission
+        def figures():
+            return {"fig9_trajectories.png": P.trajectories(res, title=cfg["title"]),
+                    "fig10_curvature.png": P.curvature_profiles(res), "fig11_fitness.png": P.fitness_history(res)}
 
-        opts = dict(export)
-        mission = write_mission(res.curve, out, opts.pop("home"), opts.pop("altitude"), **opts)
-        if mission.requested_speed is not None:
-            _progress(f"  export: speed lowered from {mission.requested_speed:g} to {mission.vehicle.speed:g} m/s "
-                      f"so that V^2 max|kappa| <= {mission.vehicle.limit_text}")  # fmt: skip
-        _progress(f"  export: {mission.summary()}")
-        for f in mission.paths:
-            _progress(f"  wrote {f}")
-        report["export"] = _mission_report(mission)
-        path.write_text(json.dumps(report, indent=2, default=float))
+    path = O.write_outputs(out, report, figures)
+    if export is not None:
+        O.export_outputs(res.curve, bool(res.feasible), out, export, report, path)
     r = report["result"]
     print(f"eps = ({r['eps'][0]:.2f}, {r['eps'][1]:.2f})  J = {r['J']:.6f}  s = {r['length']:.2f}  "
           f"max|kappa| = {r['max_curvature']:.5f}  feasible = {r['feasible']}")

@@ -12,12 +12,12 @@ length, bounds dashed).
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 import time
-from pathlib import Path
 
+from phjax.commands import _outputs as O
+from phjax.commands.plan import SCHEMA as PLAN_SCHEMA
+from phjax.commands.plan import export_options as plan_export_options
 from phjax.config import SEED, Field, parse_config, read_toml
 
 _pos = dict(check=lambda v: v > 0, why="must be > 0")
@@ -47,6 +47,8 @@ SCHEMA = {
             str, "improved", check=lambda v: v in ("paper", "improved"), why="must be 'paper' or 'improved'"
         ),
     },
+    # the mission export, as for a planar plan (waypoints at their own altitudes)
+    "export": PLAN_SCHEMA["export"],
 }
 
 
@@ -87,10 +89,6 @@ def load(path) -> tuple[dict, str]:
     return parse_config(_degrees(read_toml(path)), SCHEMA), str(path)
 
 
-def _progress(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
-
-
 def run(args) -> int:
     import jax
     import numpy as np
@@ -99,8 +97,7 @@ def run(args) -> int:
     from phjax.progress import compile_notice
 
     cfg, source = load(args.config)
-    if getattr(args, "export_home", None) is not None:
-        raise ValueError("--export-home is not available for 3D plans (the mission export takes planar paths)")
+    export = plan_export_options(cfg["export"], args)
     seed = cfg["seed"] if args.seed is None else args.seed
     if not SEED.check(seed):
         raise ValueError(f"--seed {SEED.why}, got {seed}")
@@ -109,7 +106,7 @@ def run(args) -> int:
         if args.n_gen < 1:
             raise ValueError(f"--n-gen must be >= 1, got {args.n_gen}")
         e["n_gen"] = args.n_gen
-    _progress(f"phjax plan (3D): {source}: N = {e['n_pop']}, G = {e['n_gen']}, variant {e['variant']}, seed {seed}")
+    O.progress(f"phjax plan (3D): {source}: N = {e['n_pop']}, G = {e['n_gen']}, variant {e['variant']}, seed {seed}")
     t0 = time.perf_counter()
     with compile_notice("the spatial planner for 1 problem", prefix="  phjax plan"):
         res = S.plan(prob["start"], prob["goal"], kappa_max=prob["kappa_max"], climb=tuple(prob["climb"]),
@@ -117,12 +114,7 @@ def run(args) -> int:
                      lam2=objective["lam2"], n_pop=e["n_pop"], n_gen=e["n_gen"], variant=e["variant"])  # fmt: skip
         res.J.block_until_ready()
     wall = time.perf_counter() - t0
-    hist = np.asarray(res.history_f)
-    for g, f in enumerate(hist):
-        _progress(f"  generation {g:3d}: best J = {f:.6f}")
-    _progress(f"  done in {wall:.2f} s ({int(res.n_evals)} fitness evaluations)")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    hist = O.report_history(res.history_f, res.n_evals, wall)
     cl = np.asarray(res.climb_range)
     report = {
         "config": source,
@@ -131,6 +123,7 @@ def run(args) -> int:
         "problem": prob,
         "objective": objective,
         "eda": e,
+        "export": None,
         "result": {
             "eps": np.asarray(res.eps).tolist(),
             "phi": np.asarray(res.phi).tolist(),
@@ -143,20 +136,21 @@ def run(args) -> int:
             "energy": float(res.energy),
             "feasible": bool(res.feasible),
             "control_points": np.asarray(S.control_points(res.curve)).tolist(),
-            "history_f": [float(v) for v in hist],
+            "history_f": hist,
             "n_evals": int(res.n_evals),
             "wall_s": wall,
         },
     }
-    path = out / "result.json"
-    path.write_text(json.dumps(report, indent=2, default=float))
-    _progress(f"  wrote {path}")
+    figures = None
     if not args.no_figures:
         from phjax.plot import spatial as P
 
-        for name, fig in {"path3d.png": P.path3d(res, title=cfg["title"]), "profiles.png": P.profiles(res)}.items():
-            fig.savefig(out / name, dpi=120)
-            _progress(f"  wrote {out / name}")
+        def figures():
+            return {"path3d.png": P.path3d(res, title=cfg["title"]), "profiles.png": P.profiles(res)}
+
+    path = O.write_outputs(args.out, report, figures)
+    if export is not None:
+        O.export_outputs(res.curve, bool(res.feasible), args.out, export, report, path)
     r = report["result"]
     print(
         f"eps = ({r['eps'][0]:.2f}, {r['eps'][1]:.2f})  phi = ({r['phi'][0]:.3f}, {r['phi'][1]:.3f})  "
