@@ -132,6 +132,7 @@ class FleetEval(NamedTuple):
     separation_ok: jax.Array  # () bool
     obstacle_ok: jax.Array  # () bool
     timing_ok: jax.Array  # () bool
+    climb_range: jax.Array | None = None  # (M, 2) min, max flight-path angle (rad); 3D fleets only
 
 
 def _pairs(m: int):
@@ -145,7 +146,8 @@ def segment_closest_approach(p, q):
     ``s* = clip(-p.(q-p)/|q-p|^2, 0, 1)``, distance ``|p + s*(q - p)|`` (CPA, ``PH_NOTES.md``).
 
     Args:
-      p, q: ``(..., 2)`` end points (e.g. relative positions at two consecutive times).
+      p, q: ``(..., n)`` end points in any dimension ``n`` (e.g. relative positions at two
+        consecutive times, planar or 3D).
 
     Returns:
       ``(...)`` minimum distance over the segment.
@@ -165,7 +167,7 @@ def certified_min_distance(rel, times, accel):
     minimum.
 
     Args:
-      rel: ``(..., K, 2)`` relative positions at ``times``.
+      rel: ``(..., K, n)`` relative positions at ``times`` (any dimension ``n``).
       times: ``(K,)`` non-decreasing sample times.
       accel: ``(...)`` bound on ``|d''|``.
 
@@ -206,6 +208,107 @@ def _speeds(length, params: FleetParams, mode: str):
     return speed, arrival, common, ok, gap
 
 
+def _separation(points, times, accel, safety_radius, scale):
+    """``(sampled (P,), bound (P,), deficit, ok)`` of all pairs of ``points (M, K, n)`` sampled at
+    ``times (K,)`` with ``|x_i''| <= accel[i]`` (:func:`certified_min_distance`); the deficit is
+    the summed shortfall of the bound under ``2 R_s`` over ``scale``."""
+    m = points.shape[0]
+    if m < 2:
+        zero = jnp.zeros((0,), points.dtype)
+        return zero, zero, jnp.zeros((), points.dtype), jnp.asarray(True)
+    i, j = _pairs(m)
+    sep, sep_lb = certified_min_distance(points[i] - points[j], times, accel[i] + accel[j])
+    need = 2.0 * safety_radius
+    return sep, sep_lb, jnp.sum(jnp.maximum(need - sep_lb, 0.0)) / scale, jnp.all(sep_lb >= need)
+
+
+def _assess(paths: dict, points_at, params: FleetParams, clearance, scale, mode: str, n_samples: int) -> FleetEval:
+    """The fleet stages common to every geometry: speeds and arrival (``mode``), the common
+    sample times, the certified separation of ``points_at(speed, times) (M, K, n)``, the
+    obstacle clearances ``(M,)`` and the feasibility, violation and fitness.  ``paths``: per-UAV
+    ``J, branch, length, max_curvature, energy, valid, ok`` (its own bounds met) and ``excess``
+    (their graded violation, finite)."""
+    dtype = paths["length"].dtype
+    speed, arrival, common, timing_ok, gap = _speeds(paths["length"], params, mode)
+    times = fleet_times(arrival, n_samples)
+    kmax = paths["max_curvature"]
+    accel = speed * speed * jnp.where(jnp.isfinite(kmax), kmax, 0.0)  # (M,) bound on |x_i''|
+    rs = jnp.asarray(params.safety_radius, dtype)
+    sep, sep_lb, sep_def, sep_ok = _separation(points_at(speed, times), times, accel, rs, scale)
+    obs_def = jnp.sum(jnp.where(jnp.isfinite(clearance), jnp.maximum(rs - clearance, 0.0), 0.0)) / scale
+    obs_ok = jnp.all(clearance >= rs)
+    all_valid = jnp.all(paths["valid"])
+    violation = jnp.sum(paths["excess"]) + sep_def + obs_def + gap
+    violation = jnp.where(all_valid & jnp.isfinite(violation), violation, jnp.inf)
+    feasible = all_valid & jnp.all(paths["ok"]) & sep_ok & obs_ok & timing_ok
+    violation = jnp.where(feasible, 0.0, jnp.maximum(violation, jnp.finfo(dtype).tiny))
+    cost = jnp.sum(paths["J"])
+    fit = jnp.where(feasible & jnp.isfinite(cost), cost, jnp.inf)
+    return FleetEval(fit, cost, feasible, violation, paths["J"], paths["branch"], paths["length"], kmax,
+                     paths["energy"], speed, arrival, common, sep, sep_lb, clearance, paths["ok"], sep_ok, obs_ok,
+                     timing_ok, paths.get("climb_range"))  # fmt: skip
+
+
+def _planar_paths(start, goal, eps, params: FleetParams):
+    """The per-UAV paths of a planar fleet (each UAV's best feasible branch) and their curves."""
+    weights = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
+    _, curv_ok, branch, met, curves = objective.best_branch(objective.branch_objective(start, goal, eps, weights))
+    excess = jnp.maximum(met.max_curvature / jnp.asarray(params.kappa_max, eps.dtype) - 1.0, 0.0)
+    paths = {"J": objective.path_cost(met.length, met.energy, weights), "branch": branch, "length": met.length,
+             "max_curvature": met.max_curvature, "energy": met.energy, "valid": met.valid, "ok": curv_ok,
+             "excess": jnp.where(jnp.isfinite(excess), excess, 1e6)}  # fmt: skip
+    return paths, curves
+
+
+def _spatial_constraints(params: FleetParams, climb, dtype):
+    from phjax import spatial
+
+    inf = jnp.asarray(jnp.inf, dtype)
+    return spatial.SpatialConstraints(jnp.asarray(params.kappa_max, dtype), jnp.asarray(climb[0], dtype),
+                                      jnp.asarray(climb[1], dtype), inf)  # fmt: skip
+
+
+def _spatial_paths(start, goal, genes, params: FleetParams, climb):
+    """The per-UAV paths of a 3D fleet (genes ``(M, 4)`` = ``eps0, eps1, phi0, phi2``) and their
+    curves; the bounds are the spatial planner's (:func:`phjax.spatial.constraint_violation`)."""
+    from phjax import spatial
+
+    curves = spatial.from_poses_unchecked(start, goal, genes[:, 0], genes[:, 1], genes[:, 2], genes[:, 3])
+    met = spatial.metrics_unchecked(curves, torsion=False)
+    v = spatial.constraint_violation(met, _spatial_constraints(params, climb, genes.dtype))
+    weights = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
+    paths = {"J": objective.path_cost(met.length, met.energy, weights),
+             "branch": jnp.zeros(genes.shape[:1], jnp.int32), "length": met.length,
+             "max_curvature": met.max_curvature, "energy": met.energy, "valid": met.valid, "ok": met.valid & (v == 0),
+             "excess": jnp.where(jnp.isfinite(v), v, 1e6),
+             "climb_range": jnp.stack([met.climb_min, met.climb_max], axis=-1)}  # fmt: skip
+    return paths, curves
+
+
+def spatial_points(curves, speed, times):
+    """Positions ``(M, K, 3)`` at ``times (K,)`` of spatial curves (batch ``(M,)``) flown from
+    ``r(0)`` at constant ``speed (M,)``, holding the goal after arrival (exact arc length:
+    :func:`phjax.spatial.param_at_length`); the 3D counterpart of :func:`phjax.timing.state_at_time`."""
+    from phjax import spatial
+
+    def one(c, v):
+        return spatial.evaluate(c, spatial.param_at_length(c, v * times))
+
+    return jax.vmap(one)(curves, speed)
+
+
+def _width(start) -> int:
+    """Genes per UAV: ``(eps0, eps1)`` for planar poses ``(M, 3)``, ``(eps0, eps1, phi0, phi2)``
+    for 3D poses ``(M, 5)`` (static: read from the shape)."""
+    return 2 if start.shape[-1] == 3 else 4
+
+
+def _fleet_paths(start, goal, genes, params, climb):
+    if _width(start) == 2:
+        return _planar_paths(start, goal, genes, params)
+    return _spatial_paths(start, goal, genes, params, climb)
+
+
 def evaluate_fleet(
     start,
     goal,
@@ -216,101 +319,70 @@ def evaluate_fleet(
     *,
     mode: str = "free",
     n_samples: int = 64,
+    climb=(-0.5 * np.pi, 0.5 * np.pi),
 ) -> FleetEval:
     r"""Evaluate one fleet candidate: paths, speeds, certified separation, feasibility, fitness.
 
-    Traceable (no Python checks); ``vmap`` over a population.
+    Traceable (no Python checks); ``vmap`` over a population.  Planar poses ``(M, 3)`` take the
+    genes ``(eps0, eps1)`` per UAV (each UAV's best feasible branch); 3D poses ``(M, 5)``
+    ``(x, y, z, heading, flight_path_angle)`` take ``(eps0, eps1, phi0, phi2)``
+    (:func:`phjax.spatial.from_poses`), with the climb bounds ``climb`` and separation in 3D.
 
     Args:
-      start, goal: ``(M, 3)`` poses.
-      eps: ``(M, 2)`` tangent lengths ``(eps0, eps1)`` per UAV.
+      start, goal: ``(M, 3)`` or ``(M, 5)`` poses.
+      eps: ``(M, 2)`` tangent lengths ``(eps0, eps1)`` per UAV, or ``(M, 4)`` genes for 3D poses.
       params: :class:`FleetParams`.
-      centers, radii: ``(K, 2)``, ``(K,)`` static circular obstacles (``K`` may be 0).
+      centers, radii: ``(K, 2)``, ``(K,)`` static circular obstacles (``K`` may be 0; planar only).
       mode: ``"free"`` or ``"simultaneous"`` (static).
       n_samples: uniform time steps of the separation check (static).
+      climb: ``(gamma_min, gamma_max)`` flight-path angle bounds (radians) of a 3D fleet.
 
     Returns:
       :class:`FleetEval`.
     """
-    dtype = eps.dtype
-    m = start.shape[0]
-    weights = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
-    ev = objective.branch_objective(start, goal, eps, weights)
-    _, curv_ok, branch, met, curves = objective.best_branch(ev)
-    raw_J = objective.path_cost(met.length, met.energy, weights)
-    speed, arrival, common, timing_ok, gap = _speeds(met.length, params, mode)
-    times = fleet_times(arrival, n_samples)
-    xy = timing.state_at_time(curves, speed, times).xy  # (M, K, 2)
-    kmax_i = jnp.where(jnp.isfinite(met.max_curvature), met.max_curvature, 0.0)
-    accel = speed * speed * kmax_i  # (M,) bound on |x_i''|
-    rs = jnp.asarray(params.safety_radius, dtype)
-    d = jnp.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1])
-    scale = jnp.mean(d)
+    paths, curves = _fleet_paths(start, goal, eps, params, climb)
+    if _width(start) == 2:
+        scale = jnp.mean(jnp.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1]))
+        clearance = _obstacles.min_clearance(curves, centers, radii)  # (M,), inf when K = 0
 
-    if m > 1:
-        i, j = _pairs(m)
-        sep, sep_lb = certified_min_distance(xy[i] - xy[j], times, accel[i] + accel[j])
-        sep_def = jnp.sum(jnp.maximum(2.0 * rs - sep_lb, 0.0)) / scale
-        sep_ok = jnp.all(sep_lb >= 2.0 * rs)
+        def points_at(speed, times):
+            return timing.state_at_time(curves, speed, times).xy
     else:
-        sep = sep_lb = jnp.zeros((0,), dtype)
-        sep_def = jnp.zeros((), dtype)
-        sep_ok = jnp.asarray(True)
+        scale = jnp.mean(jnp.linalg.norm(goal[:, :3] - start[:, :3], axis=-1))
+        clearance = jnp.full(start.shape[:1], jnp.inf, eps.dtype)
 
-    # exact clearance of each path from the static circles (phjax.obstacles, root-polished)
-    clr = _obstacles.min_clearance(curves, centers, radii)  # (M,), inf when K = 0
-    obs_def = jnp.sum(jnp.where(jnp.isfinite(clr), jnp.maximum(rs - clr, 0.0), 0.0)) / scale
-    obs_ok = jnp.all(clr >= rs)
+        def points_at(speed, times):
+            return spatial_points(curves, speed, times)
 
-    curv_excess = jnp.maximum(met.max_curvature / jnp.asarray(params.kappa_max, dtype) - 1.0, 0.0)
-    curv_excess = jnp.where(jnp.isfinite(curv_excess), curv_excess, 1e6)
-    all_valid = jnp.all(met.valid)
-    violation = jnp.sum(curv_excess) + sep_def + obs_def + gap
-    violation = jnp.where(all_valid & jnp.isfinite(violation), violation, jnp.inf)
-    feasible = all_valid & jnp.all(curv_ok) & sep_ok & obs_ok & timing_ok
-    violation = jnp.where(feasible, 0.0, jnp.maximum(violation, jnp.finfo(dtype).tiny))
-
-    cost = jnp.sum(raw_J)
-    fit = jnp.where(feasible & jnp.isfinite(cost), cost, jnp.inf)
-    return FleetEval(
-        fit,
-        cost,
-        feasible,
-        violation,
-        raw_J,
-        branch,
-        met.length,
-        met.max_curvature,
-        met.energy,
-        speed,
-        arrival,
-        common,
-        sep,
-        sep_lb,
-        clr,
-        curv_ok,
-        sep_ok,
-        obs_ok,
-        timing_ok,
-    )
+    return _assess(paths, points_at, params, clearance, scale, mode, n_samples)
 
 
-def fleet_problem(start, goal, params: FleetParams, centers, radii, *, mode="free", n_samples=64) -> eda.Problem:
-    """The fleet as an :class:`phjax.eda.Problem` over the flat tangent lengths ``x (2M,)``.
+def fleet_problem(start, goal, params: FleetParams, centers, radii, *, mode="free", n_samples=64,
+                  climb=(-0.5 * np.pi, 0.5 * np.pi)) -> eda.Problem:  # fmt: skip
+    """The fleet as an :class:`phjax.eda.Problem` over the flat genes ``x (2M,)`` (planar poses:
+    each UAV's ``eps0, eps1``) or ``x (4M,)`` (3D poses: ``eps0, eps1, phi0, phi2``).
 
-    The box is each UAV's ``[d_i/15, 2 d_i/3]^2``; the fitness is ``(sum_i J_i, v)`` with ``v``
-    the summed, scaled constraint violation (:func:`evaluate_fleet`), ``+inf`` cost for an
-    infeasible fleet, so the EDA's feasibility rules rank every safe fleet above every unsafe one.
+    The box is each UAV's ``[d_i/15, 2 d_i/3]^2`` (``d_i`` its 2D or 3D distance), and for 3D
+    ``[PHI_LOW, PHI_HIGH]^2`` (:data:`phjax.spatial.PHI_LOW`); the fitness is ``(sum_i J_i, v)``
+    with ``v`` the summed, scaled constraint violation (:func:`evaluate_fleet`), ``+inf`` cost for
+    an infeasible fleet, so the EDA's feasibility rules rank every safe fleet above every unsafe one.
     """
-    m = start.shape[0]
-    d = jnp.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1])
-    lower = jnp.repeat(d * EPS_LOW, 2)
-    upper = jnp.repeat(d * EPS_HIGH, 2)
+    m, width = start.shape[0], _width(start)
+    if width == 2:
+        d = jnp.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1])
+        lower, upper = jnp.repeat(d * EPS_LOW, 2), jnp.repeat(d * EPS_HIGH, 2)
+    else:
+        from phjax import spatial
+
+        d = jnp.linalg.norm(goal[:, :3] - start[:, :3], axis=-1)
+        lo, hi = jnp.full_like(d, spatial.PHI_LOW), jnp.full_like(d, spatial.PHI_HIGH)
+        lower = jnp.stack([d * EPS_LOW, d * EPS_LOW, lo, lo], axis=-1).reshape(-1)
+        upper = jnp.stack([d * EPS_HIGH, d * EPS_HIGH, hi, hi], axis=-1).reshape(-1)
 
     def fitness(x):
         ev = jax.vmap(
-            lambda e: evaluate_fleet(start, goal, e.reshape(m, 2), params, centers, radii, mode=mode,
-                                     n_samples=n_samples)  # fmt: skip
+            lambda e: evaluate_fleet(start, goal, e.reshape(m, width), params, centers, radii, mode=mode,
+                                     n_samples=n_samples, climb=climb)  # fmt: skip
         )(x)
         return ev.fitness, ev.violation
 
@@ -321,7 +393,8 @@ class FleetResult(NamedTuple):
     """Result of :func:`plan_fleet`.
 
     Attributes:
-      curves: :class:`phjax.PHQuintic`, batch ``(M,)``, the chosen branch per UAV.
+      curves: :class:`phjax.PHQuintic`, batch ``(M,)``, the chosen branch per UAV; for 3D poses
+        a :class:`phjax.spatial.SpatialPHQuintic`.
       eps: ``(M, 2)`` tangent lengths.
       evaluation: :class:`FleetEval` of the returned fleet at the check resolution (per-UAV
         speeds, arrival times, lengths, curvature, energy, pairwise and obstacle bounds, flags).
@@ -334,7 +407,8 @@ class FleetResult(NamedTuple):
       n_evals: number of fleet evaluations.
       mode: ``"free"`` or ``"simultaneous"``.
       params: the :class:`FleetParams` used.
-      start, goal: ``(M, 3)`` poses; centers, radii: obstacles.
+      start, goal: ``(M, 3)`` (or ``(M, 5)``) poses; centers, radii: obstacles.
+      phi: ``(M, 2)`` free angles ``(phi0, phi2)`` of a 3D fleet (None for a planar one).
     """
 
     curves: ph.PHQuintic
@@ -353,6 +427,7 @@ class FleetResult(NamedTuple):
     goal: jax.Array
     centers: jax.Array
     radii: jax.Array
+    phi: jax.Array | None = None
 
     @property
     def speed(self):
@@ -382,7 +457,11 @@ class FleetResult(NamedTuple):
         fields = {"start": self.start, "goal": self.goal, "eps0": eps[:, 0], "eps1": eps[:, 1]}
         fields.update({k: getattr(ev, k) for k in ("J", "branch", "length", "max_curvature", "energy", "speed",
                                                     "arrival_time", "obstacle_clearance", "curvature_ok")})  # fmt: skip
-        pose = ("x", "y", "heading")
+        if self.phi is not None:
+            phi = np.asarray(self.phi)
+            fields.update(phi0=phi[:, 0], phi2=phi[:, 1])
+        planar = np.shape(self.start)[-1] == 3
+        pose = ("x", "y", "heading") if planar else ("x", "y", "z", "heading", "flight_path_angle")
         return _results.dataframe(_results.columns(fields, 1, {"start": pose, "goal": pose}), "uav")
 
 
@@ -405,15 +484,14 @@ def fleet_states(result: FleetResult, times) -> timing.FlightState:
 
 
 @entry_point(static_argnames=("mode", "algorithm", "n_samples", "n_check"))
-def _plan(start, goal, params, centers, radii, key, eda_params, *, mode, algorithm, n_samples, n_check):
+def _plan(start, goal, params, centers, radii, climb, key, eda_params, *, mode, algorithm, n_samples, n_check):
     m = start.shape[0]
-    problem = fleet_problem(start, goal, params, centers, radii, mode=mode, n_samples=n_samples)
+    problem = fleet_problem(start, goal, params, centers, radii, mode=mode, n_samples=n_samples, climb=climb)
     res = eda.minimize(key, problem, algorithm, eda_params)
-    eps = res.x.reshape(m, 2)
-    ev = evaluate_fleet(start, goal, eps, params, centers, radii, mode=mode, n_samples=n_check)
-    weights = ObjectiveParams(params.lam1, params.lam2, params.kappa_max)
-    curves = objective.best_branch(objective.branch_objective(start, goal, eps, weights))[4]
-    return curves, eps, ev, res.history_f, res.n_evals
+    genes = res.x.reshape(m, _width(start))
+    ev = evaluate_fleet(start, goal, genes, params, centers, radii, mode=mode, n_samples=n_check, climb=climb)
+    curves = _fleet_paths(start, goal, genes, params, climb)[1]
+    return curves, genes, ev, res.history_f, res.n_evals
 
 
 def _check_obstacles(obstacles, dtype):
@@ -463,6 +541,32 @@ def _check_obstacles(obstacles, dtype):
     return centers, radii
 
 
+def _check_climb(climb, spatial: bool, starts, goals, dtype):
+    """The climb bounds ``(gamma_min, gamma_max)`` of a 3D fleet (default the vertical
+    half-circle), or a ValueError naming ``climb``: given for a planar fleet, out of order, outside
+    ``[-pi/2, pi/2]``, or not holding a pose's flight-path angle."""
+    if not spatial:
+        if climb is not None:
+            raise ValueError(f"climb is a bound of 3D fleets (poses (M, 5)), got climb={climb!r} for planar poses")
+        return np.asarray([-0.5 * np.pi, 0.5 * np.pi], dtype)
+    if climb is None:
+        climb = (-0.5 * np.pi, 0.5 * np.pi)
+    arr = V.as_float_host("climb", climb, dtype)
+    V.check_finite("climb", arr)
+    half = 0.5 * np.pi + 1e-12
+    if arr.shape != (2,) or not (-half <= arr[0] < arr[1] <= half):
+        raise ValueError(f"climb must be (gamma_min, gamma_max) in radians with -pi/2 <= gamma_min < gamma_max "
+                         f"<= pi/2, got {climb!r}")  # fmt: skip
+    for name, poses in (("starts", starts), ("goals", goals)):
+        g = np.asarray(poses)[:, 4]
+        bad = (g < arr[0] - 1e-12) | (g > arr[1] + 1e-12)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise ValueError(f"{name}[{k}] flight-path angle {g[k]!r} lies outside climb ({arr[0]!r}, {arr[1]!r}): "
+                             "no path can meet it")  # fmt: skip
+    return arr
+
+
 def plan_fleet(
     starts,
     goals,
@@ -484,6 +588,7 @@ def plan_fleet(
     n_samples: int = 64,
     n_check: int = 512,
     seed: int | None = None,
+    climb=None,
 ) -> FleetResult:
     r"""Plan ``M`` curvature-bounded PH paths with certified pairwise separation.
 
@@ -494,8 +599,14 @@ def plan_fleet(
     The returned fleet is re-evaluated with ``n_check`` time steps; ``feasible`` is ``False``
     whenever any constraint is not certified, so an unsafe fleet is never reported as safe.
 
+    With 3D poses ``(x, y, z, heading, flight_path_angle)`` each UAV flies a spatial PH quintic
+    (:func:`phjax.spatial.from_poses`; genes ``eps0, eps1, phi0, phi2``), the separation is
+    certified in 3D, ``kappa_max`` bounds the 3D curvature and ``climb`` the flight-path angle
+    along every path (:func:`phjax.spatial.plan`'s bounds); there are no obstacles.
+
     Args:
-      starts, goals: ``(M, 3)`` poses ``(x, y, heading rad)``.
+      starts, goals: ``(M, 3)`` poses ``(x, y, heading rad)`` or ``(M, 5)`` poses
+        ``(x, y, z, heading rad, flight_path_angle rad)``.
       kappa_max: curvature bound (1/m), > 0.
       safety_radius: ``R_s`` (m), >= 0.
       v_min, v_max: speed bounds (m/s), ``0 < v_min <= v_max``.
@@ -513,6 +624,8 @@ def plan_fleet(
         dimensions) or ``"paper"`` (see :func:`phjax.eda.minimize`).
       n_samples: time steps of the separation check inside the optimiser (static).
       n_check: time steps of the final check of the returned fleet (static).
+      climb: ``(gamma_min, gamma_max)`` flight-path angle bounds (radians) of a 3D fleet
+        (default ``(-pi/2, pi/2)``: none); the poses' own angles must lie inside.
 
     Returns:
       :class:`FleetResult`.
@@ -541,22 +654,26 @@ def plan_fleet(
     starts = V.as_float_host("starts", starts, dtype)  # checked on the host, moved once checked
     goals = V.as_float_host("goals", goals, dtype)
     for name, arr in (("starts", starts), ("goals", goals)):
-        V.check_trailing(name, arr, 3)
-        if arr.ndim != 2 or arr.shape[0] < 1:
-            raise ValueError(f"{name} must have shape (M, 3) with M >= 1, got {tuple(arr.shape)}")
+        if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[-1] not in (3, 5):
+            raise ValueError(f"{name} must have shape (M, 3) (x, y, heading) or (M, 5) (x, y, z, heading, "
+                             f"flight_path_angle) with M >= 1, got shape {tuple(arr.shape)}: "
+                             f"{np.asarray(arr).tolist()}")  # fmt: skip
         V.check_finite(name, arr)
     if starts.shape != goals.shape:
         raise ValueError(
-            f"starts and goals must have the same shape (M, 3), got {tuple(starts.shape)} and "
+            f"starts and goals must have the same shape (M, 3) or (M, 5), got {tuple(starts.shape)} and "
             f"{tuple(goals.shape)}"
         )
-    same = np.all(np.asarray(starts)[:, :2] == np.asarray(goals)[:, :2], axis=-1)
+    spatial = starts.shape[-1] == 5
+    npos = 3 if spatial else 2
+    same = np.all(np.asarray(starts)[:, :npos] == np.asarray(goals)[:, :npos], axis=-1)
     if np.any(same):
         k = int(np.argmax(same))
         raise ValueError(
             f"starts[{k}] and goals[{k}] positions must differ, "
-            f"both are {np.asarray(starts)[k, :2]}"
+            f"both are {np.asarray(starts)[k, :npos]}"
         )
+    climb_range = _check_climb(climb, spatial, starts, goals, dtype)
     scalars = {}
     for name, val in (
         ("kappa_max", kappa_max),
@@ -579,6 +696,9 @@ def plan_fleet(
     if float(scalars["v_min"]) > float(scalars["v_max"]):
         raise ValueError(f"v_min must be <= v_max, got v_min={float(v_min)}, v_max={float(v_max)}")
     centers, radii = _check_obstacles(obstacles, dtype)
+    if spatial and centers.shape[0] > 0:
+        raise ValueError(f"obstacles must be None for a 3D fleet (the obstacles are planar circles), got "
+                         f"{centers.shape[0]} obstacles")  # fmt: skip
     if key is None:
         key = jax.random.PRNGKey(0)
     if eda_params is None:
@@ -601,8 +721,10 @@ def plan_fleet(
         scalars["v_min"],
         scalars["v_max"],
     )
-    curves, eps, ev, hist, n_evals = _plan(starts, goals, params, centers, radii, key, eda_params, mode=mode,
-                                           algorithm=algorithm, n_samples=n_samples, n_check=n_check)  # fmt: skip
+    curves, genes, ev, hist, n_evals = _plan(starts, goals, params, centers, radii, jnp.asarray(climb_range, dtype),
+                                             key, eda_params, mode=mode, algorithm=algorithm, n_samples=n_samples,
+                                             n_check=n_check)  # fmt: skip
+    eps, phi = genes[:, :2], (genes[:, 2:] if spatial else None)
     m = starts.shape[0]
     if m > 1:
         k = int(jnp.argmin(ev.pair_separation_bound))
@@ -629,4 +751,5 @@ def plan_fleet(
         goals,
         centers,
         radii,
+        phi,
     )

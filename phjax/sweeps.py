@@ -53,8 +53,8 @@ from phjax._chunkstore import ChunkStore, run_chunks
 from phjax._entry import _stable, _Unstable, entry_point
 from phjax.objective import ObjectiveParams, path_cost
 
-__all__ = ["SweepResult", "sweep", "pose_metrics", "PlanPoint", "plan_point", "AXES", "FIELDS", "PLAN_FIELDS",
-           "PLAN_AXES"]
+__all__ = ["SweepResult", "sweep", "pose_metrics", "spatial_pose_metrics", "PlanPoint", "plan_point", "AXES", "FIELDS",
+           "PLAN_FIELDS", "PLAN_AXES", "SPATIAL_AXES", "SPATIAL_FIELDS"]
 
 #: Built-in parameter axes, in the order they appear in a result.
 AXES = ("problem", "theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
@@ -130,6 +130,48 @@ def pose_metrics(
         "valid": valid,
         "feasible": feasible,
     }
+
+
+#: Further axes of a sweep over 3D poses ``(x, y, z, heading, flight_path_angle)``: the free
+#: angles of the spatial family, the flight-path angles overriding the poses', the climb bounds.
+SPATIAL_AXES = ("phi0", "phi2", "gamma_s", "gamma_f", "gamma_min", "gamma_max")
+
+#: Fields returned by :func:`spatial_pose_metrics`.
+SPATIAL_FIELDS = ("length", "max_curvature", "max_torsion", "climb_min", "climb_max", "energy", "objective", "valid",
+                  "feasible")  # fmt: skip
+
+
+def spatial_pose_metrics(start, goal, eps0, eps1, phi0, phi2, kappa_max, lambda1, lambda2, gamma_min, gamma_max, *,
+                         relative: bool = False) -> dict[str, jax.Array]:  # fmt: skip
+    r"""Measures of the spatial PH quintic joining two 3D poses (one point of a 3D sweep).
+
+    :func:`phjax.spatial.from_poses` with ``(eps0, eps1, phi0, phi2)``, then
+    :func:`phjax.spatial.metrics`: exact length, max curvature, max :math:`|	au|`, the climb
+    range, bending energy; the objective :math:`J = \lambda_1 s + \lambda_2 E` (eq. 19) and
+    ``feasible = valid & max kappa <= kappa_max & gamma_min <= gamma(t) <= gamma_max``
+    (:func:`phjax.spatial.plan`'s bounds without torsion).  ``objective`` is ``+inf`` where infeasible.
+
+    Args:
+      start, goal: ``(5,)`` poses ``(x, y, z, heading, flight_path_angle)``.
+      eps0, eps1: scalars (fractions of the 3D distance ``d`` when ``relative``).
+      phi0, phi2: the free angles (radians).
+      kappa_max, lambda1, lambda2, gamma_min, gamma_max: scalars (angles in radians).
+      relative: eps given as fractions of ``d`` (static).
+
+    Returns:
+      dict of scalars, keys :data:`SPATIAL_FIELDS`.
+    """
+    from phjax import spatial
+
+    if relative:
+        d = jnp.sqrt(jnp.sum((goal[:3] - start[:3]) ** 2))
+        eps0, eps1 = eps0 * d, eps1 * d
+    m = spatial.metrics(spatial.from_poses_unchecked(start, goal, eps0, eps1, phi0, phi2))
+    feasible = m.valid & (m.max_curvature <= kappa_max) & (m.climb_min >= gamma_min) & (m.climb_max <= gamma_max)
+    cost = path_cost(m.length, m.energy, ObjectiveParams(lambda1, lambda2, kappa_max))
+    return {"length": m.length, "max_curvature": m.max_curvature, "max_torsion": m.max_torsion,
+            "climb_min": m.climb_min, "climb_max": m.climb_max, "energy": m.energy,
+            "objective": jnp.where(feasible, cost, jnp.inf), "valid": m.valid, "feasible": feasible}  # fmt: skip
 
 
 #: Fields returned by :class:`PlanPoint` (one optimised plan per point).
@@ -294,8 +336,9 @@ def _coord_columns(r: SweepResult, flat: np.ndarray) -> dict[str, np.ndarray]:
     for ax, ii in zip(r.axes, idx, strict=True):
         if ax == "problem":
             cols["problem"] = ii
+            parts = ("x", "y", "theta") if np.shape(r.starts)[-1] == 3 else ("x", "y", "z", "heading", "gamma")
             for name, poses in (("start", r.starts), ("goal", r.goals)):
-                for j, part in enumerate(("x", "y", "theta")):
+                for j, part in enumerate(parts):
                     cols[f"{name}_{part}"] = np.asarray(poses)[ii, j]
         elif ax == "case":
             cols["case"] = ii
@@ -332,6 +375,8 @@ def _mesh():
 
 
 def _point(params: dict, point_fn, relative, by):
+    if point_fn is None and params["start"].shape[-1] == 5:
+        return spatial_pose_metrics(**params, relative=relative)
     if point_fn is None:
         return pose_metrics(
             params["start"], params["goal"], params["eps0"], params["eps1"],
@@ -362,10 +407,11 @@ def _chunk(flat, axis_values, fixed, *, shape, names, point_fn, relative, by, zi
         if "eps" in p:
             e = p.pop("eps")
             p["eps0"] = p["eps1"] = e
-        if "theta_s" in p:
-            p["start"] = p["start"].at[2].set(p.pop("theta_s"))
-        if "theta_f" in p:
-            p["goal"] = p["goal"].at[2].set(p.pop("theta_f"))
+        heading = 2 if p["start"].shape[-1] == 3 else 3  # (x, y, heading) or (x, y, z, heading, gamma)
+        for name, pose, k in (("theta_s", "start", heading), ("theta_f", "goal", heading), ("gamma_s", "start", 4),
+                              ("gamma_f", "goal", 4)):  # fmt: skip
+            if name in p:
+                p[pose] = p[pose].at[k].set(p.pop(name))
         if getattr(point_fn, "needs_index", False):
             p["index"] = i
         return _point(p, point_fn, relative, by)
@@ -399,6 +445,12 @@ def sweep(
     lambda2=1.0,
     relative: bool = False,
     by: str = "energy",
+    phi0=None,
+    phi2=None,
+    gamma_s=None,
+    gamma_f=None,
+    gamma_min=None,
+    gamma_max=None,
     point_fn: Callable[..., Mapping[str, jax.Array]] | None = None,
     extra: Mapping[str, Any] | None = None,
     grid: bool = True,
@@ -416,9 +468,14 @@ def sweep(
     length, max curvature, energy, eq. (19) objective and feasibility).  Shapes of the result:
     one axis per non-scalar parameter, in the order of :data:`AXES` then ``extra``.
 
+    With 3D poses ``(x, y, z, heading, flight_path_angle)`` the point function is
+    :func:`spatial_pose_metrics` (fields :data:`SPATIAL_FIELDS`; ``by`` does not apply: the
+    spatial family is parametrised by ``phi0, phi2`` instead of branches), with the further axes
+    :data:`SPATIAL_AXES`.
+
     Args:
-      start, goal: ``(3,)`` or ``(P, 3)`` poses ``(x, y, heading rad)`` (broadcast to ``(P, 3)``);
-        axis ``problem``.
+      start, goal: ``(3,)`` or ``(P, 3)`` poses ``(x, y, heading rad)`` (broadcast to ``(P, 3)``),
+        or ``(5,)`` / ``(P, 5)`` poses ``(x, y, z, heading, flight_path_angle)``; axis ``problem``.
       eps0, eps1, eps: tangent lengths (m, or fractions of ``d`` with ``relative``), scalar or 1-D.
         Give ``eps`` (ties ``eps0 = eps1``) or ``eps0`` and ``eps1``.
       theta_s, theta_f: headings (rad) overriding the poses' headings, scalar or 1-D.
@@ -426,6 +483,10 @@ def sweep(
         (finite, >= 0), scalar or 1-D; with ``point_fn`` these are not checked.
       relative: eps are fractions of ``d = |P0 P5|``.
       by: branch selection, ``"energy"`` | ``"rotation"`` | ``"length"``.
+      phi0, phi2: free angles of a 3D sweep (radians, default 0), scalar or 1-D.
+      gamma_s, gamma_f: flight-path angles (rad) overriding the 3D poses', scalar or 1-D.
+      gamma_min, gamma_max: climb bounds of a 3D sweep's feasibility (rad, default ``-pi/2``,
+        ``pi/2``), scalar or 1-D.
       point_fn: replaces :func:`pose_metrics`; called (vmapped, jitted) with keyword scalars
         ``start, goal`` ((3,) each), ``eps0, eps1, kappa_max, lambda1, lambda2`` and the ``extra``
         names; returns a dict of scalars.  Must be hashable (a module-level function).
@@ -473,13 +534,19 @@ def sweep(
     # the poses are checked as host values (a bad one costs no compilation), then moved once
     starts = np.asarray(V.as_float_host("start", start, dtype))
     goals = np.asarray(V.as_float_host("goal", goal, dtype))
-    V.check_trailing("start", starts, 3)
-    V.check_trailing("goal", goals, 3)
+    for name, poses in (("start", starts), ("goal", goals)):
+        if poses.ndim < 1 or poses.shape[-1] not in (3, 5):
+            raise ValueError(f"{name} must have shape (..., 3) (x, y, heading) or (..., 5) (x, y, z, heading, "
+                             f"flight_path_angle), got shape {poses.shape}: {poses.tolist()}")  # fmt: skip
+    if starts.shape[-1] != goals.shape[-1]:
+        raise ValueError(f"start and goal must both be planar (3 numbers) or both 3D (5 numbers), got shapes "
+                         f"{starts.shape} and {goals.shape}")  # fmt: skip
     V.check_finite("start", starts)
     V.check_finite("goal", goals)
+    width = starts.shape[-1]
     if starts.ndim > 2 or goals.ndim > 2:
         raise ValueError(
-            f"start and goal must be (3,) or (P, 3), got {starts.shape}, {goals.shape}"
+            f"start and goal must be ({width},) or (P, {width}), got {starts.shape}, {goals.shape}"
         )
     try:
         starts, goals = np.broadcast_arrays(np.atleast_2d(starts), np.atleast_2d(goals))
@@ -489,14 +556,31 @@ def sweep(
         ) from exc
     if starts.shape[0] == 0:
         raise ValueError(f"start and goal must hold at least one pose, got shapes {starts.shape}, {goals.shape}")
-    if np.any(np.all(starts[:, :2] == goals[:, :2], axis=-1)):
-        raise ValueError("start and goal positions must differ for every problem")
+    npos = 2 if width == 3 else 3
+    same = np.all(starts[:, :npos] == goals[:, :npos], axis=-1)
+    if np.any(same):
+        k = int(np.argmax(same))
+        raise ValueError(f"start and goal positions must differ for every problem, problem {k} has both at "
+                         f"{starts[k, :npos].tolist()}")  # fmt: skip
     starts, goals = jax.device_put(starts), jax.device_put(goals)
 
     named: dict[str, Any] = {
         "theta_s": theta_s, "theta_f": theta_f, "eps0": eps0, "eps1": eps1, "eps": eps,
         "kappa_max": kappa_max, "lambda1": lambda1, "lambda2": lambda2,
     }
+    spatial_named = {"phi0": phi0, "phi2": phi2, "gamma_s": gamma_s, "gamma_f": gamma_f, "gamma_min": gamma_min,
+                     "gamma_max": gamma_max}  # fmt: skip
+    if width == 3:
+        given = [k for k, v in spatial_named.items() if v is not None]
+        if given:
+            raise ValueError(f"{given[0]} is a parameter of 3D sweeps (poses of 5 numbers), got {given[0]}="
+                             f"{spatial_named[given[0]]!r} with planar poses")  # fmt: skip
+    else:
+        if point_fn is None:  # the defaults of spatial_pose_metrics
+            for k, v in (("phi0", 0.0), ("phi2", 0.0), ("gamma_min", -0.5 * math.pi), ("gamma_max", 0.5 * math.pi)):
+                if spatial_named[k] is None:
+                    spatial_named[k] = v
+        named.update(spatial_named)
     if extra:
         for k in extra:
             if k in named or k in ("problem", "start", "goal", "case"):

@@ -61,6 +61,8 @@ __all__ = [
     "bending_energy",
     "metrics",
     "embed_planar",
+    "from_poses_unchecked",
+    "metrics_unchecked",
 ]
 
 # (samples, peaks, Newton steps, Gauss panels, Gauss nodes) by precision

@@ -29,7 +29,8 @@ from phjax import eda
 from phjax import objective as obj
 from phjax.spatial import _geometry as G
 
-__all__ = ["SpatialPlanResult", "SpatialConstraints", "SpatialSettings", "plan", "plan_one", "spatial_problem"]
+__all__ = ["SpatialPlanResult", "SpatialConstraints", "SpatialSettings", "plan", "plan_one", "spatial_problem",
+           "constraint_violation", "PHI_LOW", "PHI_HIGH"]
 
 #: Box of the free angles (radians): a full turn, with the planar members 0 and pi inside.
 PHI_LOW, PHI_HIGH = -0.5 * math.pi, 1.5 * math.pi
@@ -118,13 +119,21 @@ def _evaluate(start, goal, x, objective: obj.ObjectiveParams, cons: SpatialConst
     c = G.from_poses_unchecked(start, goal, x[..., 0], x[..., 1], x[..., 2], x[..., 3])
     m = G.metrics_unchecked(c, torsion=torsion)
     raw = obj.path_cost(m.length, m.energy, objective)
+    v = constraint_violation(m, cons, torsion)
+    ok = m.valid & jnp.isfinite(raw) & jnp.isfinite(v)
+    feasible = ok & (v == 0)
+    return jnp.where(feasible, raw, jnp.inf), jnp.where(ok, v, jnp.inf), m
+
+
+def constraint_violation(m: G.SpatialMetrics, cons: SpatialConstraints, torsion: bool = False) -> jax.Array:
+    r"""The graded violation of the bounds by curves of measures ``m``: the relative curvature
+    excess :math:`\max(\kappa_{max}(c)/\kappa_{max} - 1, 0)`, the climb excess in radians on both
+    sides and, with ``torsion``, the relative torsion excess; 0 exactly when every bound holds."""
     v = (jnp.maximum(m.max_curvature / cons.kappa_max - 1.0, 0.0) + jnp.maximum(cons.gamma_min - m.climb_min, 0.0)
          + jnp.maximum(m.climb_max - cons.gamma_max, 0.0))  # fmt: skip
     if torsion:
         v = v + jnp.maximum(m.max_torsion / cons.torsion_max - 1.0, 0.0)
-    ok = m.valid & jnp.isfinite(raw) & jnp.isfinite(v)
-    feasible = ok & (v == 0)
-    return jnp.where(feasible, raw, jnp.inf), jnp.where(ok, v, jnp.inf), m
+    return v
 
 
 def spatial_problem(start, goal, objective: obj.ObjectiveParams, cons: SpatialConstraints,
