@@ -635,8 +635,9 @@ class _Path(NamedTuple):
         return np.c_[pts[:, :2], np.arctan2(h[:, 1], h[:, 0])], pts[:, 2]
 
 
-def _path(curve) -> _Path:
-    """The :class:`_Path` of one valid curve; ValueError for anything else."""
+def _curve_kind(curve) -> bool:
+    """Whether ``curve`` is spatial; ValueError unless it is one valid planar or spatial curve
+    (no compiled work)."""
     from phjax import ph
     from phjax import spatial as S
 
@@ -645,6 +646,14 @@ def _path(curve) -> _Path:
         raise ValueError("curve must be one PHQuintic or SpatialPHQuintic without batch axes (e.g. PlanResult.curve)")
     if not bool(curve.valid):
         raise ValueError("curve is not a valid curve (valid=False)")
+    return spatial
+
+
+def _path(curve, spatial: bool) -> _Path:
+    """The :class:`_Path` of one curve checked by :func:`_curve_kind`."""
+    from phjax import ph
+    from phjax import spatial as S
+
     if not spatial:
         k_start, k_goal = (float(k) for k in np.asarray(ph.curvature(curve, np.array([0.0, 1.0]))))
         return _Path(curve, float(ph.arc_length(curve)), float(ph.max_curvature(curve)), (0.0, 0.0),
@@ -726,9 +735,9 @@ def build_mission(
     """
     home = _check_home(home)
     vehicle = _vehicle(vehicle, speed, max_bank_deg, max_lateral_accel, max_climb_deg)
-    path = _path(curve)
+    spatial = _curve_kind(curve)
     asked_takeoff = takeoff_altitude
-    altitude, takeoff_altitude = check_options(altitude, None if path.spatial else takeoff_altitude, spacing,
+    altitude, takeoff_altitude = check_options(altitude, None if spatial else takeoff_altitude, spacing,
                                                chord_tolerance, min_leg_time, acceptance_radius)  # fmt: skip
     if mission_end not in MISSION_ENDS:
         raise ValueError(f"mission_end must be one of {MISSION_ENDS}, got {mission_end!r}")
@@ -737,6 +746,7 @@ def build_mission(
     if not isinstance(firmware_type, (int, np.integer)) or isinstance(firmware_type, bool):
         raise ValueError(f"firmware_type must be a MAV_AUTOPILOT integer (12 PX4, 3 ArduPilot), got {firmware_type!r}")
 
+    path = _path(curve, spatial)
     length, kappa = path.length, path.max_curvature
     requested = vehicle.speed
     vehicle = check_flyable(kappa, vehicle, fit_speed)
