@@ -36,9 +36,11 @@ class Field:
     """One config value.
 
     Attributes:
-      kind: ``float``, ``int``, ``bool``, ``str``, ``"pose"`` (3 numbers), ``"point"`` (2 numbers),
-        ``"floats"`` (a non-empty list of numbers), ``"poses"`` (a non-empty list of poses) or
-        ``"list"`` (any non-empty list, items checked by ``check``).
+      kind: ``float``, ``int``, ``bool``, ``str``, ``"pose"`` (3 numbers ``x, y, heading``),
+        ``"pose3d"`` (5 numbers ``x, y, z, heading, flight_path_angle``), ``"point"`` (2 numbers),
+        ``"floats"`` (a non-empty list of numbers), ``"angles"`` (a non-empty list of angles),
+        ``"poses"`` / ``"poses3d"`` (a non-empty list of poses) or ``"list"`` (any non-empty list,
+        items checked by ``check``).
       default: value when absent, or :data:`REQUIRED`.
       check: optional predicate on the converted value, with ``why`` as the message.
       angle: poses/angles may be given in degrees with a ``_deg`` suffix on the key.
@@ -86,6 +88,18 @@ def _numbers(key: str, x: Any, n: int | None) -> list[float]:
     return vals
 
 
+#: Numbers of a pose kind, their names, and the list kind of each pose kind.
+_POSE_WIDTH = {"pose": 3, "pose3d": 5}
+_POSE_PARTS = {"pose": "x, y, heading", "pose3d": "x, y, z, heading, flight_path_angle"}
+_POSES_OF = {"poses": "pose", "poses3d": "pose3d"}
+
+
+def _pose_radians(pose: list[float]) -> list[float]:
+    """A pose with its angles (heading; flight-path angle of a 3D pose) from degrees to radians."""
+    n = 2 if len(pose) == 3 else 3
+    return [*pose[:n], *(math.radians(a) for a in pose[n:])]
+
+
 def _convert(key: str, field: Field, x: Any) -> Any:
     kind = field.kind
     if kind is float:
@@ -106,16 +120,17 @@ def _convert(key: str, field: Field, x: Any) -> Any:
         if not isinstance(x, str):
             raise ValueError(f"{key} must be a string, got {x!r}")
         return x
-    if kind == "pose":
-        return _numbers(key, x, 3)
+    if kind in _POSE_WIDTH:
+        return _numbers(key, x, _POSE_WIDTH[kind])
     if kind == "point":
         return _numbers(key, x, 2)
-    if kind == "floats":
+    if kind in ("floats", "angles"):
         return _numbers(key, x, None)
-    if kind == "poses":
+    if kind in _POSES_OF:
+        pose = _POSES_OF[kind]
         if not isinstance(x, list) or len(x) == 0:
-            raise ValueError(f"{key} must be a non-empty list of [x, y, heading] poses, got {x!r}")
-        return [_numbers(f"{key}[{i}]", v, 3) for i, v in enumerate(x)]
+            raise ValueError(f"{key} must be a non-empty list of [{_POSE_PARTS[pose]}] poses, got {x!r}")
+        return [_numbers(f"{key}[{i}]", v, _POSE_WIDTH[pose]) for i, v in enumerate(x)]
     if kind == "list":
         if not isinstance(x, list) or len(x) == 0:
             raise ValueError(f"{key} must be a non-empty list, got {x!r}")
@@ -127,7 +142,9 @@ def parse_config(data: Mapping[str, Any], schema: Mapping[str, Any], prefix: str
     """Check ``data`` against ``schema`` (see module docstring) and return a filled copy.
 
     A key ``name_deg`` is accepted in place of an angle-valued key ``name`` given in radians;
-    for ``"pose"``/``"poses"`` fields the ``_deg`` form converts the heading from degrees.
+    for pose fields the ``_deg`` form converts the heading (and a 3D pose's flight-path angle)
+    from degrees, for ``"angles"`` every number.  A check that fails on a ``_deg`` value names
+    that key and the value as written.
     """
     if not isinstance(data, Mapping):
         raise ValueError(f"{prefix.rstrip('.') or 'config'} must be a table, got {data!r}")
@@ -145,24 +162,29 @@ def parse_config(data: Mapping[str, Any], schema: Mapping[str, Any], prefix: str
             raise ValueError(f"give either {full} or {prefix + deg_key}, not both")
         if deg_key in data:
             seen.add(deg_key)
-            val = _convert(prefix + deg_key, spec, data[deg_key])
-            if spec.kind == "pose":
-                val = [val[0], val[1], math.radians(val[2])]
-            elif spec.kind == "poses":
-                val = [[p[0], p[1], math.radians(p[2])] for p in val]
+            named, written = prefix + deg_key, data[deg_key]
+            val = _convert(named, spec, written)
+            if spec.kind in _POSE_WIDTH:
+                val = _pose_radians(val)
+            elif spec.kind in _POSES_OF:
+                val = [_pose_radians(p) for p in val]
+            elif spec.kind == "angles":
+                val = [math.radians(a) for a in val]
             elif spec.kind is float:
                 val = math.radians(val)
             else:
                 raise ValueError(f"{prefix + deg_key}: {full} is not an angle")
         elif key in data:
             seen.add(key)
-            val = _convert(full, spec, data[key])
+            named, written = full, data[key]
+            val = _convert(full, spec, written)
         elif spec.default is REQUIRED:
             raise ValueError(f"{full} is required")
         else:
+            named, written = full, None
             val = spec.default
         if spec.check is not None and val is not None and not spec.check(val):
-            raise ValueError(f"{full} {spec.why or 'is invalid'}, got {val!r}")
+            raise ValueError(f"{named} {spec.why or 'is invalid'}, got {val if written is None else written!r}")
         out[key] = val
     unknown = sorted(set(data) - seen)
     if unknown:

@@ -2,6 +2,7 @@
 plan compile) is slow."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -9,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from phjax.commands import plan3d
+from phjax.config import Field, parse_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,6 +42,24 @@ def test_bad_3d_config_names_the_key(tmp_path, problem, match):
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(ValueError, match=match):
         plan3d.load(path)
+
+
+def test_3d_pose_and_angle_fields_convert_degrees_and_name_the_key():
+    schema = {"p": {"start": Field("pose3d"), "starts": Field("poses3d", None), "climb": Field("angles", None)}}
+    cfg = parse_config({"p": {"start_deg": [1, 2, 3, 90, -45], "starts_deg": [[0, 0, 5, 180, 10]],
+                              "climb_deg": [-30, 60]}}, schema)["p"]  # fmt: skip
+    assert cfg["start"] == pytest.approx([1, 2, 3, math.pi / 2, -math.pi / 4])
+    assert cfg["starts"] == [pytest.approx([0, 0, 5, math.pi, math.radians(10)])]
+    assert cfg["climb"] == pytest.approx([-math.pi / 6, math.pi / 3])
+    for data, match in [({"start": [0, 0, 0, 0]}, r"p\.start must have 5 numbers, got 4"),
+                        ({"start": [0, 0, 0, 0, 0], "starts": [[0, 0, 0]]}, r"p\.starts\[0\] must have 5 numbers"),
+                        ({"start_deg": [0, 0, math.nan, 0, 0]}, r"p\.start_deg must be finite"),
+                        ({"start": [0, 0, 0, 0, 0], "starts": []}, "x, y, z, heading, flight_path_angle")]:  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            parse_config({"p": data}, schema)
+    checked = {"climb": Field("angles", None, **plan3d.CLIMB_CHECK)}
+    with pytest.raises(ValueError, match=r"climb_deg must be \[gamma_min, gamma_max\].*got \[10, -10\]"):
+        parse_config({"climb_deg": [10, -10]}, checked)  # named as written, in degrees
 
 
 @pytest.mark.slow

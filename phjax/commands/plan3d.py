@@ -21,19 +21,20 @@ from phjax.commands.plan import export_options as plan_export_options
 from phjax.config import SEED, Field, parse_config, read_toml
 
 _pos = dict(check=lambda v: v > 0, why="must be > 0")
-_five = dict(check=lambda v: len(v) == 5, why="must be [x, y, z, heading, flight_path_angle]")
-_pair = dict(
-    check=lambda v: len(v) == 2 and v[0] < v[1], why="must be [gamma_min, gamma_max] with gamma_min < gamma_max"
+#: The climb bounds of a 3D plan or fleet: ``[gamma_min, gamma_max]`` within the vertical half-circle.
+CLIMB_CHECK = dict(
+    check=lambda v: len(v) == 2 and -math.pi / 2 - 1e-12 <= v[0] < v[1] <= math.pi / 2 + 1e-12,
+    why="must be [gamma_min, gamma_max] with -90 deg <= gamma_min < gamma_max <= 90 deg",
 )
 
 SCHEMA = {
     "title": Field(str, None),
     "seed": SEED,
     "problem": {
-        "start": Field("floats", **_five),
-        "goal": Field("floats", **_five),
+        "start": Field("pose3d"),
+        "goal": Field("pose3d"),
         "kappa_max": Field(float, 0.02, **_pos),
-        "climb": Field("floats", [-math.pi / 2, math.pi / 2], **_pair),
+        "climb": Field("angles", [-math.pi / 2, math.pi / 2], **CLIMB_CHECK),
         "torsion_max": Field(float, None, **_pos),
     },
     "objective": {
@@ -63,30 +64,8 @@ def is_3d(data: dict) -> bool:
     return isinstance(pose, list) and len(pose) == 5
 
 
-def _degrees(data: dict) -> dict:
-    """``start_deg``/``goal_deg`` (angles in degrees) and ``climb_deg`` as their radian keys."""
-    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
-    prob = data.get("problem", {})
-    for key in ("start", "goal", "climb"):
-        deg = key + "_deg"
-        if deg not in prob:
-            continue
-        if key in prob:
-            raise ValueError(f"give either problem.{key} or problem.{deg}, not both")
-        v = prob.pop(deg)
-        if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            raise ValueError(f"problem.{deg} must be a list of numbers, got {v!r}")
-        if key == "climb":
-            prob[key] = [math.radians(x) for x in v]
-        else:
-            if len(v) != 5:
-                raise ValueError(f"problem.{deg} must be [x, y, z, heading_deg, flight_path_deg], got {v!r}")
-            prob[key] = [*v[:3], math.radians(v[3]), math.radians(v[4])]
-    return data
-
-
 def load(path) -> tuple[dict, str]:
-    return parse_config(_degrees(read_toml(path)), SCHEMA), str(path)
+    return parse_config(read_toml(path), SCHEMA), str(path)
 
 
 def run(args) -> int:
