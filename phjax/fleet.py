@@ -286,15 +286,18 @@ def _spatial_paths(start, goal, genes, params: FleetParams, climb):
 
 
 def spatial_points(curves, speed, times):
-    """Positions ``(M, K, 3)`` at ``times (K,)`` of spatial curves (batch ``(M,)``) flown from
-    ``r(0)`` at constant ``speed (M,)``, holding the goal after arrival (exact arc length:
-    :func:`phjax.spatial.param_at_length`); the 3D counterpart of :func:`phjax.timing.state_at_time`."""
+    """Positions ``(M, K, 3)`` at ``times`` of spatial curves (batch ``(M,)``) flown from ``r(0)``
+    at constant ``speed (M,)``, holding the goal after arrival (exact arc length:
+    :func:`phjax.spatial.param_at_length`); the 3D counterpart of :func:`phjax.timing.state_at_time`.
+    ``times``: ``(K,)`` common to all UAVs or ``(M, K)``, row ``i`` for UAV ``i``."""
     from phjax import spatial
 
-    def one(c, v):
-        return spatial.evaluate(c, spatial.param_at_length(c, v * times))
+    times = jnp.broadcast_to(times, jnp.shape(speed) + jnp.shape(times)[-1:])
 
-    return jax.vmap(one)(curves, speed)
+    def one(c, v, t):
+        return spatial.evaluate(c, spatial.param_at_length(c, v * t))
+
+    return jax.vmap(one)(curves, speed, times)
 
 
 def _width(start) -> int:

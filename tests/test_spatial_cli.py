@@ -74,3 +74,32 @@ def test_phjax_plan_climb3d_writes_result_and_figures(tmp_path):
     assert len(r["control_points"]) == 6 and len(r["control_points"][0]) == 3
     for name in ("path3d.png", "profiles.png"):
         assert (out / name).stat().st_size > 10_000
+
+
+def test_fleet3d_config_is_recognised_and_parsed():
+    from phjax.commands import fleet
+
+    assert fleet.is_3d(fleet.read_toml(ROOT / "configs" / "fleet3d.toml"))
+    assert not fleet.is_3d(fleet.read_toml(ROOT / "configs" / "fleet_converge3.toml"))
+    f = fleet.load(ROOT / "configs" / "fleet3d.toml")["fleet"]
+    assert [len(p) for p in f["starts"] + f["goals"]] == [5] * 6
+    assert f["starts"][1][3] == pytest.approx(math.pi / 2) and f["climb"] == pytest.approx([-0.13962634, 0.13962634])
+    assert "climb" not in fleet.load(ROOT / "configs" / "fleet_converge3.toml")["fleet"]
+
+
+@pytest.mark.slow
+def test_phjax_fleet_fleet3d_writes_json_and_figure(tmp_path):
+    text = (ROOT / "configs" / "fleet3d.toml").read_text().replace("n_gen = 20", "n_gen = 3")
+    cfg, out = tmp_path / "fleet3d.toml", tmp_path / "out"
+    cfg.write_text(text)
+    proc = subprocess.run([sys.executable, "-m", "phjax", "fleet", str(cfg), "--out", str(out)], capture_output=True,
+                          text=True, cwd=ROOT)  # fmt: skip
+    assert proc.returncode in (0, 1), proc.stderr
+    assert proc.stdout.startswith("3D fleet of 3 (simultaneous): ")
+    data = json.loads((out / "fleet.json").read_text())
+    assert data["dimension"] == 3 and data["climb_deg"] == [-8.0, 8.0]
+    u = data["uavs"][0]
+    assert set(u["samples"]) == {"t_s", "x_m", "y_m", "z_m"} and len(u["phi"]) == 2
+    assert u["samples"]["z_m"][0] == pytest.approx(100.0) and u["samples"]["z_m"][-1] == pytest.approx(130.0, abs=1e-3)
+    assert (out / "fleet.png").stat().st_size > 10_000 and not (out / "fleet.gif").exists()
+

@@ -30,9 +30,16 @@ Config layout (see ``configs/fleet_converge3.toml``, ``configs/fleet_swap8.toml`
     gif = true
     frames = 40
 
+A 3D fleet (see ``configs/fleet3d.toml``) has poses of five numbers ``[x, y, z, heading,
+flight_path_angle]`` (``starts_deg`` / ``goals_deg``: the two angles in degrees) and optionally
+``climb_deg = [gamma_min, gamma_max]`` (or ``climb`` in radians) in ``[fleet]``; it has no
+obstacles and no animation.
+
 Writes ``DIR/fleet.json`` (per UAV: time-stamped samples, speed, arrival time; the minimum
-pairwise separation and its certified bound), ``DIR/fleet.png`` and ``DIR/fleet.gif``.  Exit code 0
-when the fleet is feasible, 1 when it is not (the files are written either way and say so).
+pairwise separation and its certified bound), ``DIR/fleet.png`` and ``DIR/fleet.gif`` (3D:
+``fleet.png`` has the paths with their ground tracks, altitude and separation against time).
+Exit code 0 when the fleet is feasible, 1 when it is not (the files are written either way and
+say so).
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ import json
 import math
 from pathlib import Path
 
+from phjax.commands.plan3d import CLIMB_CHECK
 from phjax.config import SEED, Field, parse_config, read_toml
 
 _pos = (lambda v: v > 0, "must be positive")
@@ -82,6 +90,30 @@ SCHEMA = {
 }
 
 
+#: The schema of a 3D fleet: poses of five numbers and the climb bounds.
+SCHEMA_3D = {
+    **SCHEMA,
+    "fleet": {
+        **SCHEMA["fleet"],
+        "starts": Field("poses3d"),
+        "goals": Field("poses3d"),
+        "climb": Field("angles", None, **CLIMB_CHECK),
+    },
+}
+
+
+def is_3d(data: dict) -> bool:
+    """Whether a raw (parsed TOML) fleet config describes a 3D fleet: it names ``climb`` /
+    ``climb_deg`` or its first pose has five numbers."""
+    fleet = data.get("fleet", {}) if isinstance(data, dict) else {}
+    if not isinstance(fleet, dict):
+        return False
+    if "climb" in fleet or "climb_deg" in fleet:
+        return True
+    poses = next((fleet[k] for k in ("starts", "starts_deg", "goals", "goals_deg") if k in fleet), None)
+    return isinstance(poses, list) and len(poses) > 0 and isinstance(poses[0], list) and len(poses[0]) == 5
+
+
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "fleet",
@@ -95,9 +127,15 @@ def add_parser(subparsers) -> None:
 
 
 def load(path) -> dict:
-    """Read and check a fleet config; ``ValueError`` names the bad key."""
-    cfg = parse_config(read_toml(path), SCHEMA)
+    """Read and check a fleet config (planar or 3D, :func:`is_3d`); ``ValueError`` names the bad key."""
+    data = read_toml(path)
+    spatial = is_3d(data)
+    cfg = parse_config(data, SCHEMA_3D if spatial else SCHEMA)
     f = cfg["fleet"]
+    if spatial and cfg["obstacles"]["centers"] is not None:
+        raise ValueError("obstacles: a 3D fleet has no obstacles (they are planar circles); drop [obstacles]")
+    if spatial and f["climb"] is not None:
+        _check_poses_in_climb(data["fleet"], f)
     if len(f["starts"]) != len(f["goals"]):
         raise ValueError(
             f"fleet.starts and fleet.goals must list the same number of UAVs, "
@@ -122,6 +160,18 @@ def load(path) -> dict:
         if any(r < 0 for r in o["radii"]):
             raise ValueError(f"obstacles.radii must be non-negative, got {o['radii']!r}")
     return cfg
+
+
+def _check_poses_in_climb(raw: dict, f: dict) -> None:
+    """Every pose's flight-path angle within ``fleet.climb``, or a ValueError naming the pose as
+    written (no path can start or end outside the bounds)."""
+    lo, hi = f["climb"]
+    for name in ("starts", "goals"):
+        key = name if name in raw else name + "_deg"
+        for k, pose in enumerate(f[name]):
+            if not lo - 1e-12 <= pose[4] <= hi + 1e-12:
+                raise ValueError(f"fleet.{key}[{k}] has a flight-path angle outside fleet.climb "
+                                 f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg, got {raw[key][k]!r}")  # fmt: skip
 
 
 def plan_from_config(cfg: dict):
@@ -149,6 +199,7 @@ def plan_from_config(cfg: dict):
         variant=opt["variant"],
         n_samples=opt["n_samples"],
         n_check=opt["n_check"],
+        climb=f.get("climb"),
     )
 
 
@@ -163,42 +214,54 @@ def summary(result, n_times: int = 101) -> dict:
     import jax.numpy as jnp
     import numpy as np
 
-    from phjax.fleet import _per_uav_states
+    from phjax.fleet import _per_uav_states, spatial_points
 
     ev = result.evaluation
     m = int(result.start.shape[0])
+    spatial = result.phi is not None
     uavs = []
     # per-UAV time stamps t_i = T_i * u on a common u grid: one batched, compiled call
     u = np.linspace(0.0, 1.0, n_times)
     t_all = np.asarray(ev.arrival_time)[:, None] * u[None, :]
-    st_all = _per_uav_states(result.curves, ev.speed, jnp.asarray(t_all, result.curves.dtype))
+    times = jnp.asarray(t_all, result.curves.dtype)
+    if spatial:
+        xyz = np.asarray(jax.jit(spatial_points)(result.curves, ev.speed, times))
+    else:
+        st_all = _per_uav_states(result.curves, ev.speed, times)
     for i in range(m):
         t_i = t_all[i]
-        st = jax.tree.map(lambda a, i=i: a[i][None], st_all)
-        uavs.append(
-            {
-                "index": i,
-                "start": [float(v) for v in np.asarray(result.start[i])],
-                "goal": [float(v) for v in np.asarray(result.goal[i])],
-                "eps": [float(v) for v in np.asarray(result.eps[i])],
-                "branch": int(ev.branch[i]),
-                "length_m": _f(ev.length[i]),
-                "max_curvature": _f(ev.max_curvature[i]),
-                "energy": _f(ev.energy[i]),
-                "J": _f(ev.J[i]),
-                "speed_mps": _f(ev.speed[i]),
-                "arrival_time_s": _f(ev.arrival_time[i]),
-                "curvature_ok": bool(ev.curvature_ok[i]),
-                "obstacle_clearance_m": _f(ev.obstacle_clearance[i]),
-                "samples": {
-                    "t_s": [float(v) for v in t_i],
-                    "x_m": [float(v) for v in np.asarray(st.xy[0, :, 0])],
-                    "y_m": [float(v) for v in np.asarray(st.xy[0, :, 1])],
-                    "heading_rad": [float(v) for v in np.asarray(st.heading[0])],
-                    "curvature": [float(v) for v in np.asarray(st.curvature[0])],
-                },
+        if spatial:
+            samples = {"t_s": t_i.tolist(), "x_m": xyz[i, :, 0].tolist(), "y_m": xyz[i, :, 1].tolist(),
+                       "z_m": xyz[i, :, 2].tolist()}  # fmt: skip
+        else:
+            st = jax.tree.map(lambda a, i=i: a[i][None], st_all)
+            samples = {
+                "t_s": [float(v) for v in t_i],
+                "x_m": [float(v) for v in np.asarray(st.xy[0, :, 0])],
+                "y_m": [float(v) for v in np.asarray(st.xy[0, :, 1])],
+                "heading_rad": [float(v) for v in np.asarray(st.heading[0])],
+                "curvature": [float(v) for v in np.asarray(st.curvature[0])],
             }
-        )
+        uav = {
+            "index": i,
+            "start": [float(v) for v in np.asarray(result.start[i])],
+            "goal": [float(v) for v in np.asarray(result.goal[i])],
+            "eps": [float(v) for v in np.asarray(result.eps[i])],
+            "branch": int(ev.branch[i]),
+            "length_m": _f(ev.length[i]),
+            "max_curvature": _f(ev.max_curvature[i]),
+            "energy": _f(ev.energy[i]),
+            "J": _f(ev.J[i]),
+            "speed_mps": _f(ev.speed[i]),
+            "arrival_time_s": _f(ev.arrival_time[i]),
+            "curvature_ok": bool(ev.curvature_ok[i]),
+            "obstacle_clearance_m": _f(ev.obstacle_clearance[i]),
+            "samples": samples,
+        }
+        if spatial:
+            climb_range = np.asarray(ev.climb_range[i])
+            uav.update(phi=np.asarray(result.phi[i]).tolist(), climb_range_deg=np.degrees(climb_range).tolist())
+        uavs.append(uav)
     return {
         "mode": result.mode,
         "n_uavs": m,
@@ -219,6 +282,7 @@ def summary(result, n_times: int = 101) -> dict:
         "min_separation_bound_m": _f(result.min_separation_bound),
         "closest_pair": [int(v) for v in np.asarray(result.closest_pair)],
         "n_evals": int(result.n_evals),
+        "dimension": 3 if spatial else 2,
         "uavs": uavs,
     }
 
@@ -229,7 +293,8 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     from phjax.progress import bar, compile_notice
 
-    gif = cfg["output"]["gif"] and not args.no_gif
+    spatial = "climb" in cfg["fleet"]  # only the 3D schema has it
+    gif = cfg["output"]["gif"] and not args.no_gif and not spatial  # the animation is planar
     m = len(cfg["fleet"]["starts"])
     with bar(4 if gif else 3, f"phjax fleet: {m} UAVs", "steps", interval=0.0) as steps:
         with compile_notice(f"the fleet planner for {m} UAVs", prefix="phjax fleet"):
@@ -237,6 +302,9 @@ def run(args) -> int:
         steps.update(1)
         with compile_notice("the fleet's time-stamped samples", prefix="phjax fleet"):
             data = summary(result, cfg["output"]["n_times"])
+        if spatial:
+            climb = cfg["fleet"]["climb"]
+            data["climb_deg"] = None if climb is None else [math.degrees(g) for g in climb]
         (out / "fleet.json").write_text(json.dumps(data, indent=1))
         steps.update(2)
 
@@ -244,7 +312,12 @@ def run(args) -> int:
 
         from phjax.plot import fleet as fplot
 
-        fig = fplot.paths(result)
+        if spatial:
+            from phjax.plot.spatial import fleet3d
+
+            fig = fleet3d(result)
+        else:
+            fig = fplot.paths(result)
         fig.savefig(out / "fleet.png", dpi=100)
         plt.close(fig)
         steps.update(3)
@@ -252,8 +325,12 @@ def run(args) -> int:
             fplot.animate(result, out / "fleet.gif", frames=cfg["output"]["frames"])
             steps.update(4)
     status = "feasible" if data["feasible"] else "INFEASIBLE"
+    if spatial:
+        lo = min(u["climb_range_deg"][0] for u in data["uavs"])
+        hi = max(u["climb_range_deg"][1] for u in data["uavs"])
+        status += f", climb [{lo:.1f}, {hi:.1f}] deg"
     print(
-        f"fleet of {data['n_uavs']} ({data['mode']}): {status}, cost {data['cost']:.4g}, "
+        f"{'3D ' if spatial else ''}fleet of {data['n_uavs']} ({data['mode']}): {status}, cost {data['cost']:.4g}, "
         f"min separation {data['min_separation_m']} m (certified >= "
         f"{data['min_separation_bound_m']} m, need {2 * data['safety_radius_m']} m); wrote {out}"
     )

@@ -14,16 +14,23 @@ __all__ = ["fleet_samples", "paths", "animate"]
 
 
 def fleet_samples(result, n_times: int = 201):
-    """Common times ``(n_times,)``, positions ``(M, n_times, 2)`` and all pairwise distances.
+    """Common times ``(n_times,)``, positions ``(M, n_times, 2)`` (a 3D fleet: ``(M, n_times, 3)``)
+    and all pairwise distances.
 
     Returns:
       ``(times, xy, dist)`` with ``dist`` of shape ``(M, M, n_times)`` (``inf`` on the diagonal).
     """
-    from phjax.fleet import fleet_states
+    import jax
+
+    from phjax.fleet import fleet_states, spatial_points
 
     t_end = float(np.max(np.asarray(result.evaluation.arrival_time)))
     times = np.linspace(0.0, t_end, n_times)
-    xy = np.asarray(fleet_states(result, times).xy)
+    if np.shape(result.start)[-1] == 5:
+        xy = np.asarray(jax.jit(spatial_points)(result.curves, result.evaluation.speed,
+                                                np.asarray(times, result.curves.dtype)))  # fmt: skip
+    else:
+        xy = np.asarray(fleet_states(result, times).xy)
     diff = xy[:, None] - xy[None, :]
     dist = np.linalg.norm(diff, axis=-1)
     m = xy.shape[0]
