@@ -252,6 +252,17 @@ CLI = {
                                    r"fleet\.starts_deg\[0\] has a flight-path angle outside fleet\.climb"),
     "fleet3d obstacles": ("fleet", (CONFIGS / "fleet3d.toml").read_text() + "[obstacles]\ncenters = [[0.0, 0.0]]\n"
                           "radii = [5.0]\n", [], "a 3D fleet has no obstacles"),
+    "sweep3d pose length": ("sweep", _edit("sweep3d.toml", r"^goal_deg = .*", "goal_deg = [450, 350, 220, 135]"),
+                            [], r"problem\.goal_deg must have 5 numbers, got 4"),
+    "sweep3d start nan": ("sweep", _edit("sweep3d.toml", r"^start_deg = .*", "start_deg = [0.0, nan, 100.0, 0.0, 0.0]"),
+                          [], r"problem\.start_deg must be finite, got \[0\.0, nan"),
+    "sweep3d climb order": ("sweep", _edit("sweep3d.toml", r"^climb_deg = .*", "climb_deg = [18.0, -5.0]"), [],
+                            r"problem\.climb_deg must be \[gamma_min, gamma_max\].*got \[18\.0, -5\.0\]"),
+    "sweep3d gamma axes": ("sweep", _edit("sweep3d.toml", r"^climb_deg = .*", "[grid]\ngamma_min_deg = [0, 10]\n"
+                                          "gamma_max_deg = [5, 20]").replace("[grid]\neps_range", "eps_range"), [],
+                           r"grid\.gamma_min_deg must lie below grid\.gamma_max_deg.* = 10 >= .* = 5"),
+    "sweep3d gamma_f": ("sweep", _edit("sweep3d.toml", r"^phi0_deg = .*", "gamma_f_deg = [0, 95]"), [],
+                        r"grid\.gamma_f_deg must be within \[-90, 90\] deg, got 95"),
     "out is a file": ("sweep", _sweep_toml("eps = 0.1"), ["--out", "{file}"], "--out"),
     "out under a file": ("plan", (CONFIGS / "paper_sim1.toml").read_text(), ["--out", "{file}/sub"], "--out"),
     "config is a directory": ("curve", None, ["{dir}"], "is a directory"),

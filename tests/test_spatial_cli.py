@@ -103,3 +103,34 @@ def test_phjax_fleet_fleet3d_writes_json_and_figure(tmp_path):
     assert u["samples"]["z_m"][0] == pytest.approx(100.0) and u["samples"]["z_m"][-1] == pytest.approx(130.0, abs=1e-3)
     assert (out / "fleet.png").stat().st_size > 10_000 and not (out / "fleet.gif").exists()
 
+
+def test_sweep3d_config_gives_the_spatial_sweep_arguments():
+    from phjax.commands import sweep
+
+    data = sweep.read_toml(ROOT / "configs" / "sweep3d.toml")
+    assert sweep.is_3d(data) and not sweep.is_3d(sweep.read_toml(ROOT / "configs" / "sweep_table1.toml"))
+    kw, want_csv = sweep.config_to_kwargs(data)
+    assert want_csv and len(kw["start"]) == 5 and kw["goal"][3] == pytest.approx(math.radians(135))
+    assert kw["gamma_min"] == pytest.approx(math.radians(-5)) and kw["gamma_max"] == pytest.approx(math.radians(18))
+    assert kw["phi0"] == 0.0 and len(kw["phi2"]) == 13 and kw["phi2"][-1] == pytest.approx(math.pi / 2)
+    assert len(kw["eps"]) == 10 and kw["relative"]
+    with pytest.raises(ValueError, match=r"unknown key 'grid\.phi0'"):  # a planar sweep has no spatial axes
+        sweep.config_to_kwargs({"problem": {"start": [0, 0, 0], "goal": [1, 1, 0]}, "grid": {"eps": 0.1, "phi0": 0}})
+    with pytest.raises(ValueError, match="give either problem.climb or grid.gamma_max"):
+        sweep.config_to_kwargs({**data, "grid": {**data["grid"], "gamma_max_deg": 10.0}})
+    with pytest.raises(ValueError, match='a 3D sweep evaluates metrics'):
+        sweep.config_to_kwargs({**data, "run": {"point": "plan"}})
+
+
+@pytest.mark.slow
+def test_phjax_sweep_sweep3d_writes_csv_and_figure(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "phjax", "sweep", str(ROOT / "configs" / "sweep3d.toml"), "--out",
+                           str(out), "--no-progress"], capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "sweep: 130 points, axes {'problem': 1, 'eps': 10, 'phi2': 13}" in proc.stdout
+    header = (out / "sweep.csv").read_text().splitlines()[0].split(",")
+    assert {"start_z", "goal_gamma", "phi2", "max_torsion", "climb_max", "feasible"} <= set(header)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_points"] == 130 and 0 < summary["n_feasible"] < 130
+    assert (out / "sweep.png").stat().st_size > 10_000

@@ -27,6 +27,13 @@ the numeric EDA parameters (``p_e``, ``A``, ``B``, ``P_a``, ``p_c``, ``P_i``, ``
 ``n_intervals``, ``stall``, ``variant``, ``vaccine``, ``seed``; see ``configs/sweep_plans.toml``)
 and the fields are :data:`phjax.sweeps.PLAN_FIELDS`; the figure is a heat map of ``J``.
 
+A 3D sweep (see ``configs/sweep3d.toml``) has poses of five numbers ``[x, y, z, heading,
+flight_path_angle]`` (``*_deg``: the two angles in degrees) and evaluates
+:func:`phjax.sweeps.spatial_pose_metrics` (fields :data:`phjax.sweeps.SPATIAL_FIELDS`); its
+further grid keys are :data:`phjax.sweeps.SPATIAL_AXES` (``phi0``, ``phi2``, ``gamma_s``,
+``gamma_f``, ``gamma_min``, ``gamma_max``, each also as ``*_deg``); ``[problem] climb_deg =
+[gamma_min, gamma_max]`` fixes the climb bounds instead.  A sweep of plans is planar.
+
 A ``*_range`` has at most :data:`MAX_AXIS` (10**6) points and the whole grid at most
 :data:`MAX_POINTS` (10**8), checked before anything is allocated.
 
@@ -45,6 +52,7 @@ import json
 import math
 from pathlib import Path
 
+from phjax.commands.plan3d import CLIMB_CHECK
 from phjax.config import SEED, Field, parse_config, read_toml
 
 _GRID_KEYS = ("theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
@@ -53,6 +61,8 @@ _GRID_KEYS = ("theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1
 _PLAN_KEYS = ("distance", "p_e", "A", "B", "P_a", "p_c", "P_i", "p_u", "sigma", "mu", "shrink")
 _ALL_KEYS = _GRID_KEYS + _PLAN_KEYS
 _ANGLES = ("theta_s", "theta_f")
+#: Grid keys of a 3D sweep beyond the common ones (:data:`phjax.sweeps.SPATIAL_AXES`), all angles.
+_SPATIAL_KEYS = ("phi0", "phi2", "gamma_s", "gamma_f", "gamma_min", "gamma_max")
 #: Bounds checked before anything is allocated: points of one ``*_range`` axis, and of the grid.
 MAX_AXIS = 10**6
 MAX_POINTS = 10**8
@@ -94,10 +104,45 @@ SCHEMA = {
 }
 
 
-def _prepare_grid(grid: dict) -> tuple[dict, set]:
-    """Numbers -> 1-element lists (remembering them as scalars); `*_deg`; `*_range` -> lists."""
+#: The schema of a 3D sweep: poses of five numbers, the climb bounds, the spatial grid keys.
+SCHEMA_3D = {
+    **SCHEMA,
+    "problem": {
+        "start": Field("pose3d", None),
+        "goal": Field("pose3d", None),
+        "starts": Field("poses3d", None),
+        "goals": Field("poses3d", None),
+        "climb": Field("angles", None, **CLIMB_CHECK),
+    },
+    "grid": {**SCHEMA["grid"], **{k: Field("floats", None) for k in _SPATIAL_KEYS}},
+}
+
+
+def is_3d(data: dict) -> bool:
+    """Whether a raw (parsed TOML) sweep config describes 3D poses: ``[problem]`` names ``climb`` /
+    ``climb_deg`` or its first pose has five numbers."""
+    prob = data.get("problem", {}) if isinstance(data, dict) else {}
+    if not isinstance(prob, dict):
+        return False
+    if "climb" in prob or "climb_deg" in prob:
+        return True
+    for key in ("start", "goal", "starts", "goals"):
+        for k in (key, key + "_deg"):
+            pose = prob.get(k)
+            if key.endswith("s") and isinstance(pose, list) and pose:
+                pose = pose[0]
+            if isinstance(pose, list):
+                return len(pose) == 5
+    return False
+
+
+def _prepare_grid(grid: dict, spatial: bool = False) -> tuple[dict, set]:
+    """Numbers -> 1-element lists (remembering them as scalars); `*_deg`; `*_range` -> lists.
+    ``spatial``: the keys of a 3D sweep are allowed too (all angles)."""
     if not isinstance(grid, dict):
         raise ValueError(f"grid must be a table, got {grid!r}")
+    keys = _ALL_KEYS + (_SPATIAL_KEYS if spatial else ())
+    angles = _ANGLES + (_SPATIAL_KEYS if spatial else ())
     out, scalars = {}, set()
     for key, val in grid.items():
         base, factor = key, 1.0
@@ -106,8 +151,8 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
             deg = base.endswith("_deg")
             if deg:
                 base = base[: -len("_deg")]
-            if base not in _ALL_KEYS:
-                allowed = ", ".join(_ALL_KEYS)
+            if base not in keys:
+                allowed = ", ".join(keys)
                 raise ValueError(f"unknown key 'grid.{key}' (allowed here: {allowed})")
             if (
                 not isinstance(val, list)
@@ -127,11 +172,11 @@ def _prepare_grid(grid: dict) -> tuple[dict, set]:
                 raise ValueError(f"give grid.{base} once (also given as grid.{key})")
             out[base] = [math.radians(v) for v in vals] if deg else vals
             continue
-        if key.endswith("_deg") and key[: -len("_deg")] in _ANGLES:
+        if key.endswith("_deg") and key[: -len("_deg")] in angles:
             base, factor = key[: -len("_deg")], math.pi / 180.0
             if base in grid:
                 raise ValueError(f"give either grid.{base} or grid.{key}, not both")
-        if base in _ANGLES or base in _ALL_KEYS:
+        if base in keys:
             if isinstance(val, (int, float)) and not isinstance(val, bool):
                 scalars.add(base)
                 val = [val]
@@ -175,16 +220,49 @@ def _check_size(data: dict) -> None:
         raise ValueError(f"the grid has {total} points ({' x '.join(map(str, sizes))}); at most {MAX_POINTS}")
 
 
+def _check_climb(kwargs: dict, climb, scalars: set, raw_grid) -> None:
+    """The flight-path angles of a 3D sweep: ``gamma_s``, ``gamma_f``, ``gamma_min`` and
+    ``gamma_max`` within +-90 deg and every ``gamma_min`` below every ``gamma_max``; ``[problem]
+    climb`` sets the two bounds (ValueError naming the key as written, the value in its unit)."""
+
+    def values(k):
+        v = kwargs.get(k)
+        return [] if v is None else [v] if k in scalars else list(v)
+
+    def written(k, v):
+        deg = isinstance(raw_grid, dict) and any(f"{k}_deg{r}" in raw_grid for r in ("", "_range"))
+        return (f"grid.{k}_deg", f"{math.degrees(v):g}") if deg else (f"grid.{k}", f"{v!r}")
+
+    if climb is not None:
+        given = [k for k in ("gamma_min", "gamma_max") if k in kwargs]
+        if given:
+            raise ValueError(f"give either problem.climb or grid.{given[0]}, not both")
+        kwargs["gamma_min"], kwargs["gamma_max"] = climb
+        scalars.update(("gamma_min", "gamma_max"))
+    for k in ("gamma_s", "gamma_f", "gamma_min", "gamma_max"):
+        for v in values(k):
+            if abs(v) > math.pi / 2 + 1e-12:
+                name, shown = written(k, v)
+                raise ValueError(f"{name} must be within [-90, 90] deg, got {shown}")
+    lows, highs = values("gamma_min"), values("gamma_max")
+    if lows and highs and max(lows) >= min(highs):
+        (lo_name, lo), (hi_name, hi) = written("gamma_min", max(lows)), written("gamma_max", min(highs))
+        raise ValueError(f"{lo_name} must lie below {hi_name} at every grid point, got {lo_name} = {lo} >= "
+                         f"{hi_name} = {hi}")  # fmt: skip
+
+
 def config_to_kwargs(data: dict) -> tuple[dict, bool]:
     """Check a parsed TOML dict; return :func:`phjax.sweeps.sweep` kwargs and ``run.csv``."""
     if not isinstance(data, dict):
         raise ValueError("config must be a table")
     data = dict(data)
+    spatial = is_3d(data)
+    raw_grid = data.get("grid", {})
     scalars: set = set()
     if "grid" in data:
         _check_size(data)
-        data["grid"], scalars = _prepare_grid(data["grid"])
-    cfg = parse_config(data, SCHEMA)
+        data["grid"], scalars = _prepare_grid(data["grid"], spatial)
+    cfg = parse_config(data, SCHEMA_3D if spatial else SCHEMA)
     prob, grid, run = cfg["problem"], cfg["grid"], cfg["run"]
     if (prob["start"] is None) == (prob["starts"] is None):
         raise ValueError("give exactly one of problem.start and problem.starts")
@@ -196,7 +274,9 @@ def config_to_kwargs(data: dict) -> tuple[dict, bool]:
     plan = run["point"] == "plan"
     if "plan" in data and not plan:
         raise ValueError('the [plan] table needs [run] point = "plan"')
-    for k in _ALL_KEYS:
+    if spatial and run["point"] == "plan":
+        raise ValueError('run.point = "plan" is a sweep of planar plans; a 3D sweep evaluates metrics')
+    for k in _ALL_KEYS + (_SPATIAL_KEYS if spatial else ()):
         v = grid[k]
         if v is not None:
             if k in _PLAN_KEYS and not plan:
@@ -227,7 +307,9 @@ def config_to_kwargs(data: dict) -> tuple[dict, bool]:
         for k in ("eps", "eps0", "eps1"):
             if k in kwargs and any(v <= 0 for v in ([kwargs[k]] if k in scalars else kwargs[k])):
                 raise ValueError(f"grid.{k} must be positive, got {kwargs[k]!r}")
-    sizes = [len(v) for k, v in kwargs.items() if k in _ALL_KEYS and k not in scalars]
+    if spatial:
+        _check_climb(kwargs, prob["climb"], scalars, raw_grid)
+    sizes = [len(v) for k, v in kwargs.items() if k in _ALL_KEYS + _SPATIAL_KEYS and k not in scalars]
     sizes.append(len(start) if prob["starts"] is not None else 1)
     total = math.prod(sizes) if run["mode"] == "grid" else max(sizes)
     if total > MAX_POINTS:
@@ -308,6 +390,8 @@ def cluster_executor(args):
 
 
 def run(args) -> int:
+    import numpy as np
+
     from phjax.progress import compile_notice
     from phjax.sweeps import sweep
 
@@ -327,7 +411,11 @@ def run(args) -> int:
             from phjax.plot.sweep import heatmap
 
             field = "J" if "J" in result.data else "max_curvature"
-            heatmap(result, field).savefig(out / "sweep.png", dpi=80)
+            title = None
+            if np.shape(result.starts)[-1] == 5:  # the angles of a 3D sweep's axes are drawn in radians
+                n = result.summary
+                title = f"{field} (angles in rad), {n['n_feasible']} of {n['n_points']} points feasible"
+            heatmap(result, field, title=title).savefig(out / "sweep.png", dpi=80)
     summary = {"axes": list(result.axes), "shape": list(result.shape), **result.summary}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
     sizes = dict(zip(result.axes, result.shape, strict=True))
