@@ -19,7 +19,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["Field", "REQUIRED", "SEED", "load_config", "parse_config", "read_toml"]
+__all__ = ["Field", "REQUIRED", "SEED", "climb_field", "load_config", "parse_config", "read_toml"]
 
 
 class _Required:
@@ -55,6 +55,14 @@ class Field:
 #: The PRNG seed of a config: an integer in ``[0, 2**32 - 1]`` (it seeds ``jax.random.key``, whose
 #: seed must fit in uint32 to mean the same key with and without x64).
 SEED = Field(int, 0, lambda v: 0 <= v < 2**32, "must be an integer in [0, 2**32 - 1] (uint32)")
+
+
+def climb_field(default: Any) -> Field:
+    """The climb bounds of a 3D scenario: ``[gamma_min, gamma_max]`` in radians (``climb_deg``: in
+    degrees) with ``-pi/2 <= gamma_min < gamma_max <= pi/2``."""
+    half = math.pi / 2 + 1e-12
+    return Field("angles", default, lambda v: len(v) == 2 and -half <= v[0] < v[1] <= half,
+                 "must be [gamma_min, gamma_max] with -90 deg <= gamma_min < gamma_max <= 90 deg")  # fmt: skip
 
 
 def read_toml(path: str | Path) -> dict:

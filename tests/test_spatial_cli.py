@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from phjax.commands import plan3d
-from phjax.config import Field, parse_config
+from phjax.config import Field, climb_field, parse_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,7 +57,7 @@ def test_3d_pose_and_angle_fields_convert_degrees_and_name_the_key():
                         ({"start": [0, 0, 0, 0, 0], "starts": []}, "x, y, z, heading, flight_path_angle")]:  # fmt: skip
         with pytest.raises(ValueError, match=match):
             parse_config({"p": data}, schema)
-    checked = {"climb": Field("angles", None, **plan3d.CLIMB_CHECK)}
+    checked = {"climb": climb_field(None)}
     with pytest.raises(ValueError, match=r"climb_deg must be \[gamma_min, gamma_max\].*got \[10, -10\]"):
         parse_config({"climb_deg": [10, -10]}, checked)  # named as written, in degrees
 

@@ -48,8 +48,7 @@ import json
 import math
 from pathlib import Path
 
-from phjax.commands.plan3d import CLIMB_CHECK
-from phjax.config import SEED, Field, parse_config, read_toml
+from phjax.config import SEED, Field, climb_field, parse_config, read_toml
 
 _pos = (lambda v: v > 0, "must be positive")
 _nonneg = (lambda v: v >= 0, "must be non-negative")
@@ -97,7 +96,7 @@ SCHEMA_3D = {
         **SCHEMA["fleet"],
         "starts": Field("poses3d"),
         "goals": Field("poses3d"),
-        "climb": Field("angles", None, **CLIMB_CHECK),
+        "climb": climb_field(None),
     },
 }
 

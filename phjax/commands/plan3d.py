@@ -18,14 +18,9 @@ import time
 from phjax.commands import _outputs as O
 from phjax.commands.plan import SCHEMA as PLAN_SCHEMA
 from phjax.commands.plan import export_options as plan_export_options
-from phjax.config import SEED, Field, parse_config, read_toml
+from phjax.config import SEED, Field, climb_field, parse_config, read_toml
 
 _pos = dict(check=lambda v: v > 0, why="must be > 0")
-#: The climb bounds of a 3D plan or fleet: ``[gamma_min, gamma_max]`` within the vertical half-circle.
-CLIMB_CHECK = dict(
-    check=lambda v: len(v) == 2 and -math.pi / 2 - 1e-12 <= v[0] < v[1] <= math.pi / 2 + 1e-12,
-    why="must be [gamma_min, gamma_max] with -90 deg <= gamma_min < gamma_max <= 90 deg",
-)
 
 SCHEMA = {
     "title": Field(str, None),
@@ -34,7 +29,7 @@ SCHEMA = {
         "start": Field("pose3d"),
         "goal": Field("pose3d"),
         "kappa_max": Field(float, 0.02, **_pos),
-        "climb": Field("angles", [-math.pi / 2, math.pi / 2], **CLIMB_CHECK),
+        "climb": climb_field([-math.pi / 2, math.pi / 2]),
         "torsion_max": Field(float, None, **_pos),
     },
     "objective": {

@@ -52,8 +52,7 @@ import json
 import math
 from pathlib import Path
 
-from phjax.commands.plan3d import CLIMB_CHECK
-from phjax.config import SEED, Field, parse_config, read_toml
+from phjax.config import SEED, Field, climb_field, parse_config, read_toml
 
 _GRID_KEYS = ("theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
 #: Grid keys of a sweep of plans (``[run] point = "plan"``) beyond the common ones: the
@@ -112,7 +111,7 @@ SCHEMA_3D = {
         "goal": Field("pose3d", None),
         "starts": Field("poses3d", None),
         "goals": Field("poses3d", None),
-        "climb": Field("angles", None, **CLIMB_CHECK),
+        "climb": climb_field(None),
     },
     "grid": {**SCHEMA["grid"], **{k: Field("floats", None) for k in _SPATIAL_KEYS}},
 }
