@@ -192,8 +192,10 @@ def run(args) -> int:
         "detect_point": summary["detect_point"],
         "interrupt_point": summary["interrupt_point"],
         "detect_time": summary["detect_time"],
+        "min_clearance": summary["min_clearance"],
     }
-    fig = rplot.encounter(samples, nominal_xy, np.asarray(o.center), np.asarray(o.velocity), float(o.radius), events)
+    fig = rplot.encounter(samples, nominal_xy, np.asarray(o.center), np.asarray(o.velocity), float(o.radius), events,
+                          safety_radius=sc["safety_radius"])
     fig.savefig(out / "replan.png", dpi=120)
     if cfg["output"]["gif"]:
         rplot.encounter_animation(
@@ -203,6 +205,7 @@ def run(args) -> int:
             float(o.radius),
             out / "replan.gif",
             frames=cfg["output"]["frames"],
+            safety_radius=sc["safety_radius"],
         )
     print(json.dumps(summary, indent=1))
     return 0 if summary["feasible"] else 1

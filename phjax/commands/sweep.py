@@ -327,7 +327,8 @@ def run(args) -> int:
             from phjax.plot.sweep import heatmap
 
             field = "J" if "J" in result.data else "max_curvature"
-            heatmap(result, field).savefig(out / "sweep.png", dpi=80)
+            eps_unit = "fraction of d" if kwargs.get("relative") else "m"
+            heatmap(result, field, eps_unit=eps_unit).savefig(out / "sweep.png", dpi=100)
     summary = {"axes": list(result.axes), "shape": list(result.shape), **result.summary}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
     sizes = dict(zip(result.axes, result.shape, strict=True))

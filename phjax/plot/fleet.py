@@ -2,13 +2,8 @@
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
+import numpy as np
+from matplotlib.patches import Circle
 
 __all__ = ["fleet_samples", "paths", "animate"]
 
@@ -33,7 +28,9 @@ def fleet_samples(result, n_times: int = 201):
 
 def _draw_scene(ax, result, xy):
     m = xy.shape[0]
-    colors = plt.cm.tab10(np.arange(m) % 10)
+    from matplotlib import colormaps
+
+    colors = colormaps["tab10"](np.arange(m) % 10)
     for c, r in zip(np.asarray(result.centers), np.asarray(result.radii), strict=True):
         ax.add_patch(Circle(c, r, color="0.6", alpha=0.5, lw=0))
     for i in range(m):
@@ -59,7 +56,10 @@ def paths(result, n_times: int = 201):
     """
     times, xy, dist = fleet_samples(result, n_times)
     rs = float(np.asarray(result.params.safety_radius))
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4.5))
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 4.5), layout="constrained")
+    ax, ax2 = fig.subplots(1, 2)
     colors = _draw_scene(ax, result, xy)
     dmin_t = dist.min(axis=(0, 1)) if xy.shape[0] > 1 else np.full_like(times, np.inf)
     k = int(np.argmin(dmin_t))
@@ -77,20 +77,22 @@ def paths(result, n_times: int = 201):
     bound = float(np.asarray(result.min_separation_bound))
     ax2.set_title(f"certified min separation {bound:.2f} m")
     ax2.legend(fontsize=8)
-    fig.tight_layout()
     return fig
 
 
-def animate(result, path, frames: int = 40, fps: int = 10, dpi: int = 60):
-    """Write a small GIF of the fleet flying (matplotlib ``PillowWriter``); returns ``path``.
+def animate(result, path, frames: int = 40, fps: int = 10, dpi: int = 100):
+    """Write a GIF of the fleet flying (matplotlib ``PillowWriter``); returns ``path``.
 
-    Each frame shows the paths, the UAVs' current positions and their safety circles.
+    Each frame shows the paths, the UAVs' current positions and their safety circles; at the
+    default ``dpi`` the frames are 520 x 520 px, axis labels inside.
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.figure import Figure
 
     times, xy, _ = fleet_samples(result, frames)
     rs = float(np.asarray(result.params.safety_radius))
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    fig = Figure(figsize=(5.2, 5.2), layout="constrained")
+    ax = fig.add_subplot()
     colors = _draw_scene(ax, result, xy)
     dots = [ax.plot([], [], "o", color=colors[i], ms=3)[0] for i in range(xy.shape[0])]
     rings = [
@@ -108,5 +110,4 @@ def animate(result, path, frames: int = 40, fps: int = 10, dpi: int = 60):
 
     anim = FuncAnimation(fig, update, frames=len(times), blit=False)
     anim.save(str(path), writer=PillowWriter(fps=fps), dpi=dpi)
-    plt.close(fig)
     return path
