@@ -547,3 +547,16 @@ def test_stall_stop_ends_the_loop_and_equals_masked_steps(variant):
         np.testing.assert_array_equal(np.asarray(batched.history_f[i]), np.asarray(r.history_f))
         gens.append(int(r.n_gen))
     assert min(gens) < 12 and len(set(gens)) > 1  # the runs stop early, at different generations
+
+
+def test_problem_evaluate_is_the_optimisers_view_of_the_fitness():
+    def fitness(x):
+        f = jnp.sum((x - 0.3) ** 2, axis=-1)
+        return jnp.where(x[:, 0] > 0.9, jnp.nan, f), jnp.where(x[:, 0] > 0.9, 2.0, -1.0)
+
+    p = eda.Problem(jnp.zeros(2), jnp.ones(2), fitness)
+    f, v = p.evaluate(jnp.array([[0.3, 0.3], [1.0, 0.0]]))
+    assert f.tolist() == [0.0, float("inf")]  # NaN -> inf
+    assert v.tolist() == [0.0, 2.0]  # 0 where feasible, the violation elsewhere
+    f1, v1 = eda.Problem(jnp.zeros(2), jnp.ones(2), lambda x: x[:, 0]).evaluate(jnp.ones((3, 2)))
+    assert f1.tolist() == [1.0] * 3 and v1.tolist() == [0.0] * 3  # ungraded: zeros

@@ -90,6 +90,22 @@ class Problem:
     def replace(self, **changes) -> Problem:
         return dataclasses.replace(self, **changes)
 
+    def evaluate(self, x):
+        """``(f, v)`` of candidates ``x (n, D)`` as the optimisers see them: the objective (NaN
+        -> ``+inf``, ``+inf`` = infeasible) and the violation (0 where ``f`` is finite; zeros when
+        the fitness does not grade).  No vaccine, no clipping to the box: the entry point for
+        another optimiser's ask/tell loop (``benchmarks/evosax_cmaes.py``); traceable.
+
+        Example:
+          >>> import jax.numpy as jnp
+          >>> p = Problem(jnp.zeros(2), jnp.ones(2), lambda x: jnp.sum((x - 0.3) ** 2, axis=-1))
+          >>> f, v = p.evaluate(jnp.full((1, 2), 0.3))
+          >>> float(f[0]), float(v[0])
+          (0.0, 0.0)
+        """
+        f, v, _ = evaluate_fitness(self.fitness, jnp.asarray(x, self.dtype))
+        return f, v
+
 
 def check_problem(problem: Problem) -> Problem:
     """The problem with float bounds (``upper`` in ``lower``'s dtype), or a ValueError naming the
