@@ -90,10 +90,6 @@ def _cmaes_minimize(key, problem, population_size, n_gen, std_init):
     return x_best, f_best
 
 
-def _pct(gap):
-    return f"{100 * gap:.3g}%" if np.isfinite(gap) else "inf"
-
-
 def _problem_set(n, seed):
     import baselines
 
@@ -185,8 +181,8 @@ def main(argv=None) -> dict:
     print("| method | budget | evals | median gap | p90 gap | feasible | simulation 1 gap | wall (s, with compile) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for (name, budget), r in rows.items():
-        print(f"| {name} | {budget} | {r['evals']} | {_pct(r['median_gap'])} | {_pct(r['p90_gap'])} | "
-              f"{100 * r['feasible']:.1f}% | {_pct(r['sim1_gap'])} | {r['wall_s']:.1f} |")
+        print(f"| {name} | {budget} | {r['evals']} | {100 * r['median_gap']:.4f}% | {100 * r['p90_gap']:.4f}% | "
+              f"{100 * r['feasible']:.1f}% | {100 * r['sim1_gap']:.4f}% | {r['wall_s']:.1f} |")
     return {f"{k[0]}@{k[1]}": v for k, v in rows.items()}
 
 

@@ -1,0 +1,167 @@
+"""The numbers the docs quote next to a command are the numbers that command prints.
+
+Each check names a page, the command shown on it and how to read the quoted figures from the
+command's output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``), formatted as
+the page writes them.  ``doc_numbers.json`` records them.
+
+    python docs/scripts/doc_numbers.py                 # every recorded figure is on its page (fast)
+    python docs/scripts/doc_numbers.py --run           # run the commands, compare with the record
+    python docs/scripts/doc_numbers.py --run fleet-swap8 --write   # ... and update the record
+
+Exit 1 on a mismatch, listing it.  ``tests/test_doc_numbers.py`` runs the first form (default
+suite) and ``--run`` (slow set).  A change that moves a figure: ``--run NAME --write``, then
+quote the new figures on the page.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+RECORD = Path(__file__).with_name("doc_numbers.json")
+
+
+def _sim1(out):
+    r = json.loads((out / "result.json").read_text())["result"]
+    e0, e1 = r["eps"]
+    return {"J": f"J = {r['J']:.4f}", "eps": f"({e0:.2f}, {e1:.2f})", "length": f"{r['length']:.2f}",
+            "max_curvature": f"{r['max_curvature']:.5f}"}
+
+
+def _replan(out, study=True):
+    j = json.loads((out / "replan.json").read_text())
+    e = j["events"]
+    dx, dy = e["detect_point"]
+    ix, iy = e["interrupt_point"]
+    got = {
+        "detect_point": f"({dx:.1f}, {dy:.1f}), {j['detect_point_offset_from_config']:.2f} m away",
+        "detect_heading": f"heading {e['detect_heading_deg']:.1f} deg",
+        "detect_time": f"detection time {e['detect_time']:.2f} s",
+        "turn": f"turn of {e['turn_angle_deg']:.2f} deg",
+        "interrupt_point": f"interrupt point ({ix:.1f}, {iy:.1f})",
+        "min_clearance": f"minimum clearance {e['min_clearance']:.3f} m",
+        "max_curvature": f"max curvature {e['max_curvature']:.4f}",
+        "detect_join_gap": f"gap {e['join_curvature_gap'][0]:.4f} 1/m",
+    }
+    for row in j.get("study", []) if study else []:  # the study table's avoided rows at 215 deg
+        if row["obstacle_heading_deg"] == 215.0 and row["status"] == "avoided":
+            got[f"study_215_{row['kappa_max']}"] = f"{row['min_clearance']:.3f}"
+    return got
+
+
+def _fleet(out):
+    j = json.loads((out / "fleet.json").read_text())
+    uavs = j["uavs"]
+    arrivals = [u["arrival_time_s"] for u in uavs]
+    digits = 3 if j["mode"] == "free" else 2
+    got = {
+        "cost": f"| {j['cost']:.2f} |",
+        "separation": f"{j['min_separation_m']:.{digits}f} m ({j['min_separation_bound_m']:.{digits}f} m)",
+    }
+    if j["mode"] == "simultaneous":
+        got["arrival"] = f"T = {j['common_arrival_time_s']:.2f} s"
+        got["speeds"] = "speeds " + ", ".join(f"{u['speed_mps']:.1f}" for u in uavs) + " m/s"
+        got["obstacle_clearance"] = f"obstacle clearance {min(u['obstacle_clearance_m'] for u in uavs):.1f} m"
+    else:
+        got["closest_pair"] = "UAVs {}-{} near the centre".format(*j["closest_pair"])
+        got["arrival"] = f"arrivals {min(arrivals):.2f}-{max(arrivals):.2f} s"
+    return got
+
+
+def _sweep_plans(out):
+    with open(out / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    J = {(round(math.degrees(float(r["theta_f"]))), round(float(r["kappa_max"]), 4)): float(r["J"]) for r in rows}
+    best = min(J, key=J.get)
+    hi, lo = J[(180, 0.005)], J[(180, 0.04)]
+    return {"best_heading": f"theta_f = {best[0]} deg", "ratio": f"{100 * (hi / lo - 1):.0f} % more",
+            "J_180": f"J = {hi:.2f} against {lo:.2f}"}
+
+
+#: name -> (page, command as the page shows it, extractor); the command runs with ``--out DIR``
+CHECKS = {
+    "sim1-float32": ("docs/simulation1.md", "phjax plan", _sim1),
+    "sim1-float64": ("docs/simulation1.md", "phjax --x64 plan", _sim1),
+    "replan-sim2-float64": ("docs/replan.md", "phjax --x64 replan configs/paper_sim2.toml", _replan),
+    "replan-sim2-float32": ("docs/replan.md", "phjax replan configs/paper_sim2.toml",
+                            lambda out: _replan(out, study=False)),
+    "fleet-converge3": ("docs/fleet.md", "phjax fleet configs/fleet_converge3.toml", _fleet),
+    "fleet-swap8": ("docs/fleet.md", "phjax fleet configs/fleet_swap8.toml", _fleet),
+    "sweep-plans": ("docs/sweep.md", "phjax sweep configs/sweep_plans.toml", _sweep_plans),
+}
+
+
+def _page(doc: str) -> str:
+    return re.sub(r"\s+", " ", (ROOT / doc).read_text())
+
+
+def check(record: dict | None = None) -> list[str]:
+    """Problems with the record: a check without a record, a command or a figure not on its page."""
+    record = json.loads(RECORD.read_text()) if record is None else record
+    problems = []
+    for name, (doc, command, _) in CHECKS.items():
+        page = _page(doc)
+        if command not in page:
+            problems.append(f"{name}: the command {command!r} is not on {doc}")
+        if name not in record:
+            problems.append(f"{name}: no recorded figures (run --run {name} --write)")
+            continue
+        for key, text in record[name].items():
+            if text not in page:
+                problems.append(f"{name}: {doc} does not quote {key} = {text!r}")
+    return problems
+
+
+def run(name: str) -> dict:
+    """Run one check's command in a temporary directory; its figures as the page would quote them."""
+    doc, command, extract = CHECKS[name]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        argv = [sys.executable, "-m", "phjax", *command.split()[1:], "--out", str(out)]
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+        proc = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
+        if proc.returncode not in (0, 1):  # 1: an infeasible result, still written
+            raise RuntimeError(f"{command} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+        return extract(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--run", nargs="*", default=None, metavar="NAME", help="run these checks' commands (default all)")
+    ap.add_argument("--output", nargs=2, action="append", default=[], metavar=("NAME", "DIR"),
+                    help="read a check's figures from DIR, the --out of its command run before")
+    ap.add_argument("--write", action="store_true", help="with --run / --output: update the record")
+    args = ap.parse_args(argv)
+    record = json.loads(RECORD.read_text()) if RECORD.exists() else {}
+    problems = []
+    for name, out in args.output:
+        record[name] = CHECKS[name][2](Path(out))
+        print(f"{name}: {record[name]}")
+    if args.run is not None:
+        for name in args.run or list(CHECKS):
+            got = run(name)
+            print(f"{name}: {got}")
+            if got != record.get(name):
+                problems.append(f"{name}: the command prints {got}, the record has {record.get(name)}")
+            record[name] = got
+    if args.write:
+        RECORD.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
+        problems = []
+    problems += check(record)
+    for p in problems:
+        print(p)
+    print(f"{len(CHECKS)} checks: " + ("all figures match" if not problems else f"{len(problems)} mismatches"))
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

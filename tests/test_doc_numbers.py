@@ -1,0 +1,27 @@
+"""The figures the docs quote next to a command (docs/scripts/doc_numbers.py): on their page as
+recorded (fast, no JAX), and what the commands print now (slow: each command compiles)."""
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "scripts"))
+import doc_numbers  # noqa: E402
+
+
+def test_every_recorded_figure_is_quoted_on_its_page():
+    assert doc_numbers.check() == []
+
+
+def test_a_figure_missing_from_its_page_is_reported():
+    record = json.loads(doc_numbers.RECORD.read_text())
+    record["fleet-swap8"]["cost"] = "| 99.99 |"
+    assert doc_numbers.check(record) == ["fleet-swap8: docs/fleet.md does not quote cost = '| 99.99 |'"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(doc_numbers.CHECKS))
+def test_the_command_prints_the_recorded_figures(name):
+    assert doc_numbers.run(name) == json.loads(doc_numbers.RECORD.read_text())[name]
