@@ -90,8 +90,9 @@ def test_store_false_keeps_only_reductions(table):
 def test_plots(table):
     from phjax.plot.sweep import heatmap, lines
 
-    fig = heatmap(table, "max_curvature")
-    assert fig.axes[0].get_xlabel() == "eps" and fig.axes[0].get_ylabel() == "theta_s (deg)"
+    fig = heatmap(table, "max_curvature", eps_unit="fraction of d")  # the table is relative
+    assert fig.axes[0].get_xlabel() == "eps (fraction of d)" and fig.axes[0].get_ylabel() == "theta_s (deg)"
+    assert heatmap(table, "max_curvature").axes[0].get_xlabel() == "eps (m)"
     fig = lines(table, "energy", x="eps", hue="theta_s")
     assert len(fig.axes[0].lines) == 3
     with pytest.raises(ValueError, match="axis 'eps9'"):
