@@ -1,8 +1,11 @@
-"""Generate (and with --execute, run) the reproduction notebooks 01-03.
+"""Generate the notebooks 00-03 and, with --execute, run every notebook at full settings.
 
-    python notebooks/_build.py --execute      # full settings, writes docs/img/*.png
+    python notebooks/_build.py --execute             # all: stores outputs, writes docs/img/*.png
+    python notebooks/_build.py --execute 04_eda      # one (04 and 05 are edited as .ipynb)
 
-The test suite (tests/test_notebooks.py) executes every notebooks/*.ipynb with PHJAX_FAST=1.
+The notebooks are stored with their outputs (figures inline, the kernel's own matplotlib
+backend).  The test suite (tests/test_notebooks.py) executes each one with PHJAX_FAST=1 (small
+settings) and, in the slow set, at full settings.
 """
 
 from __future__ import annotations
@@ -22,8 +25,6 @@ from pathlib import Path
 import numpy as np
 import jax
 jax.config.update("jax_enable_x64", True)
-import matplotlib
-matplotlib.use("Agg")
 from IPython.display import Image, display
 from phjax import ph
 from phjax import sweep
@@ -59,6 +60,156 @@ PAPER = np.array([
 ])
 THETAS = np.radians(np.arange(0, 151, 30.0))
 """
+
+
+QUICK_SETUP = """\
+%matplotlib inline
+import os, math, tempfile
+from pathlib import Path
+import numpy as np
+import jax, jax.numpy as jnp
+import phjax
+from phjax.plot import replan as rplot, fleet as fplot
+phjax.enable_compilation_cache()   # compiled programs kept on disk: a second run starts in seconds
+FAST = os.environ.get("PHJAX_FAST", "") not in ("", "0")   # the test suite's small settings
+N_GEN = 4 if FAST else 10                                    # EDA generations per plan
+print("JAX", jax.__version__, "on", jax.devices()[0].platform)
+"""
+
+
+def nb00():
+    cells = [
+        new_markdown_cell(
+            "# 00 - Quick start: plan, plot, batch, obstacles, re-plan, fleet, export\n\n"
+            "Ten minutes with phjax.  Each section is one call; everything runs in float32 on a CPU "
+            "(the first call of each kind compiles, seconds to a minute; the compilation cache keeps "
+            "the compiled programs for the next run).  Poses are "
+            "`(x m, y m, heading rad)`; the curvature bound `kappa_max` is in 1/m.  With "
+            "`PHJAX_FAST=1` (the test suite) the EDA runs fewer generations and the batch is small."
+        ),
+        new_code_cell(QUICK_SETUP),
+        new_markdown_cell(
+            "## One plan\n\n"
+            "`phjax.plan` searches the two tangent lengths `eps = (eps0, eps1)` of a PH quintic for the "
+            "least `J = lam1 s + lam2 E` (length s, bending energy E) with `max|kappa| <= kappa_max`.  "
+            "The same seed gives the same plan bit for bit."
+        ),
+        new_code_cell(
+            "start = jnp.array([0.0, 0.0, jnp.pi / 6])\n"
+            "goal = jnp.array([200.0, 500.0, 5 * jnp.pi / 4])\n"
+            "res = phjax.plan(start, goal, kappa_max=0.02, seed=0, n_gen=N_GEN)\n"
+            "print(f'eps = {np.asarray(res.eps).round(1)} m, J = {float(res.J):.4f}, length = {float(res.length):.1f} m, '\n"
+            "      f'max|kappa| = {float(res.max_curvature):.4f} 1/m, feasible = {bool(res.feasible)}')\n"
+            "res.to_pandas()"
+        ),
+        new_code_cell(
+            "ax = phjax.plot.path(res, label='PH path')   # an Axes in metres, pose arrows\n"
+            "ax.set_title('one plan (kappa_max = 0.02 1/m)'); ax.legend()\n"
+            "ax.figure"
+        ),
+        new_code_cell(
+            "p = phjax.path_samples(res, n=200)   # numpy arrays along the path\n"
+            "from matplotlib.figure import Figure\n"
+            "fig = Figure(figsize=(6, 2.6), layout='constrained'); a = fig.add_subplot()\n"
+            "a.plot(p.s, p.curvature); a.axhline(0.02, color='r', ls='--', label='kappa_max'); a.axhline(-0.02, color='r', ls='--')\n"
+            "a.set(xlabel='arc length s (m)', ylabel='curvature (1/m)', title='curvature along the path'); a.legend()\n"
+            "fig"
+        ),
+        new_markdown_cell(
+            "## A batch\n\n"
+            "Leading axes are batch axes: one call plans every problem (one compiled program, the "
+            "key split over the batch)."
+        ),
+        new_code_cell(
+            "n = 16 if FAST else 1000\n"
+            "rng = np.random.default_rng(0)\n"
+            "bearing, dist = rng.uniform(-np.pi, np.pi, n), rng.uniform(200, 1000, n)\n"
+            "starts = np.c_[np.zeros((n, 2)), rng.uniform(-np.pi, np.pi, n)].astype(np.float32)\n"
+            "goals = np.c_[dist * np.cos(bearing), dist * np.sin(bearing), rng.uniform(-np.pi, np.pi, n)].astype(np.float32)\n"
+            "batch = phjax.plan(starts, goals, kappa_max=0.02, seed=0, n_gen=N_GEN)\n"
+            "print('eps', batch.eps.shape, '| feasible', int(batch.feasible.sum()), 'of', n,\n"
+            "      '| median length', float(np.median(np.asarray(batch.length))).__round__(1), 'm')\n"
+            "ax = phjax.plot.path(jax.tree.map(lambda a: a[:50], phjax.path_samples(batch, n=100)), lw=0.8, poses=False)\n"
+            "ax.set_title(f'{min(n, 50)} of the {n} plans, all from the origin'); ax.figure"
+        ),
+        new_markdown_cell(
+            "## Static obstacles\n\n"
+            "Circles are data: a branch is feasible only if its exact clearance from every circle is at "
+            "least `clearance` (m).  Moving the circles does not recompile.  Here a circle sits on the "
+            "free path."
+        ),
+        new_code_cell(
+            "mid = np.asarray(phjax.evaluate(res.curve, 0.5)).reshape(2)   # an obstacle on the free path's midpoint\n"
+            "centers, radii = jnp.asarray(mid[None], jnp.float32), jnp.array([20.0])\n"
+            "obs = phjax.obstacles.obstacle(centers, radii)\n"
+            "avoid = phjax.plan(start, goal, kappa_max=0.02, obstacles=obs, clearance=5.0, seed=0, n_gen=N_GEN)\n"
+            "print('free path clearance', float(phjax.obstacles.min_clearance(res.curve, centers, radii).min()).__round__(1),\n"
+            "      'm | with the obstacle: feasible', bool(avoid.feasible), ', length', round(float(avoid.length), 1), 'm')\n"
+            "from matplotlib.patches import Circle\n"
+            "ax = phjax.plot.path(res, color='0.6', label='free plan')\n"
+            "phjax.plot.path(avoid, ax=ax, label='plan with the obstacle')\n"
+            "ax.add_patch(Circle(np.asarray(centers[0]), float(radii[0]), color='r', alpha=0.3, label='obstacle'))\n"
+            "ax.legend(); ax.figure"
+        ),
+        new_markdown_cell(
+            "## Re-planning around a moving obstacle\n\n"
+            "The UAV flies the nominal path until its sensor (range `detect_distance`) sees the "
+            "obstacle, turns out of the collision cone and rejoins the path at an interrupt point.  "
+            "The figure shows both at the closest approach with their safety discs."
+        ),
+        new_code_cell(
+            "from phjax.replanning import STATUS\n"
+            "obstacle = phjax.Obstacle(center=jnp.array([150.0, 60.0]), radius=jnp.array(20.0),\n"
+            "                          velocity=jnp.array([-30.0, 0.0]))\n"
+            "r = phjax.replan(start, goal, obstacle, speed=50.0, detect_distance=100.0, safety_radius=5.0,\n"
+            "                 seed=0, n_gen=N_GEN)\n"
+            "print(STATUS[int(r.status)], '| interrupt point', np.asarray(r.interrupt_point).round(1),\n"
+            "      '| min clearance', round(float(r.min_clearance), 3), 'm | feasible', bool(r.feasible))\n"
+            "rplot.result_figure(r, obstacle, speed=50.0, safety_radius=5.0, nominal=res.curve)"
+        ),
+        new_markdown_cell(
+            "## A fleet\n\n"
+            "One EDA over all tangent lengths; the pairwise separation `>= 2 R_s` is certified between "
+            "time samples, and `mode='simultaneous'` gives every UAV the same arrival time."
+        ),
+        new_code_cell(
+            "fl = phjax.plan_fleet([[0, 0, 0], [0, 50, 0]], [[300, 0, 0], [300, 50, 0]], kappa_max=0.02,\n"
+            "                      safety_radius=5.0, mode='simultaneous', seed=0,\n"
+            "                      n_pop=10 if FAST else 40, n_gen=N_GEN if FAST else 40)\n"
+            "print('feasible', bool(fl.feasible), '| certified min separation', round(float(fl.min_separation_bound), 2),\n"
+            "      'm | arrival times', np.asarray(fl.arrival_time).round(2), 's')\n"
+            "fplot.paths(fl)"
+        ),
+        new_markdown_cell(
+            "## Export a mission\n\n"
+            "`write_mission` writes the path as a QGroundControl `.plan` and a `QGC WPL 110` "
+            "`.waypoints` file (takeoff at `home`, waypoints at equal arc length, return to launch), "
+            "after checking that the vehicle can fly it: V^2 max|kappa| <= g tan(bank)."
+        ),
+        new_code_cell(
+            "out = Path(tempfile.mkdtemp()) / 'mission'\n"
+            "m = phjax.write_mission(res.curve, out, home=(47.3977, 8.5456, 488.0), altitude=50.0,\n"
+            "                        vehicle='fixed-wing', speed=15.0, max_bank_deg=30.0)\n"
+            "print(m.summary())\n"
+            "print(sorted(p.name for p in out.iterdir()))\n"
+            "print((out / 'mission.waypoints').read_text().splitlines()[:4])"
+        ),
+        new_markdown_cell(
+            "## Next\n\n"
+            "The command line runs the paper's simulations from TOML configs (`phjax plan`, "
+            "`phjax replan configs/paper_sim2.toml`, `phjax fleet`, `phjax sweep`); notebooks 01-05 "
+            "reproduce the paper's figures and tables; `docs/` explains the method."
+        ),
+        new_code_cell(
+            "assert bool(res.feasible) and float(res.max_curvature) <= 0.02\n"
+            "assert bool(avoid.feasible) and float(phjax.obstacles.min_clearance(avoid.curve, centers, radii).min()) >= 5.0 - 1e-3\n"
+            "assert bool(r.feasible) and float(r.min_clearance) >= 5.0 - 1e-3\n"
+            "assert bool(fl.feasible) and float(fl.min_separation_bound) >= 2 * 5.0\n"
+            "assert (out / 'mission.plan').is_file() and (out / 'mission.waypoints').is_file()\n"
+            "print('all checks passed')"
+        ),
+    ]
+    return cells
 
 
 def nb01():
@@ -314,16 +465,31 @@ def nb03():
     return cells
 
 
-def build(execute: bool) -> None:
-    for name, make in (("01_ph_curves", nb01), ("02_table1", nb02), ("03_fig7", nb03)):
-        nb = new_notebook(cells=make())
-        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-        path = HERE / f"{name}.ipynb"
+GENERATED = {"00_quickstart": nb00, "01_ph_curves": nb01, "02_table1": nb02, "03_fig7": nb03}
+
+
+def build(execute: bool, names=None) -> None:
+    import time
+
+    paths = sorted(HERE.glob("[0-9]*.ipynb")) + [HERE / f"{n}.ipynb" for n in GENERATED]
+    for path in sorted(set(paths)):
+        name = path.stem
+        if names and name not in names:
+            continue
+        if name in GENERATED:
+            nb = new_notebook(cells=GENERATED[name]())
+            nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+        elif execute:
+            nb = nbformat.read(path, as_version=4)
+        else:
+            continue
         if execute:
             from nbclient import NotebookClient
 
+            t0 = time.perf_counter()
             NotebookClient(nb, timeout=900, kernel_name="python3",
                            resources={"metadata": {"path": str(HERE)}}).execute()
+            print(f"executed {name} in {time.perf_counter() - t0:.0f} s")
         nbformat.write(nb, path)
         print("wrote", path, f"{path.stat().st_size / 1e3:.0f} kB")
 
@@ -331,6 +497,9 @@ def build(execute: bool) -> None:
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--execute", action="store_true")
+    ap.add_argument("names", nargs="*", help="notebook names (default: all)")
     a = ap.parse_args()
-    os.environ.pop("PHJAX_FAST", None) if a.execute else None
-    build(a.execute)
+    if a.execute:
+        os.environ.pop("PHJAX_FAST", None)
+        os.environ.pop("MPLBACKEND", None)  # the kernel's inline backend stores the figures
+    build(a.execute, a.names)

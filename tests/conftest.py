@@ -24,6 +24,7 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 #: slow here so the default suite stays under 10 minutes; `pytest -m slow` runs them.
 HEAVY = {
     "tests/test_notebooks.py::test_notebook_runs[04_eda]",
+    "tests/test_notebooks.py::test_notebook_runs[00_quickstart]",  # 5 entry points: 68 s with a warm cache
     "tests/test_notebooks.py::test_notebook_runs[02_table1]",
     "tests/test_notebooks.py::test_notebook_runs[03_fig7]",
     "tests/test_replan.py::test_fast_decoder_equals_reference_decoder",
