@@ -414,7 +414,8 @@ def run(args) -> int:
             if np.shape(result.starts)[-1] == 5:  # the angles of a 3D sweep's axes are drawn in radians
                 n = result.summary
                 title = f"{field} (angles in rad), {n['n_feasible']} of {n['n_points']} points feasible"
-            heatmap(result, field, title=title).savefig(out / "sweep.png", dpi=80)
+            eps_unit = "fraction of d" if kwargs.get("relative") else "m"
+            heatmap(result, field, title=title, eps_unit=eps_unit).savefig(out / "sweep.png", dpi=100)
     summary = {"axes": list(result.axes), "shape": list(result.shape), **result.summary}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
     sizes = dict(zip(result.axes, result.shape, strict=True))
