@@ -653,6 +653,15 @@ def _energy_pieces(roots):
     return ((0.0, mid) + nearer(0.0, mid), (mid, 1.0) + nearer(mid, 1.0))
 
 
+def preimage_at(uv, t):
+    """``(u, v, u', v')`` at ``t`` from the power basis ``uv`` (:func:`power_coefficients`; its
+    arrays broadcast against ``t``): Horner on the quadratics and their derivatives.  The one
+    evaluation of the preimage that the certified measures use (:func:`abs_curvature_bound`, the
+    stationarity function of :func:`stationary_points`, the energy's integrand)."""
+    (a0, a1, a2), (b0, b1, b2) = uv
+    return (a2 * t + a1) * t + a0, (b2 * t + b1) * t + b0, 2.0 * a2 * t + a1, 2.0 * b2 * t + b1
+
+
 def bracketed_newton(fn, t0, lo, hi, iterations: int, unroll: int = 1):
     """Root of an increasing ``f`` in ``[lo, hi]``: ``fn(t) -> (f, f')``.  Each step narrows the
     bracket by the sign of ``f`` and takes the Newton step when it lands inside the bracket with
@@ -661,15 +670,19 @@ def bracketed_newton(fn, t0, lo, hi, iterations: int, unroll: int = 1):
 
     def body(_, state):
         t, lo, hi = state
-        f, df = fn(t)
-        lo = jnp.where(f < 0, t, lo)
-        hi = jnp.where(f >= 0, t, hi)
-        tn = t - f / jnp.where(df > 0, df, 1.0)
-        ok = (df > 0) & (tn >= lo) & (tn <= hi)
-        return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
+        return _newton_step(t, *fn(t), lo, hi)
 
     t, _, _ = jax.lax.fori_loop(0, iterations, body, (t0, lo, hi), unroll=unroll)
     return t
+
+
+def _newton_step(t, f, df, lo, hi):
+    """One step of :func:`bracketed_newton` for an increasing ``f``: ``(t, lo, hi)`` after it."""
+    lo = jnp.where(f < 0, t, lo)
+    hi = jnp.where(f >= 0, t, hi)
+    tn = t - f / jnp.where(df > 0, df, 1.0)
+    ok = (df > 0) & (tn >= lo) & (tn <= hi)
+    return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
 
 
 #: Rounding-error constants of :func:`abs_curvature_bound`, in units of the machine epsilon times
@@ -696,14 +709,9 @@ def abs_curvature_bound(uv, t, big=None):
     condition number of the peak itself.  ``sigma = |w|^2`` is formed from ``w(t)``, not from the
     expanded quartic, whose cancellation near a root of ``w`` would cost ``eps M^2 / |w|^2``.
     """
-    (a0, a1, a2), (b0, b1, b2) = uv
-    dtype = t.dtype
-    eps = float(np.finfo(dtype).eps)
+    eps = float(np.finfo(t.dtype).eps)
     big = _max_abs(uv) if big is None else big
-    u = (a2 * t + a1) * t + a0
-    v = (b2 * t + b1) * t + b0
-    du = 2.0 * a2 * t + a1
-    dv = 2.0 * b2 * t + b1
+    u, v, du, dv = preimage_at(uv, t)
     ew, edw = _ROUNDING_W * eps * big, _ROUNDING_DW * eps * big
     w_lo = jnp.maximum(jnp.sqrt(u * u + v * v) - 1.4142135623730951 * ew, 0.0)
     n = jnp.abs(u * dv - du * v)
@@ -806,12 +814,7 @@ def _monotone_roots(fn, knots, iterations: int, unroll: int = 1, seeds=()):
         out = []
         for (t, lo, hi), sg in zip(state, orient):
             f, df = fn(t)
-            f, df = sg * f, sg * df
-            lo = jnp.where(f < 0, t, lo)
-            hi = jnp.where(f >= 0, t, hi)
-            tn = t - f / jnp.where(df > 0, df, 1.0)
-            ok = (df > 0) & (tn >= lo) & (tn <= hi)
-            out.append((jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi))
+            out.append(_newton_step(t, sg * f, sg * df, lo, hi))
         return out
 
     state = jax.lax.fori_loop(0, iterations, body, state, unroll=unroll)
@@ -827,13 +830,10 @@ def _stationarity_fn(uv):
     """``t -> (P, P')`` with ``P = n' sigma - 2 n sigma'`` formed at ``t`` from ``u, v`` and their
     derivatives (power basis ``uv``, batch-shaped): near a root of ``w`` the expanded quintic's
     cancellation would misplace a narrow peak's stationary point."""
-    (a0, a1, a2), (b0, b1, b2) = uv
+    a2, b2 = uv[0][2], uv[1][2]
 
     def fn(t):
-        u = (a2 * t + a1) * t + a0
-        v = (b2 * t + b1) * t + b0
-        du = 2.0 * a2 * t + a1
-        dv = 2.0 * b2 * t + b1
+        u, v, du, dv = preimage_at(uv, t)
         n = u * dv - du * v
         dn = 2.0 * (u * b2 - a2 * v)
         d2n = 2.0 * (du * b2 - a2 * dv)
@@ -1002,11 +1002,7 @@ def _ns_at(uv, t):
     """``(n(t), sigma(t))`` formed from ``u, v, u', v'`` at ``t`` (``uv`` broadcast against ``t``):
     near a root of ``w`` this loses ``eps M / |w|`` where the expanded quartic of ``sigma`` would
     lose ``eps M^2 / |w|^2`` (``M`` the largest coefficient)."""
-    (a0, a1, a2), (b0, b1, b2) = uv
-    u = (a2 * t + a1) * t + a0
-    v = (b2 * t + b1) * t + b0
-    du = 2.0 * a2 * t + a1
-    dv = 2.0 * b2 * t + b1
+    u, v, du, dv = preimage_at(uv, t)
     return u * dv - du * v, u * u + v * v
 
 
