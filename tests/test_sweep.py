@@ -349,7 +349,9 @@ def test_plan_sweep_equals_planner(plans):
         at = (0, i, j)
         assert bool(ref.feasible) == bool(plans["feasible"][at])
         assert int(ref.branch) == int(plans["branch"][at])
-        np.testing.assert_allclose([plans["eps0"][at], plans["eps1"][at]], ref.eps, rtol=1e-10)
+        # the chunk is one batched call: its float order differs from a single plan's in the last
+        # bits, which the EDA's generations carry into eps (measured 5.6e-10 relative)
+        np.testing.assert_allclose([plans["eps0"][at], plans["eps1"][at]], ref.eps, rtol=1e-8)
         np.testing.assert_allclose(plans["J"][at], ref.J, rtol=1e-10)
     feas = plans["feasible"]
     assert feas.any()
