@@ -48,7 +48,7 @@ import json
 import math
 from pathlib import Path
 
-from phjax.config import SEED, Field, climb_field, parse_config, read_toml
+from phjax.config import SEED, Field, climb_field, names_3d, parse_config, read_toml
 
 _pos = (lambda v: v > 0, "must be positive")
 _nonneg = (lambda v: v >= 0, "must be non-negative")
@@ -104,13 +104,7 @@ SCHEMA_3D = {
 def is_3d(data: dict) -> bool:
     """Whether a raw (parsed TOML) fleet config describes a 3D fleet: it names ``climb`` /
     ``climb_deg`` or its first pose has five numbers."""
-    fleet = data.get("fleet", {}) if isinstance(data, dict) else {}
-    if not isinstance(fleet, dict):
-        return False
-    if "climb" in fleet or "climb_deg" in fleet:
-        return True
-    poses = next((fleet[k] for k in ("starts", "starts_deg", "goals", "goals_deg") if k in fleet), None)
-    return isinstance(poses, list) and len(poses) > 0 and isinstance(poses[0], list) and len(poses[0]) == 5
+    return names_3d(data, "fleet", poses=("starts", "goals"))
 
 
 def add_parser(subparsers) -> None:

@@ -18,7 +18,7 @@ import time
 from phjax.commands import _outputs as O
 from phjax.commands.plan import SCHEMA as PLAN_SCHEMA
 from phjax.commands.plan import export_options as plan_export_options
-from phjax.config import SEED, Field, climb_field, parse_config, read_toml
+from phjax.config import SEED, Field, climb_field, names_3d, parse_config, read_toml
 
 _pos = dict(check=lambda v: v > 0, why="must be > 0")
 
@@ -50,13 +50,7 @@ SCHEMA = {
 
 def is_3d(data: dict) -> bool:
     """Whether a raw (parsed TOML) plan config describes a 3D problem."""
-    prob = data.get("problem", {}) if isinstance(data, dict) else {}
-    if not isinstance(prob, dict):
-        return False
-    if any(k in prob for k in ("climb", "climb_deg", "torsion_max")):
-        return True
-    pose = next((prob[k] for k in ("start", "start_deg", "goal", "goal_deg") if k in prob), None)
-    return isinstance(pose, list) and len(pose) == 5
+    return names_3d(data, "problem", markers=("climb", "climb_deg", "torsion_max"))
 
 
 def load(path) -> tuple[dict, str]:

@@ -52,7 +52,7 @@ import json
 import math
 from pathlib import Path
 
-from phjax.config import SEED, Field, climb_field, parse_config, read_toml
+from phjax.config import SEED, Field, climb_field, names_3d, parse_config, read_toml
 
 _GRID_KEYS = ("theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
 #: Grid keys of a sweep of plans (``[run] point = "plan"``) beyond the common ones: the
@@ -120,19 +120,7 @@ SCHEMA_3D = {
 def is_3d(data: dict) -> bool:
     """Whether a raw (parsed TOML) sweep config describes 3D poses: ``[problem]`` names ``climb`` /
     ``climb_deg`` or its first pose has five numbers."""
-    prob = data.get("problem", {}) if isinstance(data, dict) else {}
-    if not isinstance(prob, dict):
-        return False
-    if "climb" in prob or "climb_deg" in prob:
-        return True
-    for key in ("start", "goal", "starts", "goals"):
-        for k in (key, key + "_deg"):
-            pose = prob.get(k)
-            if key.endswith("s") and isinstance(pose, list) and pose:
-                pose = pose[0]
-            if isinstance(pose, list):
-                return len(pose) == 5
-    return False
+    return names_3d(data, "problem", poses=("start", "goal", "starts", "goals"))
 
 
 def _prepare_grid(grid: dict, spatial: bool = False) -> tuple[dict, set]:
