@@ -24,7 +24,7 @@ that minimises any of them never picks it.  Outside ``jit`` the same inputs rais
 from __future__ import annotations
 
 import math
-from functools import cache, partial
+from functools import cache, partial, wraps
 from typing import NamedTuple
 
 import jax
@@ -146,6 +146,19 @@ class CurveMetrics(NamedTuple):
 # ---------------------------------------------------------------------------------------------
 # complex arithmetic on (..., 2) real pairs (kept real so float32/float64 follow the inputs)
 
+
+
+def _takes_curve(fn):
+    """Refuse, naming the argument, a first argument that is not a :class:`PHQuintic` (checked in
+    Python before ``fn`` traces, so a string or an array gives a ValueError, not a JAX error)."""
+
+    @wraps(fn)
+    def checked(c, *args, **kwargs):
+        if not isinstance(c, PHQuintic):
+            raise ValueError(f"c must be a phjax.PHQuintic (e.g. from phjax.from_poses), got {type(c).__name__}")
+        return fn(c, *args, **kwargs)
+
+    return checked
 
 def _cmul(a, b):
     return jnp.stack(
@@ -418,6 +431,7 @@ def _inf_if_invalid(c: PHQuintic, x):
 # points and derivatives
 
 
+@_takes_curve
 @jax.jit
 def control_points(c: PHQuintic) -> jax.Array:
     r"""Bezier control points ``(..., 6, 2)`` of the quintic (Farouki 2008 eq. 17.6).
@@ -439,6 +453,7 @@ def _as_t(c: PHQuintic, t):
     return t, _expand(c, t.ndim)
 
 
+@_takes_curve
 @jax.jit
 def evaluate(c: PHQuintic, t) -> jax.Array:
     """Points ``r(t)``, shape ``batch + t.shape + (2,)`` (outer product over ``t``).
@@ -457,6 +472,7 @@ def preimage(c: PHQuintic, t):
     return c.w0 * b0[..., None] + c.w1 * b1[..., None] + c.w2 * b2[..., None]
 
 
+@_takes_curve
 @jax.jit
 def hodograph(c: PHQuintic, t) -> jax.Array:
     """Derivatives ``r'(t) = w(t)^2``, shape ``batch + t.shape + (2,)``."""
@@ -465,6 +481,7 @@ def hodograph(c: PHQuintic, t) -> jax.Array:
     return jnp.where(ce.valid[..., None], h, jnp.nan)
 
 
+@_takes_curve
 @jax.jit
 def speed(c: PHQuintic, t) -> jax.Array:
     """Parametric speed ``sigma(t) = |r'(t)| = u(t)^2 + v(t)^2``, shape ``batch + t.shape``."""
@@ -473,6 +490,7 @@ def speed(c: PHQuintic, t) -> jax.Array:
     return jnp.where(ce.valid, w[..., 0] ** 2 + w[..., 1] ** 2, jnp.nan)
 
 
+@_takes_curve
 @jax.jit
 def tangent_angle(c: PHQuintic, t) -> jax.Array:
     """Heading ``atan2(y', x')`` of the tangent at ``t`` (radians, in (-pi, pi])."""
@@ -480,6 +498,7 @@ def tangent_angle(c: PHQuintic, t) -> jax.Array:
     return jnp.arctan2(h[..., 1], h[..., 0])
 
 
+@_takes_curve
 @jax.jit
 def curvature(c: PHQuintic, t) -> jax.Array:
     r"""Signed curvature ``kappa(t) = 2 (u v' - u' v) / (u^2 + v^2)^2`` (paper eq. 18).
@@ -515,6 +534,7 @@ def end_curvatures(c: PHQuintic):
 # arc length
 
 
+@_takes_curve
 @jax.jit
 def arc_length(c: PHQuintic) -> jax.Array:
     r"""Total arc length, exactly: :math:`S = (\sigma_0 + \dots + \sigma_4)/5` (Farouki 2008 eq. 17.15)."""
@@ -533,6 +553,7 @@ def cumulative_length_coefficients(c: PHQuintic):
     return jnp.stack(out, axis=-1)
 
 
+@_takes_curve
 @jax.jit
 def arc_length_at(c: PHQuintic, t) -> jax.Array:
     """Cumulative arc length ``s(t)``, a quintic polynomial; shape ``batch + t.shape``."""
@@ -542,6 +563,7 @@ def arc_length_at(c: PHQuintic, t) -> jax.Array:
     return jnp.where(ce.valid, s, jnp.nan)
 
 
+@_takes_curve
 @partial(jax.jit, static_argnames=("iterations",))
 def param_at_length(c: PHQuintic, s, iterations: int = 24) -> jax.Array:
     """Parameter ``t`` with ``s(t) = s``: the inverse of :func:`arc_length_at`.
@@ -962,6 +984,7 @@ def near_cusp(uv, tol):
     return out
 
 
+@_takes_curve
 @partial(jax.jit, static_argnames=("iterations",))
 def max_curvature(c: PHQuintic, iterations: int | None = None) -> jax.Array:
     r"""Maximum of ``|kappa(t)|`` over ``t in [0, 1]``, certified: never below the true maximum
@@ -1047,6 +1070,7 @@ def bending_energy_poly(uv, roots, panels: int, nodes: int, small: bool = False)
     return jnp.where(jnp.isnan(total), jnp.inf, total)
 
 
+@_takes_curve
 @partial(jax.jit, static_argnames=("panels", "nodes"))
 def bending_energy(c: PHQuintic, panels: int | None = None, nodes: int | None = None) -> jax.Array:
     r"""Bending energy :math:`E = \int \kappa^2 ds = \int_0^1 \kappa^2 \sigma dt = \int_0^1 4 n^2/\sigma^3 dt`.
@@ -1110,6 +1134,7 @@ def _rotation(uv, n):
     return total / jnp.pi
 
 
+@_takes_curve
 @jax.jit
 def rotation_index(c: PHQuintic) -> jax.Array:
     r"""Absolute rotation index :math:`R_{abs} = \frac{1}{2\pi}\int |\kappa| ds`, in closed form.
@@ -1150,6 +1175,7 @@ def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=Fals
     return tuple(out)
 
 
+@_takes_curve
 @partial(jax.jit, static_argnames=("iterations", "panels", "nodes", "small", "unroll"))
 def metrics(
     c: PHQuintic,

@@ -307,3 +307,15 @@ def test_cli_bad_input_exits_2_one_line(case, tmp_path, capsys, no_compile):
     assert len(err) == 1, err
     assert re.search(pattern, err[0]), err[0]
     assert f"phjax {command}: " in err[0] and "error: " in err[0]
+
+
+@pytest.mark.parametrize("name", ["control_points", "arc_length", "max_curvature", "bending_energy", "rotation_index",
+                                  "metrics", "evaluate", "curvature", "speed", "param_at_length"])
+@pytest.mark.parametrize("bad", ["abc", [1.0, 2.0], None])
+def test_curve_measures_name_a_curve_that_is_not_one(name, bad):
+    from phjax import ph
+
+    fn = getattr(ph, name)
+    args = (0.5,) if name in ("evaluate", "curvature", "speed", "param_at_length") else ()
+    with pytest.raises(ValueError, match=r"c must be a phjax\.PHQuintic .*got (str|list|NoneType)"):
+        fn(bad, *args)
