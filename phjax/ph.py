@@ -1083,13 +1083,15 @@ def bending_energy(c: PHQuintic, panels: int | None = None, nodes: int | None = 
     variable x of t = Re z + |Im z| x/(1 - x^2), a rational map that flattens the peak of its
     root (like the Cauchy substitution t = Re z + |Im z| tan(phi), without transcendentals).
     Computed on the normalised preimage (:func:`normalised_preimage`): scale-free in both dtypes.
-    ``+inf`` at a (near-)cusp (:func:`near_cusp`, tolerance :data:`CUSP_TOLERANCE`) and for
-    invalid curves.  Accuracy of the default rule against adaptive quadrature: ``docs/geometry.md``.
+    ``+inf`` at a (near-)cusp (:func:`near_cusp`, tolerance :data:`CUSP_TOLERANCE`, or where the
+    certified curvature bound is infinite: :func:`max_curvature`) and for invalid curves.
+    Accuracy of the default rule against adaptive quadrature: ``docs/geometry.md``.
     """
     iterations, panels, nodes, tol = _settings(c.dtype, None, panels, nodes)
 
     def one(uv, valid):
-        return preimage_measures(uv, valid, iterations, panels, nodes, tol, kmax=False, rot=False)[1]
+        # with the curvature bound: its +inf marks the cusps the roots of w alone can miss
+        return preimage_measures(uv, valid, iterations, panels, nodes, tol, rot=False)[1]
 
     return _chunked(one, c)
 
@@ -1170,6 +1172,11 @@ def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=Fals
     if energy:
         e = bending_energy_poly(uvn, preimage_roots(uvn), panels, nodes, small=small) * inv_m2
         out[1] = jnp.where(bad, jnp.inf, e)
+    if kmax and energy:
+        # the certified bound is +inf only where w vanishes within its own rounding somewhere on
+        # [0, 1]: a cusp to working precision, which a float32 root of w can place just outside
+        # the tolerance (its Im z carries ~100 eps of rounding); the energy is then +inf as well
+        out[1] = jnp.where(jnp.isinf(out[0]), jnp.inf, out[1])
     if rot:
         out[2] = jnp.where(valid, _rotation(uvn, n), jnp.inf)
     return tuple(out)

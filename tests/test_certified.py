@@ -117,6 +117,21 @@ def test_float32_near_cusp_is_infinite():
     assert np.all(np.isfinite(np.asarray(m.rotation_index)))
 
 
+def test_float32_cusp_beyond_the_root_tolerance_has_infinite_energy():
+    """Two float32 branches of the fuzz campaign (near_cusp kind) whose root of w is 1.3e-9 and
+    2.8e-11 from [0, 1] but computed in float32 ~100 eps away (beyond CUSP_TOLERANCE): the
+    certified curvature bound is +inf, and so must be the energy, in metrics and bending_energy."""
+    ws = [[(-0.9667105674743652, 1.0612126588821411), (0.20319075882434845, 2.1848883628845215),
+           (-0.04270658642053604, -0.971595048904419)],
+          [(-0.09705527871847153, -0.0028043228667229414), (-0.18097858130931854, -8.644445915706456e-05),
+           (0.006053268909454346, 3.6558692499966128e-06)]]  # fmt: skip
+    w0, w1, w2 = (np.array([w[k] for w in ws], F32) for k in range(3))
+    c = ph.PHQuintic(np.zeros_like(w0), w0, w1, w2, np.ones(2, bool))
+    m = P.metrics(c)
+    assert np.all(np.isinf(m.max_curvature)) and np.all(np.isinf(m.energy))
+    assert np.all(np.isinf(P.bending_energy(c)))
+
+
 @pytest.mark.parametrize("dtype", [F32, F64])
 @pytest.mark.parametrize("root", [0.0, 0.37, 1.0])
 def test_exact_cusp_is_infinite_and_a_near_one_is_a_bound(dtype, root):
