@@ -51,6 +51,8 @@ HEAVY = {
     "tests/test_objective.py::test_end_curvature_projection_lands_on_the_violated_bounds",
     "tests/test_cache.py::test_no_cache_flag_reads_and_writes_nothing",
     "tests/test_ph.py::test_float32_matches_float64",
+    "tests/test_fleet.py::test_cli_writes_outputs",
+    "tests/test_export.py::test_cli_export_config_keys",
 }
 
 
