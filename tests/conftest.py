@@ -53,6 +53,7 @@ HEAVY = {
     "tests/test_ph.py::test_float32_matches_float64",
     "tests/test_fleet.py::test_cli_writes_outputs",
     "tests/test_export.py::test_cli_export_config_keys",
+    "tests/test_eda.py::test_logistic_map_range_and_coverage",
 }
 
 
