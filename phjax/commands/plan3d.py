@@ -32,10 +32,7 @@ SCHEMA = {
         "climb": climb_field([-math.pi / 2, math.pi / 2]),
         "torsion_max": Field(float, None, **_pos),
     },
-    "objective": {
-        "lam1": Field(float, 0.008, check=lambda v: v >= 0, why="must be >= 0"),
-        "lam2": Field(float, 40.0, check=lambda v: v >= 0, why="must be >= 0"),
-    },
+    "objective": PLAN_SCHEMA["objective"],
     "eda": {
         "n_pop": Field(int, 20, check=lambda v: v >= 2, why="must be >= 2"),
         "n_gen": Field(int, 20, check=lambda v: v >= 1, why="must be >= 1"),
