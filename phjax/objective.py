@@ -42,6 +42,10 @@ __all__ = [
     "fitness_function",
     "planning_problem",
     "clearance_constraint",
+    "PlanObstacles",
+    "obstacle_clearance",
+    "clearance_deficit",
+    "constraint_violation",
     "curvature_violation",
     "boundary_vaccine",
     "end_curvature_projection",
@@ -99,15 +103,66 @@ def path_cost(length, energy, params: ObjectiveParams):
     return jnp.where(jnp.isfinite(raw), raw, jnp.inf)
 
 
+class PlanObstacles(NamedTuple):
+    """The circular obstacles of one planning problem, as data (arrays, traced or not).
+
+    The UAV leaves the start at time 0 and flies at constant ``speed``; obstacle ``k`` is at
+    ``center[k] + velocity[k] * tau`` at time ``tau`` (:func:`phjax.obstacles.closest_approach`).
+    A plain 3-tuple ``(center, radius, clearance)`` is a set of static circles.
+
+    Attributes:
+      center: ``(K, 2)`` centres at time 0.
+      radius: ``(K,)`` radii.
+      clearance: ``()`` required clearance from every circle (the safety radius ``R_s``).
+      velocity: ``(K, 2)`` velocities, or None (static).
+      speed: ``()`` UAV speed, or None: no time model, only static obstacles (``+inf`` likewise).
+    """
+
+    center: jax.Array
+    radius: jax.Array
+    clearance: jax.Array
+    velocity: jax.Array | None = None
+    speed: jax.Array | None = None
+
+
+def obstacle_clearance(curves: ph.PHQuintic, obstacles: PlanObstacles):
+    """Smallest clearance of ``curves`` (batch ``B``) over the problem's obstacles, shape ``B``.
+
+    :func:`phjax.obstacles.min_flight_clearance` of a flight from time 0 at ``obstacles.speed``.
+    Without a time model (``speed`` None or not finite) a static set is measured as is and a
+    non-zero velocity gives ``-inf`` (the flag of an unmeasurable flight: never feasible, never NaN).
+    """
+    obstacles = PlanObstacles(*obstacles)
+    dtype = curves.dtype
+    center = jnp.asarray(obstacles.center, dtype)
+    velocity = jnp.zeros_like(center) if obstacles.velocity is None else jnp.asarray(obstacles.velocity, dtype)
+    speed = jnp.asarray(jnp.inf if obstacles.speed is None else obstacles.speed, dtype)
+    timed = jnp.isfinite(speed) & (speed > 0)
+    obs = _obstacles.Obstacle(center, jnp.asarray(obstacles.radius, dtype), velocity)
+    cl = _obstacles.min_flight_clearance(curves, obs, jnp.where(timed, speed, 1.0))
+    return jnp.where(~timed & jnp.any(velocity != 0), -jnp.inf, cl)
+
+
+def clearance_deficit(clearance, required, scale):
+    r"""The graded obstacle violation :math:`\max(c_{req} - c, 0) / L`: how far ``clearance`` falls
+    short of ``required``, in units of the problem's length scale ``scale`` (the start-goal
+    distance ``d``), so that it adds to the relative curvature excess.  ``inf`` for ``clearance =
+    -inf`` (an invalid curve); the one place this formula is written."""
+    return jnp.maximum(required - clearance, 0.0) / scale
+
+
 class _Eval(NamedTuple):
     J: jax.Array  # (..., 4) objective per branch, inf when infeasible
     raw: jax.Array  # (..., 4) objective per branch ignoring feasibility
     feasible: jax.Array  # (..., 4)
     metrics: ph.CurveMetrics  # (..., 4)
     curves: ph.PHQuintic  # (..., 4)
+    clearance: jax.Array | None = None  # (..., 4) smallest obstacle clearance (with obstacles)
+    deficit: jax.Array | None = None  # (..., 4) clearance_deficit (with obstacles)
 
 
-def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None, small: bool = False) -> _Eval:
+def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None, small: bool = False,
+                     obstacles=None) -> _Eval:  # fmt: skip
     """Objective and feasibility of all four branches (unchecked, traceable).
 
     Args:
@@ -117,9 +172,13 @@ def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None,
       constraint: optional ``curves -> bool (..., 4)`` mask, ANDed with the curvature bound.
       small: evaluate with ``phjax.ph.metrics(..., small=True)`` (same measures, unrolled loops: faster
         for a few curves per call, see :data:`phjax.ph.SMALL_BATCH`).
+      obstacles: optional :class:`PlanObstacles` shared by the batch: a branch is feasible only if
+        :func:`obstacle_clearance` ``>= obstacles.clearance``; its :func:`clearance_deficit`
+        (scale ``d = |p_s p_f|``) grades the violation (:func:`constraint_violation`).
 
     Returns:
-      ``_Eval(J, raw, feasible, metrics, curves)``, each with batch shape ``(..., 4)``.
+      ``_Eval(J, raw, feasible, metrics, curves, clearance, deficit)``, each with batch shape
+      ``(..., 4)`` (the last two None without obstacles).
     """
     eps = jnp.asarray(eps)
     start = jnp.asarray(start, eps.dtype)
@@ -130,11 +189,19 @@ def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None,
     kmax = weights.kappa_max
     raw = path_cost(m.length, m.energy, weights)
     feas = m.valid & (m.max_curvature <= kmax) & jnp.isfinite(raw)
+    cl = deficit = None
+    if obstacles is not None:
+        obstacles = PlanObstacles(*obstacles)
+        cl = obstacle_clearance(curves, obstacles)
+        required = jnp.asarray(obstacles.clearance, eps.dtype)
+        d = jnp.hypot(goal[..., 0] - start[..., 0], goal[..., 1] - start[..., 1])[..., None]
+        deficit = clearance_deficit(cl, required, d)
+        feas = feas & (cl >= required)
     if constraint is not None:
         extra = jnp.asarray(constraint(curves), bool)
         feas = feas & jnp.broadcast_to(extra, feas.shape)
     J = jnp.where(feas, raw, jnp.inf)
-    return _Eval(J, raw, feas, m, curves)
+    return _Eval(J, raw, feas, m, curves, cl, deficit)
 
 
 def candidate_fitness(start, goal, eps, params: ObjectiveParams = _DEFAULT_PARAMS, constraint=None,
@@ -177,8 +244,7 @@ def best_branch(ev):
     best_raw = jnp.argmin(ev.raw, axis=-1)
     branch = jnp.where(feasible, best_feasible, best_raw)
     J = jnp.where(feasible, jnp.min(ev.J, axis=-1), jnp.inf)
-    take = lambda a: jnp.take_along_axis(a, branch[..., None], axis=-1)[..., 0]  # noqa: E731
-    metrics = jax.tree.map(take, ev.metrics)
+    metrics = jax.tree.map(lambda a: _take(a, branch), ev.metrics)
     return J, feasible, branch, metrics, ph.take_branch(ev.curves, branch)
 
 
@@ -197,26 +263,35 @@ def eps_bounds(start, goal, low: float = EPS_LOW, high: float = EPS_HIGH):
 
 
 def fitness_function(start, goal, params: ObjectiveParams, constraint=None, small: bool = False,
-                     graded: bool = False, aux: bool = False) -> Callable:  # fmt: skip
+                     graded: bool = False, aux: bool = False, obstacles=None) -> Callable:  # fmt: skip
     """``eps (n_pop, 2) -> J (n_pop,)`` for one problem (what :func:`phjax.eda.minimize` takes).
 
-    With ``graded`` it returns ``(J, v)``: ``v`` (:func:`curvature_violation`) ranks the
-    infeasible candidates, so that ``variant="improved"`` can walk toward a feasible set too
-    small for its samples to hit (Deb's feasibility rules).  With ``aux`` it returns
+    With ``graded`` it returns ``(J, v)``: ``v`` (:func:`constraint_violation`: the curvature
+    excess plus, with ``obstacles``, the clearance deficit) ranks the infeasible candidates, so
+    that ``variant="improved"`` can walk toward a feasible set too small for its samples to hit
+    and out of the obstacles (Deb's feasibility rules).  With ``aux`` it returns
     ``(J, v or None, (branch, metrics))``: the chosen branch and its
     :class:`phjax.ph.CurveMetrics` as the fitness's auxiliary data (:class:`phjax.eda.Problem`),
-    which the optimiser returns for its best, so the planner does not evaluate it again.
+    which the optimiser returns for its best, so the planner does not evaluate it again; with
+    ``obstacles`` the aux is ``(branch, metrics, clearance)``, the chosen branch's clearance.
+    ``obstacles``: None or a :class:`PlanObstacles` (:func:`branch_objective`).
     """
 
     def fitness(eps):
-        ev = branch_objective(start, goal, eps, params, constraint, small)
+        ev = branch_objective(start, goal, eps, params, constraint, small, obstacles)
         J, _, branch, metrics, _ = best_branch(ev)
-        v = curvature_violation(ev, params) if graded else None
+        v = constraint_violation(ev, params) if graded else None
         if aux:
-            return J, v, (branch, metrics)
+            extra = () if ev.clearance is None else (_take(ev.clearance, branch),)
+            return J, v, (branch, metrics, *extra)
         return (J, v) if graded else J
 
     return fitness
+
+
+def _take(per_branch, branch):
+    """The entry of ``per_branch (..., 4)`` at ``branch (...)``."""
+    return jnp.take_along_axis(per_branch, branch[..., None], axis=-1)[..., 0]
 
 
 def clearance_constraint(centers, radii, clearance, constraint=None) -> Callable:
@@ -224,8 +299,9 @@ def clearance_constraint(centers, radii, clearance, constraint=None) -> Callable
 
     A branch passes when :func:`phjax.obstacles.min_clearance` over the ``K`` circles
     ``centers (K, 2)``, ``radii (K,)`` is ``>= clearance`` (paper constraint 3 with
-    ``clearance = R_s``) and, if given, the extra ``constraint`` holds.  The arrays may be
-    tracers: the planner passes obstacles as data, so moving one does not recompile.
+    ``clearance = R_s``) and, if given, the extra ``constraint`` holds.  A feasibility mask, not
+    graded, for composing a ``constraint`` callable; the planner takes obstacles as data
+    (:class:`PlanObstacles`, graded by :func:`clearance_deficit`) instead.
     """
 
     def clear(curves):
@@ -245,34 +321,41 @@ def planning_problem(start, goal, params: ObjectiveParams, *, bounds=(EPS_LOW, E
     :func:`fitness_function` (``graded``: with the curvature excess ``v``; the chosen branch and
     its measures as auxiliary data), the vaccine
     :func:`boundary_vaccine` and, with ``projection``, :func:`end_curvature_projection`.
-    ``obstacles`` is None or ``(centers (K, 2), radii (K,), clearance ())`` (arrays, traced or
-    not): the feasibility then also requires :func:`clearance_constraint`.
+    ``obstacles`` is None or a :class:`PlanObstacles` (or ``(centers (K, 2), radii (K,),
+    clearance ())``: static circles), arrays traced or not: the feasibility then also requires
+    the clearance, and ``graded`` grades its deficit (:func:`constraint_violation`).
     """
-    if obstacles is not None:
-        constraint = clearance_constraint(*obstacles, constraint=constraint)
+    obstacles = None if obstacles is None else PlanObstacles(*obstacles)
     lower, upper = eps_bounds(start, goal, *bounds)
-    fitness = fitness_function(start, goal, params, constraint, small, graded=graded, aux=True)
+    fitness = fitness_function(start, goal, params, constraint, small, graded=graded, aux=True, obstacles=obstacles)
     vac = boundary_vaccine(start, goal, params, lower, upper) if vaccine else None
     proj = end_curvature_projection(start, goal, params, lower, upper) if projection else None
     return eda.Problem(lower, upper, fitness, vac, proj)
 
 
-def curvature_violation(ev, params: ObjectiveParams):
+def constraint_violation(ev, params: ObjectiveParams):
     r"""Constraint violation of candidates from their :func:`branch_objective` result ``ev``.
 
-    The smallest relative curvature excess over the four branches,
-    :math:`\min_b \max(0, \max|\kappa_b| / \kappa_{max} - 1)`, over the branches that are valid
-    curves with a finite objective (``inf`` when none is); 0 for a feasible candidate.  An extra
-    ``constraint`` is not graded: a branch within the curvature bound that fails it counts 0.
+    The smallest violation over the four branches of the relative curvature excess
+    :math:`\max(0, \max|\kappa_b| / \kappa_{max} - 1)` plus, with obstacles, the branch's
+    :func:`clearance_deficit`, over the branches that are valid curves with a finite objective
+    and violation (``inf`` when none is); 0 for a feasible candidate.  An extra ``constraint``
+    callable is not graded: a branch within the bounds that fails it counts 0.
 
     Returns:
       ``(...)`` violation ``>= 0``.
     """
     kmax = jnp.asarray(params.kappa_max, ev.J.dtype)[..., None]
     excess = jnp.maximum(ev.metrics.max_curvature / kmax - 1.0, 0.0)
+    if ev.deficit is not None:
+        excess = excess + ev.deficit
     ok = ev.metrics.valid & jnp.isfinite(ev.raw) & jnp.isfinite(excess)
     v = jnp.min(jnp.where(ok, excess, jnp.inf), axis=-1)
     return jnp.where(jnp.any(ev.feasible, axis=-1), 0.0, v)
+
+
+#: The former name of :func:`constraint_violation` (without obstacles, the curvature excess).
+curvature_violation = constraint_violation
 
 
 def end_curvature_branches(start, goal, eps):

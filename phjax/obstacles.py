@@ -45,6 +45,8 @@ __all__ = [
     "position_at",
     "clearance",
     "min_clearance",
+    "min_flight_clearance",
+    "flight_arrays",
     "static_arrays",
     "closest_approach",
     "first_within",
@@ -352,30 +354,53 @@ def clearance(curves: ph.PHQuintic, centers, radii, samples: int = DEFAULT_CLEAR
     return closest_approach(curves, obs, 1.0, 0.0, samples).clearance
 
 
+def min_flight_clearance(curves: ph.PHQuintic, obs: Obstacle, speed=1.0, time0=0.0,
+                         samples: int = DEFAULT_CLEARANCE_SAMPLES):  # fmt: skip
+    """Smallest clearance over ``K`` (moving) obstacles of a UAV flying ``curves`` at ``speed``: shape ``B``.
+
+    ``obs`` holds ``K`` circles on its last batch axis (``center (..., K, 2)``, ``radius (..., K)``,
+    ``velocity (..., K, 2)``); each is measured at the UAV's own flight time by
+    :func:`closest_approach`, whose leading axes broadcast with the curves' batch ``B`` (as do
+    ``speed`` and ``time0``); a ``center`` of shape ``(2,)`` is one circle.  ``K = 0`` gives
+    ``+inf`` (nothing to hit).
+    """
+    center = jnp.asarray(obs.center, curves.dtype)
+    if center.ndim == 1:  # one circle
+        center = center[None]
+        obs = Obstacle(center, jnp.reshape(obs.radius, (1,)), jnp.reshape(obs.velocity, (1, 2)))
+    if center.shape[-2] == 0:
+        shape = jnp.broadcast_shapes(curves.batch_shape, center.shape[:-2], jnp.shape(speed), jnp.shape(time0))
+        return jnp.full(shape, jnp.inf, curves.dtype)
+    nb = len(curves.batch_shape)
+    c = jax.tree.map(lambda a: a[..., None, :] if a.ndim > nb else a[..., None], curves)
+    speed = jnp.asarray(speed, curves.dtype)[..., None]
+    time0 = jnp.asarray(time0, curves.dtype)[..., None]
+    return jnp.min(closest_approach(c, obs, speed, time0, samples).clearance, axis=-1)
+
+
 def min_clearance(curves: ph.PHQuintic, centers, radii, samples: int = DEFAULT_CLEARANCE_SAMPLES):
     """Smallest clearance over ``K`` static circles ``centers (K, 2)``, ``radii (K,)``: shape ``B``.
 
-    ``K = 0`` gives ``+inf`` (nothing to hit).
+    :func:`min_flight_clearance` with zero velocities; ``K = 0`` gives ``+inf`` (nothing to hit).
     """
     centers = jnp.asarray(centers, curves.dtype)
-    if centers.shape[0] == 0:
-        return jnp.full(curves.batch_shape, jnp.inf, curves.dtype)
-    nb = len(curves.batch_shape)
-    c = jax.tree.map(lambda a: a[..., None, :] if a.ndim > nb else a[..., None], curves)
-    return jnp.min(clearance(c, centers, radii, samples), axis=-1)
+    radii = jnp.asarray(radii, curves.dtype)
+    return min_flight_clearance(curves, Obstacle(centers, radii, jnp.zeros_like(centers)), 1.0, 0.0, samples)
 
 
-def static_arrays(obs, dtype=None, name: str = "obstacles"):
-    """The checked ``(centers, radii)`` of static obstacles, for planners that take them as data.
+def flight_arrays(obs, dtype=None, name: str = "obstacles"):
+    """The checked ``(centers, radii, velocities)`` of ``K`` (moving) obstacles, for planners that
+    take them as data.
 
     ``obs`` is an :class:`Obstacle` of ``K`` circles: ``center`` ``(..., K, 2)`` (or ``(2,)``: one
-    circle) and ``radius`` ``(..., K)`` (or ``()``, the same for all); leading axes are a batch of
-    obstacle sets.  A ``ValueError`` names ``<name>.center``, ``<name>.radius`` or
-    ``<name>.velocity`` for a wrong type or shape, a NaN or infinite entry, a negative radius, or a
-    non-zero velocity (a static planner has no time model).  Value checks run on concrete input.
+    circle), ``radius`` ``(..., K)`` (or ``()``, the same for all) and ``velocity``
+    ``(..., K, 2)`` (or ``(2,)``, the same for all); leading axes are a batch of obstacle sets.  A
+    ``ValueError`` names ``<name>.center``, ``<name>.radius`` or ``<name>.velocity`` for a wrong
+    type or shape, a NaN or infinite entry or a negative radius.  Value checks run on concrete
+    input.
 
     Returns:
-      ``(centers, radii)`` of shapes ``S + (K, 2)`` and ``S + (K,)``, ``S`` the obstacle batch.
+      ``(centers, radii, velocities)`` of shapes ``S + (K, 2)``, ``S + (K,)``, ``S + (K, 2)``.
     """
     if not isinstance(obs, Obstacle):
         raise ValueError(f"{name} must be a phjax.Obstacle (phjax.obstacles.obstacle(center, radius)), "
@@ -385,23 +410,46 @@ def static_arrays(obs, dtype=None, name: str = "obstacles"):
     radii = V.as_float_host(f"{name}.radius", obs.radius, dtype)
     velocity = V.as_float_host(f"{name}.velocity", obs.velocity, dtype)
     V.check_trailing(f"{name}.center", centers, 2)
+    V.check_trailing(f"{name}.velocity", velocity, 2)
     if centers.ndim == 1:  # one circle
         centers = centers[None]
     k = centers.shape[-2]
-    try:
-        shape = tuple(np.broadcast_shapes(centers.shape[:-1], radii.shape))
-    except ValueError:
-        shape = None
-    if shape is None or shape[-1:] != (k,):
-        raise ValueError(f"{name}.radius must have shape (..., {k}) or () to match {name}.center of shape "
-                         f"{tuple(np.shape(obs.center))}, got shape {tuple(radii.shape)}")  # fmt: skip
+    shapes = {f"{name}.center": centers.shape[:-1], f"{name}.radius": radii.shape,
+              f"{name}.velocity": velocity.shape[:-1]}  # fmt: skip
+    for field, got in list(shapes.items())[1:]:
+        try:
+            shape = tuple(np.broadcast_shapes(centers.shape[:-1], got))
+        except ValueError:
+            shape = None
+        if shape is None or shape[-1:] != (k,):
+            written = tuple(got) + ((2,) if field.endswith("velocity") else ())
+            tail = "(..., {k}, 2) or (2,)" if field.endswith("velocity") else "(..., {k}) or ()"
+            raise ValueError(f"{field} must have shape {tail.format(k=k)} to match {name}.center of shape "
+                             f"{tuple(np.shape(obs.center))}, got shape {written}")  # fmt: skip
+    shape = tuple(np.broadcast_shapes(*shapes.values()))
     V.check_finite(f"{name}.center", centers)
+    V.check_finite(f"{name}.velocity", velocity)
     V.check_nonnegative(f"{name}.radius", radii)
+    xp = np if all(isinstance(x, np.ndarray) for x in (centers, radii, velocity)) else jnp
+    return (xp.broadcast_to(centers, shape + (2,)), xp.broadcast_to(radii, shape),
+            xp.broadcast_to(velocity, shape + (2,)))  # fmt: skip
+
+
+def static_arrays(obs, dtype=None, name: str = "obstacles"):
+    """The checked ``(centers, radii)`` of static obstacles, for planners that take them as data.
+
+    :func:`flight_arrays` (shapes, values and the ``ValueError`` naming ``<name>.center``,
+    ``<name>.radius`` or ``<name>.velocity``), and a non-zero velocity is refused too (a static
+    planner has no time model).  Value checks run on concrete input.
+
+    Returns:
+      ``(centers, radii)`` of shapes ``S + (K, 2)`` and ``S + (K,)``, ``S`` the obstacle batch.
+    """
+    centers, radii, velocity = flight_arrays(obs, dtype, name)
     if V.is_concrete(velocity) and np.any(np.asarray(velocity) != 0):
         raise ValueError(f"{name}.velocity must be zero (planning obstacles are static; the planner has no "
                          f"time model), got {V._describe(velocity)}")  # fmt: skip
-    xp = np if all(isinstance(x, np.ndarray) for x in (centers, radii)) else jnp
-    return xp.broadcast_to(centers, shape + (2,)), xp.broadcast_to(radii, shape)
+    return centers, radii
 
 
 @entry_point(static_argnames=("samples", "iterations"))

@@ -24,7 +24,7 @@ from phjax import objective as obj
 from phjax import obstacles as _obstacles
 from phjax._entry import entry_point
 
-__all__ = ["PlanResult", "PlanSettings", "plan", "plan_one"]
+__all__ = ["PlanResult", "PlanSettings", "plan", "plan_one", "check_obstacles"]
 
 
 class PlanResult(NamedTuple):
@@ -36,11 +36,14 @@ class PlanResult(NamedTuple):
       branch: ``B`` index of that branch in :data:`phjax.ph.BRANCHES`.
       J: ``B`` objective ``lam1 s + lam2 E`` recomputed from ``eps`` (``inf`` when infeasible).
       length, max_curvature, energy: ``B`` measures of ``curve`` (reported also when infeasible).
-      feasible: ``B`` bool: a branch with ``max |kappa| <= kappa_max`` (and ``constraint``) exists.
+      feasible: ``B`` bool: a branch with ``max |kappa| <= kappa_max`` (and the obstacle
+        clearance, and ``constraint``) exists.
       history_f: ``B + (n_gen + 1,)`` best ``J`` after initialisation and after each generation.
       history_x: ``B + (n_gen + 1, n_pop, 2)`` the population of each generation.
       n_evals: ``B`` fitness evaluations spent.
       start, goal: ``B + (3,)`` the poses.  objective: the :class:`ObjectiveParams` used.
+      clearance: ``B`` smallest clearance of ``curve`` from the obstacles along the flight
+        (:func:`phjax.objective.obstacle_clearance`); ``+inf`` without obstacles.
     """
 
     eps: jax.Array
@@ -57,6 +60,7 @@ class PlanResult(NamedTuple):
     start: jax.Array
     goal: jax.Array
     objective: obj.ObjectiveParams
+    clearance: jax.Array
 
     def to_dict(self) -> dict:
         """Every field as plain values: NumPy arrays (0-d as Python numbers), ``curve`` as its
@@ -69,14 +73,14 @@ class PlanResult(NamedTuple):
     def to_pandas(self):
         """A ``pandas.DataFrame`` with one row per problem (the batch flattened, C order): poses,
         ``eps0``, ``eps1``, ``branch``, ``J``, ``length``, ``max_curvature``, ``energy``,
-        ``feasible``, ``n_evals`` and the objective's weights.  ``ImportError`` without pandas."""
+        ``feasible``, ``clearance``, ``n_evals`` and the objective's weights.  ``ImportError`` without pandas."""
         from phjax import _results
 
         batch = np.shape(self.J)
         eps = np.asarray(self.eps)
         fields = {"start": self.start, "goal": self.goal, "eps0": eps[..., 0], "eps1": eps[..., 1]}
         fields.update({k: getattr(self, k) for k in ("branch", "J", "length", "max_curvature", "energy",
-                                                      "feasible", "n_evals")})  # fmt: skip
+                                                      "feasible", "clearance", "n_evals")})  # fmt: skip
         fields.update({k: np.broadcast_to(np.asarray(v), batch) for k, v in self.objective._asdict().items()})
         pose = ("x", "y", "heading")
         cols = _results.columns(fields, len(batch), {"start": pose, "goal": pose})
@@ -102,7 +106,7 @@ class PlanSettings:
 
     def problem(self, start, goal, objective: obj.ObjectiveParams, small: bool, obstacles=None) -> eda.Problem:
         """The planning problem of one pose pair (:func:`phjax.objective.planning_problem`);
-        ``obstacles`` is None or ``(centers (K, 2), radii (K,), clearance ())``, data (traced)."""
+        ``obstacles`` is None or a :class:`phjax.objective.PlanObstacles`, data (traced)."""
         improved = self.algorithm.name == "improved"
         # the improved variant ranks infeasible candidates by their curvature excess (Deb's
         # rules) and projects its local steps onto the end-curvature bounds; the paper's ranks by J
@@ -115,21 +119,28 @@ def plan_one(start, goal, key, objective: obj.ObjectiveParams, params, settings:
              small: bool = False, obstacles=None) -> PlanResult:  # fmt: skip
     """Plan one problem (``start``, ``goal`` of shape ``(3,)``); unchecked and traceable.
 
-    ``obstacles``: None or ``(centers (K, 2), radii (K,), clearance ())`` static circles as data
-    (:func:`phjax.objective.clearance_constraint`); a branch closer than ``clearance`` is infeasible.
+    ``obstacles``: None or a :class:`phjax.objective.PlanObstacles` (or ``(centers (K, 2), radii
+    (K,), clearance ())``: static circles), data: a branch closer than ``clearance`` to an
+    obstacle along the flight is infeasible, and the shortfall grades the violation.
 
     :func:`plan` validates its input and vmaps this over the batch.  ``small`` evaluates the
     curves with unrolled loops (:func:`phjax.ph.metrics`); :func:`plan` sets it when the whole
     batch is a few problems.
     """
+    obstacles = None if obstacles is None else obj.PlanObstacles(*obstacles)
     problem = settings.problem(start, goal, objective, small, obstacles)
     res = eda.minimize(key, problem, settings.algorithm, params, predraw=small)
-    branch, m = res.aux  # the best's branch and measures as the optimiser evaluated them
+    branch, m = res.aux[:2]  # the best's branch and measures as the optimiser evaluated them
     curve = ph.take_branch(ph.from_poses(start, goal, res.x[0], res.x[1]), branch)
     feasible = res.feasible & (m.max_curvature <= objective.kappa_max)
+    if obstacles is None:
+        clearance = jnp.full((), jnp.inf, res.f.dtype)
+    else:  # the best's clearance as the fitness measured it
+        clearance = res.aux[2]
+        feasible = feasible & (clearance >= obstacles.clearance)
     return PlanResult(
         res.x, curve, branch, jnp.where(feasible, res.f, jnp.inf), m.length, m.max_curvature,
-        m.energy, feasible, res.history_f, res.history_x, res.n_evals, start, goal, objective,
+        m.energy, feasible, res.history_f, res.history_x, res.n_evals, start, goal, objective, clearance,
     )  # fmt: skip
 
 
@@ -142,8 +153,9 @@ def _plan_batch(start, goal, weights, key, params, obstacles=None, *, settings: 
     them; ``params`` the :class:`phjax.EDAParams` fields or, for plain numbers, one array of
     them: every argument is a transfer of its own (see :func:`plan`).  With ``goal=None``,
     ``start`` is one problem's host values in one vector (:func:`_host_fast`).  ``obstacles``:
-    None or ``(centers S + (K, 2), radii S + (K,), clearance ())``, ``S`` broadcasting to ``batch``:
-    traced, so new obstacle positions reuse the compiled program (``K`` is a shape)."""
+    None or ``(centers S + (K, 2), radii S + (K,), clearance, velocities S + (K, 2), speed)``,
+    ``S`` and the shapes of ``clearance`` and ``speed`` broadcasting to ``batch``: traced, so new
+    obstacle positions and velocities reuse the compiled program (``K`` is a shape)."""
     if goal is None:  # one problem, every host value in one vector (see :func:`_host_fast`)
         start, goal, weights, params = start[0:3], start[3:6], start[6:9], start[9:]
     dtype = start.dtype
@@ -162,9 +174,10 @@ def _plan_batch(start, goal, weights, key, params, obstacles=None, *, settings: 
     small = size * 2 * settings.algorithm.n_pop * 4 <= ph.SMALL_BATCH
 
     if obstacles is not None:
-        centers, radii, clearance = obstacles
+        centers, radii, clearance, velocity, speed = obstacles
         k = centers.shape[-2]
-        obstacles = flat(centers, (k, 2)), flat(radii, (k,)), flat(clearance, ())
+        obstacles = obj.PlanObstacles(flat(centers, (k, 2)), flat(radii, (k,)), flat(clearance, ()),
+                                      flat(velocity, (k, 2)), flat(speed, ()))  # fmt: skip
 
     def one(s, g, k, o, circles):
         return plan_one(s, g, k, o, params, settings, small=small, obstacles=circles)
@@ -192,6 +205,7 @@ def plan(
     constraint=None,
     obstacles=None,
     clearance=0.0,
+    speed=None,
     bounds: tuple[float, float] = (obj.EPS_LOW, obj.EPS_HIGH),
     seed: int | None = None,
 ) -> PlanResult:
@@ -217,17 +231,25 @@ def plan(
       variant: ``"improved"`` (default: the best measured, ``docs/eda.md``) or ``"paper"`` (the
         paper's EDA, faithful; what the simulation-1 config names).
       vaccine: use the boundary-curvature vaccine (:func:`phjax.objective.boundary_vaccine`).
-      obstacles: optional static circles, a :class:`phjax.Obstacle`
-        (:func:`phjax.obstacles.obstacle`) with ``center`` ``(..., K, 2)`` (or ``(2,)``) and
-        ``radius`` ``(..., K)`` (or ``()``), velocity zero.  A branch is feasible only if
-        :func:`phjax.obstacles.min_clearance` ``>= clearance``.  They are data: new positions
+      obstacles: optional circles, static or moving, a :class:`phjax.Obstacle`
+        (:func:`phjax.obstacles.obstacle`) with ``center`` ``(..., K, 2)`` (or ``(2,)``),
+        ``radius`` ``(..., K)`` (or ``()``) and ``velocity`` ``(..., K, 2)`` (or ``(2,)``; zero:
+        static).  Obstacle ``k`` is at ``center + velocity * tau`` at time ``tau``, the UAV at the
+        point it reaches at ``tau`` flying from ``start`` at time 0 at ``speed``; a branch is
+        feasible only if its smallest clearance along the flight
+        (:func:`phjax.obstacles.min_flight_clearance`, exact) is ``>= clearance``, and the
+        improved EDA grades the shortfall (:func:`phjax.objective.clearance_deficit`), so its
+        search is pulled out of the obstacles.  They are data: new positions or velocities
         reuse the compiled planner (``K`` is a shape), and leading axes broadcast against the
         problems' batch (1000 obstacle positions for one start and goal are one call).
       clearance: the required clearance from every circle (the safety radius ``R_s``; finite,
         >= 0), scalar or broadcastable to ``B``.
+      speed: the UAV's constant speed (finite, > 0), scalar or broadcastable to ``B``; required
+        when an obstacle moves (irrelevant for static ones).
       constraint: optional ``curves (..., 4) -> bool (..., 4)`` extra feasibility.  The slow path:
         a static argument, so each new callable (a new lambda, a closure over new obstacle
-        positions) compiles the planner again; use ``obstacles=`` for circles.
+        positions) compiles the planner again, and its failures are not graded; use
+        ``obstacles=`` for circles.
       bounds: the box as fractions of ``d = |p_s p_f|``.
 
     Returns:
@@ -246,13 +268,13 @@ def plan(
         raise ValueError(f"constraint must be None or a callable curves -> bool, got {constraint!r}")
     params = _DEFAULT_PARAMS if params is None else _as_eda_params(params)
     algorithm = _algorithm(variant, n_pop, n_gen, n_intervals, n_local, stall)
-    host = None if obstacles is not None else _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds,
-                                                          algorithm, key)  # fmt: skip
+    general = obstacles is not None or speed is not None
+    host = None if general else _host_fast(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key)
     if host is not None:  # one problem of plain host values: checked here, one transfer
         args, batch = (host, None, None, _default_key() if key is None else key, None), ()
     else:
         args, batch = _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key,
-                                    obstacles, clearance)  # fmt: skip
+                                    obstacles, clearance, speed)  # fmt: skip
     key = args[3]
     settings = _settings(algorithm, bool(vaccine), constraint, tuple(float(b) for b in bounds))
     return _plan_batch(*args, settings=settings, batch=batch, split_key=_key_shape(key.dtype, key.shape) == ())
@@ -279,11 +301,11 @@ def _as_eda_params(params):
 
 
 def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm, key, obstacles=None,
-                  clearance=0.0):  # fmt: skip
+                  clearance=0.0, speed=None):  # fmt: skip
     """The boundary checks of :func:`plan` for any input (batches, JAX arrays, tracers): raise a
     ValueError naming the field, else return ``(start, goal, weights, key, params, obstacles)``
     for :func:`_plan_batch` and the batch shape (``obstacles``: None or ``(centers, radii,
-    clearance)``, :func:`_host_obstacles`)."""
+    clearance, velocities, speed)``, :func:`check_obstacles`)."""
     start = V.as_float_host("start", start)
     goal = V.as_float_host("goal", goal, start.dtype)
     dtype = start.dtype
@@ -313,11 +335,12 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm,
             both = np.asarray(start)[..., :2][same]
             raise ValueError(f"start and goal positions must differ, both are {both}")
 
-    circles = _host_obstacles(obstacles, clearance, dtype)
+    circles = check_obstacles(obstacles, clearance, speed, dtype)
     shapes = {"start": start.shape[:-1], "goal": goal.shape[:-1], "kappa_max": kappa_max.shape,
               "lam1": lam1.shape, "lam2": lam2.shape}  # fmt: skip
     if circles is not None:
-        shapes.update({"obstacles.center": circles[0].shape[:-2], "clearance": circles[2].shape})
+        shapes.update({"obstacles.center": circles[0].shape[:-2], "clearance": circles[2].shape,
+                       "speed": circles[4].shape})  # fmt: skip
     batch = V.check_broadcast(shapes)
     if math.prod(batch) == 0:
         got = ", ".join(f"{k} {tuple(v)}" for k, v in shapes.items())
@@ -340,15 +363,29 @@ def _host_general(start, goal, kappa_max, lam1, lam2, params, bounds, algorithm,
     return (start, goal, weights, key, packed, circles), batch
 
 
-def _host_obstacles(obstacles, clearance, dtype):
-    """The checked obstacle data of :func:`plan`: None, or ``(centers S + (K, 2), radii S + (K,),
-    clearance)`` (:func:`phjax.obstacles.static_arrays`; ``clearance`` finite and >= 0)."""
+def check_obstacles(obstacles, clearance, speed=None, dtype=None):
+    """The checked obstacle data of :func:`plan` and :func:`phjax.sweep`: None, or ``(centers
+    S + (K, 2), radii S + (K,), clearance, velocities S + (K, 2), speed)``
+    (:func:`phjax.obstacles.flight_arrays`; ``clearance`` finite and >= 0; ``speed`` finite and
+    > 0, required when a concrete velocity is non-zero; without it ``+inf``: no time model,
+    :func:`phjax.objective.obstacle_clearance`).  A ``ValueError`` names the field."""
     if obstacles is None:
+        if speed is not None:
+            raise ValueError(f"speed is the UAV speed along moving obstacles; give obstacles= with it, got "
+                             f"speed={speed!r} and no obstacles")  # fmt: skip
         return None
     clearance = V.as_float_host("clearance", clearance, dtype)
     V.check_nonnegative("clearance", clearance)
-    centers, radii = _obstacles.static_arrays(obstacles, dtype, "obstacles")
-    return centers, radii, clearance
+    centers, radii, velocity = _obstacles.flight_arrays(obstacles, dtype, "obstacles")
+    if speed is None:
+        if V.is_concrete(velocity) and np.any(np.asarray(velocity) != 0):
+            raise ValueError(f"speed is required with moving obstacles (the UAV's constant speed, > 0), got "
+                             f"speed=None and obstacles.velocity {V._describe(velocity)}")  # fmt: skip
+        speed = np.asarray(np.inf, dtype)
+    else:
+        speed = V.as_float_host("speed", speed, dtype)
+        V.check_positive("speed", speed)
+    return centers, radii, clearance, velocity, speed
 
 
 def _check_bounds(bounds) -> None:
