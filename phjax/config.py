@@ -38,9 +38,9 @@ class Field:
     Attributes:
       kind: ``float``, ``int``, ``bool``, ``str``, ``"pose"`` (3 numbers ``x, y, heading``),
         ``"pose3d"`` (5 numbers ``x, y, z, heading, flight_path_angle``), ``"point"`` (2 numbers),
-        ``"floats"`` (a non-empty list of numbers), ``"angles"`` (a non-empty list of angles),
-        ``"poses"`` / ``"poses3d"`` (a non-empty list of poses) or ``"list"`` (any non-empty list,
-        items checked by ``check``).
+        ``"points"`` (a non-empty list of points), ``"floats"`` (a non-empty list of numbers),
+        ``"angles"`` (a non-empty list of angles), ``"poses"`` / ``"poses3d"`` (a non-empty list of
+        poses) or ``"list"`` (any non-empty list, items checked by ``check``).
       default: value when absent, or :data:`REQUIRED`.
       check: optional predicate on the converted value, with ``why`` as the message.
       angle: poses/angles may be given in degrees with a ``_deg`` suffix on the key.
@@ -151,6 +151,10 @@ def _convert(key: str, field: Field, x: Any) -> Any:
         return _numbers(key, x, _POSE_WIDTH[kind])
     if kind == "point":
         return _numbers(key, x, 2)
+    if kind == "points":
+        if not isinstance(x, list) or len(x) == 0:
+            raise ValueError(f"{key} must be a non-empty list of [x, y] points, got {x!r}")
+        return [_numbers(f"{key}[{i}]", v, 2) for i, v in enumerate(x)]
     if kind in ("floats", "angles"):
         return _numbers(key, x, None)
     if kind in _POSES_OF:

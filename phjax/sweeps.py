@@ -9,7 +9,12 @@ an outer-product grid (or a zipped list) of named parameter axes:
 * ``eps0``, ``eps1`` or the tied ``eps`` (``eps0 = eps1``): control-polygon legs (m), or fractions
   of ``d = |P0 P5|`` with ``relative=True`` (the paper's Table 1 and Fig. 7),
 * ``kappa_max``, ``lambda1``, ``lambda2``: the curvature bound and the weights of eq. (19),
+* ``obstacle_x``, ``obstacle_y``: the centre of the first of the ``obstacles`` (m),
 * any further keyword of a user-supplied point function (``extra=``).
+
+Obstacles (static or moving circles, :class:`phjax.Obstacle`) are data of the sweep: every point
+function sees them, reports the smallest ``clearance`` along the flight and counts it in
+``feasible``; a new obstacle position, or a grid of them, reuses the compiled chunk.
 
 A parameter given as a scalar is held fixed; a 1-D sequence makes it an axis.  The flat grid is
 processed ``chunk_size`` points at a time by one compiled function (the grid coordinates of a
@@ -51,13 +56,22 @@ from phjax import progress as _progress
 from phjax import runtime as _runtime
 from phjax._chunkstore import ChunkStore, run_chunks
 from phjax._entry import _stable, _Unstable, entry_point
-from phjax.objective import ObjectiveParams, path_cost
+from phjax.objective import ObjectiveParams, PlanObstacles, obstacle_clearance, path_cost
 
 __all__ = ["SweepResult", "sweep", "pose_metrics", "spatial_pose_metrics", "PlanPoint", "plan_point", "AXES", "FIELDS",
-           "PLAN_FIELDS", "PLAN_AXES", "SPATIAL_AXES", "SPATIAL_FIELDS"]
+           "PLAN_FIELDS", "PLAN_AXES", "SPATIAL_AXES", "SPATIAL_FIELDS", "OBSTACLE_FIELD"]
 
 #: Built-in parameter axes, in the order they appear in a result.
-AXES = ("problem", "theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2")
+AXES = ("problem", "theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2", "obstacle_x",
+        "obstacle_y")  # fmt: skip
+
+#: The extra field of every point function when the sweep has obstacles: the smallest clearance of
+#: the point's path from them along the flight (:func:`phjax.objective.obstacle_clearance`, m).
+OBSTACLE_FIELD = "clearance"
+
+#: The keys under which a sweep's obstacle data travel among the fixed parameters (traced).
+_OBSTACLE_KEYS = ("obstacles.center", "obstacles.radius", "obstacles.clearance", "obstacles.velocity",
+                  "obstacles.speed")  # fmt: skip
 
 #: Fields returned by :func:`pose_metrics`.
 FIELDS = (
@@ -85,6 +99,7 @@ def pose_metrics(
     *,
     relative: bool = False,
     by: str = "energy",
+    obstacles: PlanObstacles | None = None,
 ) -> dict[str, jax.Array]:
     r"""Measures of the selected PH quintic joining two poses (one point of a sweep).
 
@@ -102,9 +117,13 @@ def pose_metrics(
       kappa_max, lambda1, lambda2: scalars.
       relative: eps given as fractions of ``d`` (static).
       by: ``"energy"``, ``"rotation"`` or ``"length"`` (static).
+      obstacles: optional :class:`phjax.objective.PlanObstacles` (data): the selected branch's
+        smallest ``clearance`` along the flight is reported, and ``feasible`` also requires it
+        ``>= obstacles.clearance`` (the branch is still selected by ``by``).
 
     Returns:
-      dict of scalars, keys :data:`FIELDS`; ``branch`` is the index into :data:`phjax.ph.BRANCHES`.
+      dict of scalars, keys :data:`FIELDS` (and ``clearance`` with obstacles); ``branch`` is the
+      index into :data:`phjax.ph.BRANCHES`.
     """
     if relative:
         d = jnp.hypot(goal[0] - start[0], goal[1] - start[1])
@@ -118,6 +137,10 @@ def pose_metrics(
     kmax = pick(m.max_curvature)
     length, energy = pick(m.length), pick(m.energy)
     feasible = valid & (kmax <= kappa_max)
+    out = {}
+    if obstacles is not None:
+        out[OBSTACLE_FIELD] = obstacle_clearance(ph.take_branch(c, k), obstacles)
+        feasible = feasible & (out[OBSTACLE_FIELD] >= obstacles.clearance)
     cost = path_cost(length, energy, ObjectiveParams(lambda1, lambda2, kappa_max))
     objective = jnp.where(feasible, cost, jnp.inf)
     return {
@@ -129,6 +152,7 @@ def pose_metrics(
         "branch": k.astype(jnp.int32),
         "valid": valid,
         "feasible": feasible,
+        **out,
     }
 
 
@@ -193,17 +217,20 @@ class PlanPoint:
 
     Call arguments (scalars; traced): ``start, goal`` ``(3,)``, ``kappa_max``, ``lambda1``,
     ``lambda2``, ``index`` and optionally ``distance`` (the goal moved along the start-goal line
-    to this distance from the start) and any :class:`phjax.EDAParams` field.
+    to this distance from the start), ``obstacles`` (a :class:`phjax.objective.PlanObstacles`,
+    as in :func:`phjax.plan`) and any :class:`phjax.EDAParams` field.
 
     Returns:
-      dict of scalars, keys :data:`PLAN_FIELDS` (``J`` is ``+inf`` where infeasible).
+      dict of scalars, keys :data:`PLAN_FIELDS` (and ``clearance`` with obstacles; ``J`` is
+      ``+inf`` where infeasible).
     """
 
     settings: Any
     seed: int = 0
     needs_index = True  # class attribute: the sweep passes the flat index
 
-    def __call__(self, start, goal, kappa_max, lambda1, lambda2, index, distance=None, **eda_params):
+    def __call__(self, start, goal, kappa_max, lambda1, lambda2, index, distance=None, obstacles=None,
+                 **eda_params):  # fmt: skip
         from phjax import eda
         from phjax import objective as obj
         from phjax.planner import plan_one
@@ -217,10 +244,13 @@ class PlanPoint:
                                   for k, v in eda.EDAParams()._asdict().items()})  # fmt: skip
         objective = obj.ObjectiveParams(jnp.asarray(lambda1, dtype), jnp.asarray(lambda2, dtype),
                                         jnp.asarray(kappa_max, dtype))  # fmt: skip
-        r = plan_one(start, goal, key, objective, params, self.settings)
-        return {"J": r.J, "length": r.length, "max_curvature": r.max_curvature, "energy": r.energy,
-                "eps0": r.eps[0], "eps1": r.eps[1], "branch": r.branch.astype(jnp.int32), "feasible": r.feasible,
-                "n_evals": r.n_evals.astype(jnp.int32)}  # fmt: skip
+        r = plan_one(start, goal, key, objective, params, self.settings, obstacles=obstacles)
+        out = {"J": r.J, "length": r.length, "max_curvature": r.max_curvature, "energy": r.energy,
+               "eps0": r.eps[0], "eps1": r.eps[1], "branch": r.branch.astype(jnp.int32), "feasible": r.feasible,
+               "n_evals": r.n_evals.astype(jnp.int32)}  # fmt: skip
+        if obstacles is not None:
+            out[OBSTACLE_FIELD] = r.clearance
+        return out
 
 
 def plan_point(*, n_pop: int = 10, n_gen: int = 10, n_intervals: int = 10, stall: int | None = None,
@@ -375,14 +405,29 @@ def _mesh():
 
 
 def _point(params: dict, point_fn, relative, by):
+    obstacles = params.pop("obstacles", None)
     if point_fn is None and params["start"].shape[-1] == 5:
         return spatial_pose_metrics(**params, relative=relative)
     if point_fn is None:
         return pose_metrics(
             params["start"], params["goal"], params["eps0"], params["eps1"],
             params["kappa_max"], params["lambda1"], params["lambda2"], relative=relative, by=by,
+            obstacles=obstacles,
         )
-    return point_fn(**params)
+    return point_fn(**params) if obstacles is None else point_fn(**params, obstacles=obstacles)
+
+
+def _point_obstacles(p: dict) -> None:
+    """Replace the sweep's obstacle data among the parameters ``p`` (:data:`_OBSTACLE_KEYS`) by one
+    :class:`phjax.objective.PlanObstacles` under ``"obstacles"``, the first centre moved to the
+    point's ``obstacle_x``, ``obstacle_y``."""
+    if _OBSTACLE_KEYS[0] not in p:
+        return
+    center, radius, clearance, velocity, speed = (p.pop(k) for k in _OBSTACLE_KEYS)
+    for name, j in (("obstacle_x", 0), ("obstacle_y", 1)):
+        if name in p:
+            center = center.at[0, j].set(p.pop(name))
+    p["obstacles"] = PlanObstacles(center, radius, clearance, velocity, speed)
 
 
 @entry_point(static_argnames=("shape", "names", "point_fn", "relative", "by", "zipped"))
@@ -412,11 +457,41 @@ def _chunk(flat, axis_values, fixed, *, shape, names, point_fn, relative, by, zi
                               ("gamma_f", "goal", 4)):  # fmt: skip
             if name in p:
                 p[pose] = p[pose].at[k].set(p.pop(name))
+        _point_obstacles(p)
         if getattr(point_fn, "needs_index", False):
             p["index"] = i
         return _point(p, point_fn, relative, by)
 
     return jax.vmap(one)(flat)
+
+
+def _sweep_obstacles(obstacles, clearance, speed, obstacle_x, obstacle_y, width: int, dtype) -> dict:
+    """The checked obstacle data of :func:`sweep` as fixed parameters (:data:`_OBSTACLE_KEYS`;
+    empty without obstacles), or a ValueError naming the argument."""
+    from phjax.planner import check_obstacles
+
+    if obstacles is None:
+        given = [(k, v) for k, v in (("clearance", clearance), ("speed", speed), ("obstacle_x", obstacle_x),
+                                     ("obstacle_y", obstacle_y)) if v is not None]  # fmt: skip
+        if given:
+            raise ValueError(f"{given[0][0]} needs obstacles= (a phjax.Obstacle), got {given[0][0]}={given[0][1]!r} "
+                             "and no obstacles")  # fmt: skip
+        return {}
+    if width != 3:
+        raise ValueError("obstacles are circles in the plane: a sweep with obstacles needs planar poses "
+                         "(x, y, heading)")  # fmt: skip
+    data = check_obstacles(obstacles, 0.0 if clearance is None else clearance, speed, dtype)
+    centers = data[0]
+    if centers.ndim != 2:
+        raise ValueError(f"obstacles.center must have shape (K, 2) or (2,) in a sweep (sweep positions with "
+                         f"obstacle_x, obstacle_y), got shape {tuple(np.shape(obstacles.center))}")  # fmt: skip
+    for name, x in (("clearance", data[2]), ("speed", data[4])):
+        if np.ndim(x) != 0:
+            raise ValueError(f"{name} must be a number in a sweep, got shape {tuple(np.shape(x))}")
+    if centers.shape[0] == 0 and (obstacle_x is not None or obstacle_y is not None):
+        name = "obstacle_x" if obstacle_x is not None else "obstacle_y"
+        raise ValueError(f"{name} moves the first obstacle, but obstacles has none (center of shape (0, 2))")
+    return {k: jax.device_put(np.asarray(v)) for k, v in zip(_OBSTACLE_KEYS, data, strict=True)}
 
 
 def _as_axis(name: str, x, dtype):
@@ -443,6 +518,11 @@ def sweep(
     kappa_max=math.inf,
     lambda1=1.0,
     lambda2=1.0,
+    obstacles=None,
+    clearance=None,
+    speed=None,
+    obstacle_x=None,
+    obstacle_y=None,
     relative: bool = False,
     by: str = "energy",
     phi0=None,
@@ -481,6 +561,16 @@ def sweep(
       theta_s, theta_f: headings (rad) overriding the poses' headings, scalar or 1-D.
       kappa_max, lambda1, lambda2: curvature bound (> 0, ``inf`` for none) and eq. (19) weights
         (finite, >= 0), scalar or 1-D; with ``point_fn`` these are not checked.
+      obstacles: optional circles of a planar sweep, static or moving, a :class:`phjax.Obstacle`
+        of ``K`` circles (``center`` ``(K, 2)`` or ``(2,)``, as in :func:`phjax.plan`, no batch
+        axes: sweep positions with ``obstacle_x``, ``obstacle_y``).  Data, not a static argument:
+        the point function gets them (``obstacles=``, a :class:`phjax.objective.PlanObstacles`),
+        adds the field ``clearance`` (smallest along the flight) and ``feasible`` requires it
+        ``>= clearance``.  A new set of the same ``K`` reuses the compiled chunk.
+      clearance: the required clearance (the safety radius, m; finite, >= 0; default 0), a number.
+      speed: the UAV speed (m/s, > 0), a number; required when an obstacle moves.
+      obstacle_x, obstacle_y: the centre of the first obstacle (m), scalar or 1-D: a grid of
+        obstacle positions (1000 of them in one chunk are one compiled call).
       relative: eps are fractions of ``d = |P0 P5|``.
       by: branch selection, ``"energy"`` | ``"rotation"`` | ``"length"``.
       phi0, phi2: free angles of a 3D sweep (radians, default 0), scalar or 1-D.
@@ -564,9 +654,11 @@ def sweep(
                          f"{starts[k, :npos].tolist()}")  # fmt: skip
     starts, goals = jax.device_put(starts), jax.device_put(goals)
 
+    obstacle_data = _sweep_obstacles(obstacles, clearance, speed, obstacle_x, obstacle_y, width, dtype)
     named: dict[str, Any] = {
         "theta_s": theta_s, "theta_f": theta_f, "eps0": eps0, "eps1": eps1, "eps": eps,
-        "kappa_max": kappa_max, "lambda1": lambda1, "lambda2": lambda2,
+        "kappa_max": kappa_max, "lambda1": lambda1, "lambda2": lambda2, "obstacle_x": obstacle_x,
+        "obstacle_y": obstacle_y,
     }
     spatial_named = {"phi0": phi0, "phi2": phi2, "gamma_s": gamma_s, "gamma_f": gamma_f, "gamma_min": gamma_min,
                      "gamma_max": gamma_max}  # fmt: skip
@@ -592,6 +684,7 @@ def sweep(
     lengths = [starts.shape[0]] if names else []
     if not names:
         fixed["start"], fixed["goal"] = starts[0], goals[0]
+    fixed.update(obstacle_data)
     for k, v in named.items():
         if v is None:
             continue

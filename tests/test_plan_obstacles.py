@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from compile_counter import compiles
 
 import phjax
 from phjax import objective as OBJ
@@ -57,31 +58,10 @@ def test_obstacle_on_the_free_path_is_avoided(free, on_path):
     assert float(res.max_curvature) <= KW["kappa_max"]
 
 
-def _compiles(fn):
-    """``(fn(), compile events)``: the tracing and compilation events JAX reports while ``fn`` runs
-    (a fresh function traced afterwards proves the listener live)."""
-    events = []
-
-    def listen(event, duration, **kwargs):
-        if event in ("/jax/core/compile/jaxpr_trace_duration", "/jax/core/compile/backend_compile_duration"):
-            events.append(event)
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    try:
-        out = fn()
-        jax.block_until_ready(out)
-        seen = list(events)
-        jax.jit(lambda x: x + 1.0)(np.float64(2.0))  # the listener is live: a new function traces
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
-    assert "/jax/core/compile/jaxpr_trace_duration" in events[len(seen) :]
-    return out, seen
-
-
 def test_moving_the_obstacle_does_not_recompile(on_path):
     _plan(on_path)  # warm (compiled by the previous test when run together)
     moved = on_path + np.array([10.0, 0.0])
-    res, seen = _compiles(lambda: _plan(moved))
+    res, seen = compiles(lambda: _plan(moved))
     assert seen == [], seen
     assert bool(res.feasible)
     assert float(O.min_clearance(res.curve, moved[None], [RADIUS])) >= CLEARANCE
@@ -176,7 +156,7 @@ def test_new_velocity_position_or_speed_does_not_recompile(on_path, crossing):
     for center, velocity, speed in ((crossing, VELOCITY, SPEED), (crossing + 5.0, VELOCITY * 1.5, SPEED),
                                     (crossing, -VELOCITY, 35.0)):  # fmt: skip
         obs = O.obstacle(center, RADIUS, velocity)
-        res, seen = _compiles(lambda o=obs, v=speed: phjax.plan(START, GOAL, obstacles=o, clearance=CLEARANCE,
+        res, seen = compiles(lambda o=obs, v=speed: phjax.plan(START, GOAL, obstacles=o, clearance=CLEARANCE,
                                                                 speed=v, **KW))  # fmt: skip
         assert seen == [], (velocity, speed, seen)
         want = O.min_flight_clearance(res.curve, O.obstacle(np.asarray(center)[None], RADIUS, velocity), speed)
