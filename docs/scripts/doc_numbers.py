@@ -87,6 +87,17 @@ def _sweep_plans(out):
             "J_180": f"J = {hi:.2f} against {lo:.2f}"}
 
 
+def _sweep_obstacle(out):
+    with open(out / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    feasible = [r for r in rows if r["feasible"] == "True"]
+    worst = max(feasible, key=lambda r: float(r["J"]))
+    best = min(float(r["J"]) for r in feasible)
+    return {"infeasible": f"{len(rows) - len(feasible)} of {len(rows)} positions",
+            "J_range": f"J = {best:.2f} to {float(worst['J']):.2f}",
+            "worst_at": "({:.0f}, {:.0f})".format(float(worst["obstacle_x"]), float(worst["obstacle_y"]))}  # fmt: skip
+
+
 #: name -> (page, command as the page shows it, extractor); the command runs with ``--out DIR``
 CHECKS = {
     "sim1-float32": ("docs/simulation1.md", "phjax plan", _sim1),
@@ -97,6 +108,7 @@ CHECKS = {
     "fleet-converge3": ("docs/fleet.md", "phjax fleet configs/fleet_converge3.toml", _fleet),
     "fleet-swap8": ("docs/fleet.md", "phjax fleet configs/fleet_swap8.toml", _fleet),
     "sweep-plans": ("docs/sweep.md", "phjax sweep configs/sweep_plans.toml", _sweep_plans),
+    "sweep-obstacle": ("docs/sweep.md", "phjax sweep configs/sweep_obstacle.toml", _sweep_obstacle),
 }
 
 

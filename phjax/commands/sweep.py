@@ -27,6 +27,13 @@ the numeric EDA parameters (``p_e``, ``A``, ``B``, ``P_a``, ``p_c``, ``P_i``, ``
 ``n_intervals``, ``stall``, ``variant``, ``vaccine``, ``seed``; see ``configs/sweep_plans.toml``)
 and the fields are :data:`phjax.sweeps.PLAN_FIELDS`; the figure is a heat map of ``J``.
 
+Obstacles (see ``configs/sweep_obstacle.toml``) are an ``[obstacles]`` table: ``center = [x, y]``
+or ``centers = [[x, y], ...]``, ``radius`` or ``radii``, optionally ``velocity`` or
+``velocities``, ``clearance`` (default 0) and ``speed`` (the UAV's, required when one moves);
+the grid keys ``obstacle_x``, ``obstacle_y`` move the first circle.  Every point then reports the
+field ``clearance`` and counts it in ``feasible`` (:func:`phjax.sweeps.sweep`); the heat map is
+drawn over the obstacle position when both are axes (``J`` for plans, else ``clearance``).
+
 A 3D sweep (see ``configs/sweep3d.toml``) has poses of five numbers ``[x, y, z, heading,
 flight_path_angle]`` (``*_deg``: the two angles in degrees) and evaluates
 :func:`phjax.sweeps.spatial_pose_metrics` (fields :data:`phjax.sweeps.SPATIAL_FIELDS`); its
