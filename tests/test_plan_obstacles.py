@@ -110,6 +110,28 @@ def test_obstacle_violation_is_graded_and_falls_as_it_moves_away(free, on_path, 
     assert np.sum(v > 0) >= 3  # several graded steps before it is clear
 
 
+@pytest.mark.slow  # two EDA programs over 64 keys (~2 min on 2 cores)
+def test_graded_clearance_leads_the_improved_eda_out_of_the_obstacle():
+    """A circle of radius 120 m across the free path leaves 5 of 4096 points of a 64 x 64 grid of
+    the box feasible.  The improved EDA with 6 x 4 evaluations finds a feasible plan for 40 of 64
+    keys with the clearance graded in v, for 4 of 64 without (measured: 0.625 against 0.0625)."""
+    from phjax import eda
+
+    start, goal = jnp.asarray(START), jnp.asarray(GOAL)
+    p = OBJ.ObjectiveParams(0.008, 40.0, 0.02)
+    obs = OBJ.PlanObstacles(jnp.asarray([[185.3, 244.6]]), jnp.asarray([120.0]), jnp.asarray(CLEARANCE))
+    algorithm = eda.make("improved", n_pop=6, n_gen=4)
+    keys = jax.random.split(jax.random.key(1), 64)
+
+    def share(graded):
+        problem = OBJ.planning_problem(start, goal, p, obstacles=obs, graded=graded, projection=True)
+        res = jax.jit(jax.vmap(lambda k: eda.minimize(k, problem, algorithm, eda.EDAParams())))(keys)
+        return float(np.mean(np.asarray(res.feasible)))
+
+    graded, blind = share(True), share(False)
+    assert graded >= 0.5 and blind <= 0.15, (graded, blind)
+
+
 # ---------------------------------------------------------------------------------------------
 # moving obstacles
 
