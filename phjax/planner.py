@@ -108,8 +108,9 @@ class PlanSettings:
         """The planning problem of one pose pair (:func:`phjax.objective.planning_problem`);
         ``obstacles`` is None or a :class:`phjax.objective.PlanObstacles`, data (traced)."""
         improved = self.algorithm.name == "improved"
-        # the improved variant ranks infeasible candidates by their curvature excess (Deb's
-        # rules) and projects its local steps onto the end-curvature bounds; the paper's ranks by J
+        # the improved variant ranks infeasible candidates by their violation, curvature excess plus
+        # clearance shortfall (Deb's rules), and projects its local steps onto the end-curvature
+        # bounds; the paper's ranks by J
         return obj.planning_problem(start, goal, objective, bounds=self.bounds, constraint=self.constraint,
                                     obstacles=obstacles, small=small, graded=improved, vaccine=self.vaccine,
                                     projection=self.vaccine and improved)  # fmt: skip
