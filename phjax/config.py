@@ -64,6 +64,7 @@ def climb_field(default: Any) -> Field:
     return Field("angles", default, lambda v: len(v) == 2 and -half <= v[0] < v[1] <= half,
                  "must be [gamma_min, gamma_max] with -90 deg <= gamma_min < gamma_max <= 90 deg")  # fmt: skip
 
+
 def names_3d(data: dict, section: str, markers=("climb", "climb_deg"), poses=("start", "goal")) -> bool:
     """Whether the raw (parsed TOML) ``[section]`` of a config describes a 3D scenario: it names
     one of ``markers``, or its first pose under ``poses`` (or their ``_deg`` forms; the first of a
@@ -81,7 +82,6 @@ def names_3d(data: dict, section: str, markers=("climb", "climb_deg"), poses=("s
             if isinstance(pose, list):
                 return len(pose) == 5
     return False
-
 
 
 def read_toml(path: str | Path) -> dict:

@@ -184,6 +184,16 @@ def test_3d_config_has_no_obstacles():
         config_to_kwargs(data)
 
 
+def test_the_obstacle_config_parses():
+    from phjax.config import read_toml
+    from phjax.sweeps import PlanPoint
+
+    kw, _ = config_to_kwargs(read_toml(os.path.join(os.path.dirname(__file__), "..", "configs",
+                                                    "sweep_obstacle.toml")))  # fmt: skip
+    assert isinstance(kw["point_fn"], PlanPoint) and len(kw["obstacle_x"]) == 9 and len(kw["obstacle_y"]) == 11
+    assert kw["obstacles"].center.shape == (1, 2) and kw["clearance"] == 5.0 and "speed" not in kw
+
+
 @pytest.mark.slow  # the plan sweep of configs/sweep_obstacle.toml (float32, a compile of its own)
 def test_cli_obstacle_sweep(tmp_path):
     from phjax.cli import main
