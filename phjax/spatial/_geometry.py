@@ -646,17 +646,17 @@ def _horner(p, t):
 class _Polys(NamedTuple):
     """Power-basis polynomials of a batch of curves: ``sigma`` (deg 4), ``rho = 4 (c_j^2 + c_k^2)``
     (deg 4; ``kappa^2 = rho / sigma^4``), ``zp = z'`` (deg 4), the torsion numerator
-    ``N = (r' x r'') . r'''`` (deg 7) and denominator ``D = |r' x r''|^2 = sigma^2 rho`` (deg 12)."""
+    ``N = (r' x r'') . r'''`` (deg 7); the torsion's denominator
+    ``|r' x r''|^2 = sigma^2 rho`` (deg 12) is evaluated from these two factors, not expanded."""
 
     sigma: tuple
     rho: tuple
     zp: tuple
     N: tuple
-    D: tuple
 
 
 def _polys(c: SpatialPHQuintic, torsion: bool = True) -> _Polys:
-    """:class:`_Polys` of ``c``; with ``torsion=False`` ``N`` and ``D`` are None (not formed)."""
+    """:class:`_Polys` of ``c``; with ``torsion=False`` ``N`` is None (not formed)."""
     a = _power(c)
     comp = lambda x, k: tuple(v[..., k] for v in x)  # noqa: E731
     sigma = [None] * 5
@@ -678,7 +678,7 @@ def _polys(c: SpatialPHQuintic, torsion: bool = True) -> _Polys:
     rho = tuple(4.0 * x for x in _padd(_pmul(cj, cj), _pmul(ck, ck)))
     r1 = tuple(r1)
     if not torsion:
-        return _Polys(tuple(sigma), rho, comp(r1, 2), None, None)
+        return _Polys(tuple(sigma), rho, comp(r1, 2), None)
     r2 = tuple(k * r1[k] for k in range(1, 5))
     r3 = tuple(k * r2[k] for k in range(1, 4))
     x = [comp(r1, k) for k in range(3)]
@@ -687,9 +687,7 @@ def _polys(c: SpatialPHQuintic, torsion: bool = True) -> _Polys:
              for k in range(3)]  # fmt: skip
     N = _padd(_padd(_pmul(cross[0], comp(r3, 0)), _pmul(cross[1], comp(r3, 1))), _pmul(cross[2], comp(r3, 2)))
     N = N[:8]  # the t^8, t^9 terms cancel: N has degree 7
-    sigma = tuple(sigma)
-    D = _pmul(_pmul(sigma, sigma), rho)
-    return _Polys(sigma, rho, comp(r1, 2), N, D)
+    return _Polys(tuple(sigma), rho, comp(r1, 2), N)
 
 
 def _ex(p, n=1):
@@ -704,7 +702,8 @@ def _grid(samples, dtype):
 def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
     r"""``max_t sign_f P_f(t)/Q_f(t)^{k_f}`` on ``[0, 1]`` for a stack of ``F`` rational functions.
 
-    ``P (..., F, nP)``, ``Q (..., F, nQ)``: ascending power coefficients, ``Q >= 0``; ``k``,
+    ``P (..., F, nP)``, ``Q (..., F, nQ)``: ascending power coefficients, ``Q >= 0``, or ``Q`` a
+    pair ``(S, R)`` of such arrays for ``Q = S^2 R``, evaluated from its factors; ``k``,
     ``sign``, ``skip_zero``: ``(F,)`` constants.  ``samples + 1`` uniform samples (end points
     included); the ``peaks`` largest sampled local maxima, and any ``extra`` ``(t0, lo, hi)`` seeds
     (``(..., F)`` each), are refined together by a bracketed Newton iteration on the stationarity
@@ -716,9 +715,24 @@ def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
 
     dtype = P.dtype
     h = 1.0 / samples
+    powers = sorted(set(int(x) for x in k))
+    if any(x != int(x) or x < 1 for x in k):
+        raise ValueError(f"k must hold positive integers, got {k}")
+    k_int = np.asarray(k, int)[:, None]
     k = jnp.asarray(k, dtype)[:, None]
+
+    def power(q):  # q^k by multiplication: XLA's and NumPy's pow cost several times a product
+        out, qn, n = None, None, 0
+        for m in powers:
+            while n < m:
+                qn, n = (q if qn is None else qn * q), n + 1
+            out = qn if out is None else jnp.where(k_int == m, qn, out)
+        return out
+
     sign = jnp.asarray(sign, dtype)[:, None]
-    Pe, Qe = P[..., None, :], Q[..., None, :]  # (..., F, 1, n): t on the next-to-last axis
+    Pe = P[..., None, :]  # (..., F, 1, n): t on the next-to-last axis
+    factored = isinstance(Q, tuple)
+    Qe = tuple(x[..., None, :] for x in Q) if factored else Q[..., None, :]
 
     def horner(p, t):
         acc = p[..., -1]
@@ -729,10 +743,16 @@ def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
     def der(p):
         return p[..., 1:] * jnp.arange(1, p.shape[-1], dtype=dtype)
 
+    def den(t):
+        if not factored:
+            return horner(Qe, t)
+        s = horner(Qe[0], t)
+        return s * s * horner(Qe[1], t)
+
     def value(t):
-        q = horner(Qe, t)
+        q = den(t)
         ok = q > 0
-        return jnp.where(ok, sign * horner(Pe, t) / jnp.where(ok, q, 1.0) ** k, jnp.nan)
+        return jnp.where(ok, sign * horner(Pe, t) / power(jnp.where(ok, q, 1.0)), jnp.nan)
 
     fk = value(_grid(samples, dtype))  # (..., F, samples + 1)
     cusp = jnp.any(jnp.isnan(fk) & ~np.asarray(skip_zero)[:, None], axis=-1)
@@ -751,12 +771,28 @@ def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
         seeds.append((tj, jnp.clip(tj - h, 0.0, 1.0), jnp.clip(tj + h, 0.0, 1.0)))
     seeds.extend(extra)
     t0, lo, hi = (jnp.stack(x, axis=-1) for x in zip(*seeds))
-    dP, dQ = der(Pe), der(Qe)
-    d2P, d2Q = der(dP), der(dQ)
+    dP = der(Pe)
+    d2P = der(dP)
+    if factored:  # Q = s^2 r: Q' = s (2 s' r + s r'), Q'' = 2 (s'^2 + s s'') r + 4 s s' r' + s^2 r''
+        dS, dR = der(Qe[0]), der(Qe[1])
+        d2S, d2R = der(dS), der(dR)
+
+        def den2(t):
+            s, s1, s2 = horner(Qe[0], t), horner(dS, t), horner(d2S, t)
+            r, r1, r2 = horner(Qe[1], t), horner(dR, t), horner(d2R, t)
+            q1 = s * (2.0 * s1 * r + s * r1)
+            q2 = 2.0 * (s1 * s1 + s * s2) * r + 4.0 * s * s1 * r1 + s * s * r2
+            return s * s * r, q1, q2
+    else:
+        dQ = der(Qe)
+        d2Q = der(dQ)
+
+        def den2(t):
+            return horner(Qe, t), horner(dQ, t), horner(d2Q, t)
 
     def fn(t):  # -sign S increases through a maximum of sign P/Q^k
-        p, q, p1, q1 = horner(Pe, t), horner(Qe, t), horner(dP, t), horner(dQ, t)
-        p2, q2 = horner(d2P, t), horner(d2Q, t)
+        p, p1, p2 = horner(Pe, t), horner(dP, t), horner(d2P, t)
+        q, q1, q2 = den2(t)
         st = p1 * q - k * p * q1
         dst = p2 * q + (1.0 - k) * p1 * q1 - k * p * q2
         return -sign * st, -sign * dst
@@ -801,10 +837,18 @@ def _stack(polys, width):
     return jnp.stack([jnp.stack(p + (jnp.zeros_like(p[0]),) * (width - len(p)), axis=-1) for p in polys], axis=-2)
 
 
+def _torsion_stack(polys):
+    """``(P, Q)`` of :func:`_maximise` for ``+-tau = +-N / (sigma^2 rho)``: the denominator
+    ``|r' x r''|^2`` from its two quartic factors, not its degree-12 expansion, whose
+    cancellation cost up to ~1e-5 relative in the maximum (``docs/spatial.md``)."""
+    two = lambda p: _stack([p, p], len(p))  # noqa: E731
+    return two(polys.N), (two(polys.sigma), two(polys.rho))
+
+
 def _extrema_poly(polys, samples, peaks, iterations):
     """``(max kappa, max |tau|, min climb, max climb)`` in one :func:`_maximise` of five functions:
     ``kappa^2 = rho/sigma^4`` (seeded also at the speed minima, where near-cusp peaks sit),
-    ``+-sin(gamma) = +-z'/sigma`` and ``+-tau = +-N/D`` (samples with ``D = 0``, no curvature,
+    ``+-sin(gamma) = +-z'/sigma`` and ``+-tau = +-N/D``, ``D = sigma^2 rho`` (samples with ``D = 0``, no curvature,
     skipped).  Without ``polys.N`` (``_polys(c, torsion=False)``) the torsion is not formed and
     ``max |tau|`` is None."""
     t1, t2, _, _ = _speed_minima(polys.sigma, samples)
@@ -824,8 +868,7 @@ def _extrema_poly(polys, samples, peaks, iterations):
     lo = jnp.arcsin(jnp.clip(-m[..., 2], -1.0, 1.0))
     tmax = None
     if polys.N is not None:
-        P, Q = _stack([polys.N, polys.N], len(polys.N)), _stack([polys.D, polys.D], len(polys.D))
-        m = _maximise(P, Q, [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iterations)
+        m = _maximise(*_torsion_stack(polys), [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iterations)
         tmax = jnp.maximum(jnp.maximum(m[..., 0], m[..., 1]), 0.0)
     return kmax, tmax, lo, hi
 
@@ -833,9 +876,7 @@ def _extrema_poly(polys, samples, peaks, iterations):
 def max_abs_torsion_unchecked(c: SpatialPHQuintic, samples: int | None = None) -> jax.Array:
     """:func:`max_abs_torsion`, traceable, without the other extrema (a smaller program)."""
     samples, peaks, iters, _, _ = _settings(c.dtype, samples)
-    p = _polys(c)
-    P, Q = _stack([p.N, p.N], len(p.N)), _stack([p.D, p.D], len(p.D))
-    m = _maximise(P, Q, [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iters)
+    m = _maximise(*_torsion_stack(_polys(c)), [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iters)
     return jnp.where(c.valid, jnp.maximum(jnp.maximum(m[..., 0], m[..., 1]), 0.0), jnp.inf)
 
 
