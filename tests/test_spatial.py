@@ -128,8 +128,8 @@ def test_extrema_bound_dense_samples(curves, dense):
     tmax = np.asarray(S.max_abs_torsion(curves))
     lo, hi = (np.asarray(x) for x in S.climb_angle_range(curves))
     m = S.metrics(curves)
-    # (the maxima work on power-basis polynomials, the dense values on the pointwise formulas:
-    # the torsion's degree-12 denominator rounds differently, to ~1e-9)
+    # (the maxima work on power-basis polynomials, the dense values on the pointwise formulas,
+    # which round differently where the curvature is small and the torsion large)
     for got, ref, tol in ((kmax, d["kappa"].max(-1), 1e-12), (tmax, np.abs(d["tau"]).max(-1), 1e-8)):
         assert np.all(got >= ref * (1 - tol))
         assert np.all(got <= ref * (1 + 1e-5))  # dense samples at spacing 1e-4 of a smooth peak

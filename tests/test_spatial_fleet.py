@@ -94,8 +94,8 @@ def test_3d_sweep_equals_a_loop_of_spatial_metrics():
         m = S.metrics(S.from_poses(START, GOAL, e * d, e * d, a, b))
         for f in ("length", "max_curvature", "climb_min", "climb_max", "energy"):
             assert r[f][(0,) + idx] == pytest.approx(float(getattr(m, f)), rel=1e-12, abs=1e-15), f
-        # the torsion's maximiser differs by ~7e-11 between batch layouts of spatial.metrics itself
-        assert r["max_torsion"][(0,) + idx] == pytest.approx(float(m.max_torsion), rel=1e-9)
+        # the torsion's maximiser is the most sensitive to the batch layout (2.5e-13 measured)
+        assert r["max_torsion"][(0,) + idx] == pytest.approx(float(m.max_torsion), rel=1e-11)
         feasible = bool(m.max_curvature <= 0.01) and -math.pi / 2 <= float(m.climb_min) and float(m.climb_max) <= 0.3
         assert bool(r["feasible"][(0,) + idx]) == feasible
         J = float(m.length) + float(m.energy)  # lambda1 = lambda2 = 1 (the sweep's defaults)
