@@ -140,6 +140,18 @@ def test_extrema_bound_dense_samples(curves, dense):
     np.testing.assert_allclose(np.asarray(m.energy), np.asarray(S.bending_energy(curves)), rtol=1e-14)
 
 
+def test_max_torsion_alone_equals_in_a_batch():
+    """A curve's max |torsion| does not depend on the batch it is computed in (the denominator
+    ``sigma^2 rho`` from its factors: its degree-12 expansion put curve 115 of these 1.3e-6 apart;
+    the torsion-only program of the planner, the same maximiser as :func:`S.metrics`)."""
+    c = S.from_poses(*random_problems(3, 200))
+    tmax = jax.jit(S._geometry.max_abs_torsion_unchecked)
+    batch = np.asarray(tmax(c))
+    for i in (45, 110, 115, 173, 174):
+        one = tmax(jax.tree.map(lambda x, i=i: x[i : i + 1], c))
+        assert float(one[0]) == pytest.approx(batch[i], rel=1e-9), i
+
+
 FAROUKI = dict(p0=[0.8, 1.4], p5=[4.2, 3.6], d0=[8.0, -3.0], d1=[8.0, -3.0])
 
 
