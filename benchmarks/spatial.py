@@ -6,8 +6,9 @@
    bending energy of random spatial Hermite problems; jit, float64) against the same maths on
    vectorised NumPy arrays: the very functions of :mod:`phjax.spatial._geometry`, run with a
    NumPy namespace in place of ``jax.numpy`` and a NumPy loop for the bracketed Newton iteration
-   (so the two evaluate identical formulas, samples, Newton steps and Gauss nodes; checked to
-   agree to 1e-9).  Curves per second and their ratio.
+   (so the two evaluate identical formulas, samples, Newton steps and Gauss nodes; the largest
+   difference of each measure is printed: about 1e-10 relative, 1e-9 rad for the climb angles
+   and 6e-7 for max |torsion|, the most ill-conditioned).  Curves per second and their ratio.
 2. Planning: warm latency of one problem and throughput of a batch of ``--batch`` problems for
    :func:`phjax.spatial.plan` (20 x 20 EDA) against :func:`phjax.plan` (planar, 10 x 10) on the
    same machine, plus each first call (trace + compile, with JAX's persistent cache on when
