@@ -128,8 +128,8 @@ def test_extrema_bound_dense_samples(curves, dense):
     tmax = np.asarray(S.max_abs_torsion(curves))
     lo, hi = (np.asarray(x) for x in S.climb_angle_range(curves))
     m = S.metrics(curves)
-    # (the maxima work on power-basis polynomials, the dense values on the pointwise formulas:
-    # the torsion's degree-12 denominator rounds differently, to ~1e-9)
+    # (the maxima work on power-basis polynomials, the dense values on the pointwise formulas,
+    # which round differently where the curvature is small and the torsion large)
     for got, ref, tol in ((kmax, d["kappa"].max(-1), 1e-12), (tmax, np.abs(d["tau"]).max(-1), 1e-8)):
         assert np.all(got >= ref * (1 - tol))
         assert np.all(got <= ref * (1 + 1e-5))  # dense samples at spacing 1e-4 of a smooth peak
@@ -138,6 +138,18 @@ def test_extrema_bound_dense_samples(curves, dense):
     np.testing.assert_array_equal(np.asarray(m.max_curvature), kmax)
     np.testing.assert_array_equal(np.asarray(m.climb_min), lo)
     np.testing.assert_allclose(np.asarray(m.energy), np.asarray(S.bending_energy(curves)), rtol=1e-14)
+
+
+def test_max_torsion_alone_equals_in_a_batch():
+    """A curve's max |torsion| does not depend on the batch it is computed in (the denominator
+    ``sigma^2 rho`` from its factors: its degree-12 expansion put curve 115 of these 1.3e-6 apart;
+    the torsion-only program of the planner, the same maximiser as :func:`S.metrics`)."""
+    c = S.from_poses(*random_problems(3, 200))
+    tmax = jax.jit(S._geometry.max_abs_torsion_unchecked)
+    batch = np.asarray(tmax(c))
+    for i in (45, 110, 115, 173, 174):
+        one = tmax(jax.tree.map(lambda x, i=i: x[i : i + 1], c))
+        assert float(one[0]) == pytest.approx(batch[i], rel=1e-9), i
 
 
 FAROUKI = dict(p0=[0.8, 1.4], p5=[4.2, 3.6], d0=[8.0, -3.0], d1=[8.0, -3.0])
