@@ -35,7 +35,7 @@ HERE = ROOT / "benchmarks"
 
 # name -> (script, what it measures, arguments of the full run, arguments of --quick)
 BENCHMARKS = {
-    "geometry": ("geometry.py", "PH measures of random Hermite problems against a NumPy port",
+    "geometry": ("geometry.py", "PH measures of random Hermite problems against the same kernels run on NumPy",
                  [], ["--n", "20000", "--chunk", "20000", "--repeat", "2"]),
     "planner": ("planner.py", "phjax.plan: one warm plan and a batch in one call, against a per-candidate loop",
                 [], ["--batch", "1000", "--repeat", "50", "--baseline-plans", "2", "--batch-repeat", "2"]),
