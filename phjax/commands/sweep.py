@@ -59,6 +59,7 @@ import json
 import math
 from pathlib import Path
 
+from phjax.commands import _obstacles
 from phjax.config import SEED, Field, climb_field, names_3d, parse_config, read_toml
 
 _GRID_KEYS = ("theta_s", "theta_f", "eps0", "eps1", "eps", "kappa_max", "lambda1", "lambda2", "obstacle_x",
@@ -87,16 +88,7 @@ SCHEMA = {
         **{k: Field("floats", None) for k in _ALL_KEYS},
         "relative": Field(bool, False),
     },
-    "obstacles": {
-        "center": Field("point", None),
-        "centers": Field("points", None),
-        "radius": Field(float, None, lambda v: v >= 0, "must be >= 0"),
-        "radii": Field("floats", None, lambda v: min(v) >= 0, "must all be >= 0"),
-        "velocity": Field("point", None),
-        "velocities": Field("points", None),
-        "clearance": Field(float, 0.0, lambda v: v >= 0, "must be >= 0"),
-        "speed": Field(float, None, lambda v: v > 0, "must be positive"),
-    },
+    "obstacles": _obstacles.SCHEMA,
     "plan": {
         "n_pop": Field(int, 10, lambda v: v >= 2, "must be >= 2"),
         "n_gen": Field(int, 10, lambda v: v >= 1, "must be >= 1"),
@@ -258,43 +250,6 @@ def _check_climb(kwargs: dict, climb, scalars: set, raw_grid) -> None:
                          f"{hi_name} = {hi}")  # fmt: skip
 
 
-def _obstacles(table: dict) -> dict:
-    """The parsed ``[obstacles]`` table as :func:`phjax.sweeps.sweep` kwargs (``obstacles``,
-    ``clearance``, ``speed``); a ValueError names the key as written."""
-    import numpy as np
-
-    from phjax.obstacles import Obstacle
-
-    def one_of(single, many, required=True):
-        if table[single] is not None and table[many] is not None:
-            raise ValueError(f"give either obstacles.{single} or obstacles.{many}, not both")
-        if required and table[single] is None and table[many] is None:
-            raise ValueError(f"the [obstacles] table needs obstacles.{single} or obstacles.{many}")
-        return ([table[single]], single) if table[single] is not None else (table[many], many)
-
-    centers, _ = one_of("center", "centers")
-    radii, radius_key = one_of("radius", "radii")
-    velocities, velocity_key = one_of("velocity", "velocities", required=False)
-    k = len(centers)
-    if radius_key == "radius":
-        radii = radii * k
-    if velocities is None:
-        velocities = [[0.0, 0.0]] * k
-    elif velocity_key == "velocity":
-        velocities = velocities * k
-    for key, vals in (("radii", radii), ("velocities", velocities)):
-        if len(vals) != k:
-            raise ValueError(f"obstacles.{key} must have one entry per centre ({k}), got {len(vals)}")
-    if table["speed"] is None and any(v != 0 for vel in velocities for v in vel):
-        raise ValueError(f"obstacles.speed (the UAV speed, m/s) is required when an obstacle moves, got "
-                         f"obstacles.{velocity_key} = {table[velocity_key]!r}")  # fmt: skip
-    out = {"obstacles": Obstacle(np.asarray(centers, float), np.asarray(radii, float), np.asarray(velocities, float)),
-           "clearance": table["clearance"]}  # fmt: skip
-    if table["speed"] is not None:
-        out["speed"] = table["speed"]
-    return out
-
-
 def config_to_kwargs(data: dict) -> tuple[dict, bool]:
     """Check a parsed TOML dict; return :func:`phjax.sweeps.sweep` kwargs and ``run.csv``."""
     if not isinstance(data, dict):
@@ -320,13 +275,13 @@ def config_to_kwargs(data: dict) -> tuple[dict, bool]:
         raise ValueError('the [plan] table needs [run] point = "plan"')
     if spatial and run["point"] == "plan":
         raise ValueError('run.point = "plan" is a sweep of planar plans; a 3D sweep evaluates metrics')
-    if spatial and "obstacles" in data:
-        raise ValueError("the [obstacles] table holds circles in the plane; a 3D sweep has none")
+    if spatial:
+        _obstacles.refuse_3d(data, "sweep")
     for k in _OBSTACLE_AXES:
         if grid[k] is not None and "obstacles" not in data:
             raise ValueError(f"grid.{k} moves the first obstacle: it needs an [obstacles] table")
     if "obstacles" in data:
-        kwargs.update(_obstacles(cfg["obstacles"]))
+        kwargs.update(_obstacles.parse(cfg["obstacles"]))
     for k in _ALL_KEYS + (_SPATIAL_KEYS if spatial else ()):
         v = grid[k]
         if v is not None:
