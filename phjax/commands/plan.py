@@ -22,6 +22,7 @@ import time
 from importlib import resources
 from pathlib import Path
 
+from phjax.commands import _obstacles
 from phjax.config import SEED, Field, parse_config, read_toml
 
 _pos = dict(check=lambda v: v > 0, why="must be > 0")
@@ -61,6 +62,8 @@ SCHEMA = {
         "mu": Field(float, 3.6, check=lambda v: 0 < v <= 4, why="must be in (0, 4]"),
         "shrink": Field(float, 0.7, check=lambda v: 0 < v <= 1, why="must be in (0, 1]"),
     },
+    # circles to plan around (phjax.plan's obstacles=, clearance=, speed=): phjax/commands/_obstacles.py
+    "obstacles": _obstacles.SCHEMA,
     "paper": {
         "eps": Field("point", None),
         "length": Field(float, None),
@@ -205,12 +208,18 @@ def _mission_report(mission) -> dict:
 
 
 def load(path: str | None) -> tuple[dict, str]:
-    """Read and check a plan config; ``None`` reads the embedded default."""
+    """Read and check a plan config; ``None`` reads the embedded default.  ``cfg["obstacles"]`` is
+    None without an ``[obstacles]`` table, else the :func:`phjax.plan` kwargs ``obstacles``,
+    ``clearance`` (and ``speed``) of :func:`phjax.commands._obstacles.parse`."""
     if path is None:
         ref = resources.files("phjax") / "data" / DEFAULT_CONFIG
         with resources.as_file(ref) as real:
-            return parse_config(read_toml(real), SCHEMA), f"(embedded) phjax/data/{DEFAULT_CONFIG}"
-    return parse_config(read_toml(path), SCHEMA), str(path)
+            data, source = read_toml(real), f"(embedded) phjax/data/{DEFAULT_CONFIG}"
+    else:
+        data, source = read_toml(path), str(path)
+    cfg = parse_config(data, SCHEMA)
+    cfg["obstacles"] = _obstacles.parse(cfg["obstacles"]) if "obstacles" in data else None
+    return cfg, source
 
 
 def run(args) -> int:
@@ -244,13 +253,15 @@ def run(args) -> int:
     for name in ("start", "goal"):  # a value beyond the dtype (1e300 in float32) is named, without a warning
         V.as_float_host(f"problem.{name}", prob[name])
     kw = dict(n_pop=e["n_pop"], n_gen=e["n_gen"], n_intervals=e["n_intervals"],
-              stall=e["stall"] or None, variant=e["variant"])
+              stall=e["stall"] or None, variant=e["variant"])  # fmt: skip
+    obstacles = cfg["obstacles"]
     O.progress(f"phjax plan: {source}: N = {kw['n_pop']}, G = {kw['n_gen']}, "
-              f"variant {kw['variant']}, seed {seed}")
+              f"variant {kw['variant']}, seed {seed}"
+              + ("" if obstacles is None else f", {len(obstacles['obstacles'].radius)} obstacle(s)"))  # fmt: skip
     t0 = time.perf_counter()
     with compile_notice("the planner for 1 problem", prefix="  phjax plan"):
         res = plan(prob["start"], prob["goal"], prob["kappa_max"], jax.random.key(seed), params,
-                   lam1=objective["lam1"], lam2=objective["lam2"], **kw)
+                   lam1=objective["lam1"], lam2=objective["lam2"], **kw, **(obstacles or {}))  # fmt: skip
         res.J.block_until_ready()
     wall = time.perf_counter() - t0
     hist = O.report_history(res.history_f, res.n_evals, wall)
@@ -266,6 +277,7 @@ def run(args) -> int:
         "seed": seed,
         "problem": prob,
         "objective": objective,
+        "obstacles": None if obstacles is None else _obstacles.report(obstacles),
         "eda": {**e, "stall": e["stall"] or None},
         "distance": d,
         "bounds": [d / 15.0, 2.0 * d / 3.0],
@@ -276,6 +288,8 @@ def run(args) -> int:
             "max_curvature": float(res.max_curvature),
             "energy": float(res.energy),
             "feasible": bool(res.feasible),
+            # the smallest clearance from the obstacles along the flight (null without obstacles)
+            "clearance": None if obstacles is None else float(res.clearance),
             "branch": int(res.branch),
             "control_points": np.asarray(ph.control_points(res.curve)).tolist(),
             "history_f": hist,
@@ -306,13 +320,14 @@ def run(args) -> int:
         from phjax.plot import planner as P
 
         def figures():
-            return {"fig9_trajectories.png": P.trajectories(res, title=cfg["title"]),
-                    "fig10_curvature.png": P.curvature_profiles(res), "fig11_fitness.png": P.fitness_history(res)}
+            return {"fig9_trajectories.png": P.trajectories(res, title=cfg["title"], **(obstacles or {})),
+                    "fig10_curvature.png": P.curvature_profiles(res), "fig11_fitness.png": P.fitness_history(res)}  # fmt: skip
 
     path = O.write_outputs(out, report, figures)
     if export is not None:
         O.export_outputs(res.curve, bool(res.feasible), out, export, report, path)
     r = report["result"]
     print(f"eps = ({r['eps'][0]:.2f}, {r['eps'][1]:.2f})  J = {r['J']:.6f}  s = {r['length']:.2f}  "
-          f"max|kappa| = {r['max_curvature']:.5f}  feasible = {r['feasible']}")
+          f"max|kappa| = {r['max_curvature']:.5f}  feasible = {r['feasible']}"
+          + ("" if obstacles is None else f"  clearance = {r['clearance']:.2f}"))  # fmt: skip
     return 0

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import time
 
+from phjax.commands import _obstacles
 from phjax.commands import _outputs as O
 from phjax.commands.plan import SCHEMA as PLAN_SCHEMA
 from phjax.commands.plan import export_options as plan_export_options
@@ -51,7 +52,9 @@ def is_3d(data: dict) -> bool:
 
 
 def load(path) -> tuple[dict, str]:
-    return parse_config(read_toml(path), SCHEMA), str(path)
+    data = read_toml(path)
+    _obstacles.refuse_3d(data, "plan")
+    return parse_config(data, SCHEMA), str(path)
 
 
 def run(args) -> int:

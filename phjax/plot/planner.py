@@ -41,10 +41,14 @@ def generation_curves(result, generation: int = -1):
     return curves, np.asarray(feas), np.asarray(J)
 
 
-def trajectories(result, generation: int = -1, samples: int = 201, title: str | None = None):
+def trajectories(result, generation: int = -1, samples: int = 201, title: str | None = None, obstacles=None,
+                 clearance: float = 0.0, speed: float | None = None):  # fmt: skip
     """Fig. 9: the ``N`` trajectories of a generation (default the last); best in bold.
 
-    Infeasible individuals (no branch meets ``kappa_max``) are dashed grey.
+    Infeasible individuals (no branch meets ``kappa_max``) are dashed grey.  ``obstacles`` (a
+    :class:`phjax.Obstacle`, as planned around with ``clearance`` and ``speed``) are drawn as
+    grey discs with the clearance ring dashed; a moving one at time 0 (outline) and where it is at
+    the best path's closest approach (disc, ring and velocity arrow), the UAV there a red dot.
     """
     curves, feas, _ = generation_curves(result, generation)
     t = np.linspace(0.0, 1.0, samples)
@@ -56,7 +60,9 @@ def trajectories(result, generation: int = -1, samples: int = 201, title: str | 
         ax.plot(xy[i, :, 0], xy[i, :, 1], **style)
     best = np.asarray(ph.evaluate(result.curve, t))
     ax.plot(best[:, 0], best[:, 1], color="tab:red", lw=2.0,
-            label=f"best: eps = ({float(result.eps[0]):.1f}, {float(result.eps[1]):.1f})")
+            label=f"best: eps = ({float(result.eps[0]):.1f}, {float(result.eps[1]):.1f})")  # fmt: skip
+    if obstacles is not None:
+        _draw_obstacles(ax, result.curve, obstacles, clearance, speed)
     for pose, mark in ((result.start, "o"), (result.goal, "s")):
         p = np.asarray(pose)
         ax.plot(p[0], p[1], "k" + mark, ms=5)
@@ -67,6 +73,46 @@ def trajectories(result, generation: int = -1, samples: int = 201, title: str | 
     ax.set_title(title or f"Trajectories of generation {_gen(result, generation)} (N = {xy.shape[0]})")
     ax.legend(loc="best", fontsize="small")
     return fig
+
+
+def _draw_obstacles(ax, curve, obstacles, clearance: float, speed: float | None) -> None:
+    """The circles of :func:`trajectories`, each kind labelled once in the legend."""
+    from matplotlib.patches import Circle
+
+    from phjax import obstacles as O
+
+    centers = np.asarray(obstacles.center, float).reshape(-1, 2)
+    radii = np.broadcast_to(np.asarray(obstacles.radius, float), centers.shape[:1])
+    velocities = np.broadcast_to(np.asarray(obstacles.velocity, float).reshape(-1, 2), centers.shape)
+    moving = np.any(velocities != 0, axis=-1)
+    at = centers.copy()
+    if moving.any():  # where each moving circle is when the UAV passes closest to it
+        cpa = O.closest_approach(curve, O.obstacle(centers, radii, velocities), 1.0 if speed is None else speed)
+        time = np.asarray(cpa.time, float)
+        at[moving] = centers[moving] + velocities[moving] * time[moving, None]
+        uav = np.asarray(ph.evaluate(curve, np.asarray(cpa.t)[moving]), float).reshape(-1, 2)
+        ax.plot(uav[:, 0], uav[:, 1], "o", color="tab:red", ms=4, label="UAV at closest approach")
+    used: set = set()
+
+    def once(name):  # each kind in the legend once
+        if name in used:
+            return None
+        used.add(name)
+        return name
+
+    for k in range(centers.shape[0]):
+        c, r = at[k], radii[k]
+        name = once("obstacle at closest approach" if moving[k] else "obstacle")
+        ax.add_patch(Circle(c, r, color="0.45", alpha=0.45, lw=0, label=name))
+        if clearance > 0:
+            ring = once(f"clearance {clearance:g} m")
+            ax.add_patch(Circle(c, r + clearance, fill=False, ec="0.3", ls="--", lw=1.0, label=ring))
+        if moving[k]:
+            ax.add_patch(Circle(centers[k], r, fill=False, ec="0.45", ls=":", lw=1.0, label=once("obstacle at t = 0")))
+            v = velocities[k] * 10.0
+            ax.annotate("", xy=c + v, xytext=c, arrowprops=dict(arrowstyle="->", color="0.2", lw=1.2))
+            ax.plot([], [], color="0.2", lw=1.2, label=once("velocity x 10 s"))
+        ax.update_datalim([c - r - clearance, c + r + clearance])
 
 
 def _gen(result, generation):
