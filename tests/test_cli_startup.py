@@ -25,7 +25,8 @@ def test_building_the_parser_imports_only_the_command_modules():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     new = out.stdout.split()
     commands = {f"phjax.commands.{n}" for n in ("curve", "plan", "sweep", "replan", "fleet", "montecarlo")}
-    allowed = {"phjax.cli", "phjax.commands", "phjax.config"} | commands
+    # phjax.commands._obstacles: the [obstacles] table's schema, shared by plan and sweep (no numerics)
+    allowed = {"phjax.cli", "phjax.commands", "phjax.commands._obstacles", "phjax.config"} | commands
     assert set(new) <= allowed, sorted(set(new) - allowed)
 
 

@@ -4,6 +4,7 @@ on one line with exit 2 before any compiled work, 3D configs refused, and one sm
 CLI whose result.json records the obstacles and a clearance >= the configured one."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -71,7 +72,7 @@ def test_bad_obstacle_table_exits_2_on_one_line_naming_the_key(tmp_path, capsys,
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in err[0], err
     assert err[0].startswith("phjax plan: error: ")
-    assert __import__("re").search(match, err[0]), err[0]
+    assert re.search(match, err[0]), err[0]
 
 
 def test_3d_plan_with_obstacles_is_refused(tmp_path, capsys):
@@ -87,13 +88,14 @@ def test_cli_plan_around_a_static_and_a_moving_circle(tmp_path, capsys):
     result.json records both, and its clearance is >= the configured 5 m; fig9 is written."""
     obstacles = ("centers = [[290.0, 325.0], [60.0, 120.0]]\nradii = [25.0, 15.0]\n"
                  "velocities = [[0.0, 0.0], [2.0, -1.0]]\nclearance = 5.0\nspeed = 20.0")  # fmt: skip
-    eda = "[eda]\nn_pop = 6\nn_gen = 3\nvariant = \"improved\"\n"
+    eda = '[eda]\nn_pop = 6\nn_gen = 3\nvariant = "improved"\n'
     path = _config(tmp_path, obstacles, extra=eda)
     out = tmp_path / "out"
     assert cli.main(["plan", str(path), "--out", str(out)]) == 0
     report = json.loads((out / "result.json").read_text())
-    assert report["obstacles"] == {"centers": [[290.0, 325.0], [60.0, 120.0]], "radii": [25.0, 15.0],
-                                   "velocities": [[0.0, 0.0], [2.0, -1.0]], "clearance": 5.0, "speed": 20.0}  # fmt: skip
+    want = {"centers": [[290.0, 325.0], [60.0, 120.0]], "radii": [25.0, 15.0],
+            "velocities": [[0.0, 0.0], [2.0, -1.0]], "clearance": 5.0, "speed": 20.0}  # fmt: skip
+    assert report["obstacles"] == want
     r = report["result"]
     assert r["feasible"] and r["clearance"] >= 5.0
     assert f"clearance = {r['clearance']:.2f}" in capsys.readouterr().out

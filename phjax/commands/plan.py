@@ -8,6 +8,12 @@ generation, the paper's printed values next to phjax's) and the paper's figures:
 ``fig9_trajectories.png`` (the last generation's trajectories), ``fig10_curvature.png``
 (their curvature against arc length) and ``fig11_fitness.png`` (best fitness per generation).
 
+With an ``[obstacles]`` table (``configs/plan_obstacle.toml``; the keys of ``phjax sweep``'s:
+``center``/``centers``, ``radius``/``radii``, ``velocity``/``velocities``, ``clearance``,
+``speed``; :mod:`phjax.commands._obstacles`) it plans around the circles (``phjax.plan(...,
+obstacles=, clearance=, speed=)``); ``result.json`` records them and ``result.clearance``, and
+fig9 draws them with their clearance rings.
+
 With ``--export-home LAT,LON,ALT`` (or the config's ``[export] home``) it also writes
 ``mission.plan`` and ``mission.waypoints`` for the vehicle (``--vehicle``, ``--export-speed``,
 ``--max-bank-deg`` ...; :mod:`phjax.export`).  A path the vehicle cannot fly at that speed is
@@ -321,7 +327,8 @@ def run(args) -> int:
 
         def figures():
             return {"fig9_trajectories.png": P.trajectories(res, title=cfg["title"], **(obstacles or {})),
-                    "fig10_curvature.png": P.curvature_profiles(res), "fig11_fitness.png": P.fitness_history(res)}  # fmt: skip
+                    "fig10_curvature.png": P.curvature_profiles(res),
+                    "fig11_fitness.png": P.fitness_history(res)}  # fmt: skip
 
     path = O.write_outputs(out, report, figures)
     if export is not None:

@@ -47,8 +47,9 @@ def trajectories(result, generation: int = -1, samples: int = 201, title: str | 
 
     Infeasible individuals (no branch meets ``kappa_max``) are dashed grey.  ``obstacles`` (a
     :class:`phjax.Obstacle`, as planned around with ``clearance`` and ``speed``) are drawn as
-    grey discs with the clearance ring dashed; a moving one at time 0 (outline) and where it is at
-    the best path's closest approach (disc, ring and velocity arrow), the UAV there a red dot.
+    grey discs with the clearance ring dashed; a moving one (orange) at time 0 (dotted outline) and
+    where it is at the best path's closest approach (disc, ring, velocity arrow), the UAV there a
+    red dot.
     """
     curves, feas, _ = generation_curves(result, generation)
     t = np.linspace(0.0, 1.0, samples)
@@ -103,15 +104,16 @@ def _draw_obstacles(ax, curve, obstacles, clearance: float, speed: float | None)
     for k in range(centers.shape[0]):
         c, r = at[k], radii[k]
         name = once("obstacle at closest approach" if moving[k] else "obstacle")
-        ax.add_patch(Circle(c, r, color="0.45", alpha=0.45, lw=0, label=name))
+        color = "tab:orange" if moving[k] else "0.45"
+        ax.add_patch(Circle(c, r, color=color, alpha=0.45, lw=0, label=name))
         if clearance > 0:
             ring = once(f"clearance {clearance:g} m")
             ax.add_patch(Circle(c, r + clearance, fill=False, ec="0.3", ls="--", lw=1.0, label=ring))
         if moving[k]:
-            ax.add_patch(Circle(centers[k], r, fill=False, ec="0.45", ls=":", lw=1.0, label=once("obstacle at t = 0")))
+            ax.add_patch(Circle(centers[k], r, fill=False, ec=color, ls=":", lw=1.0, label=once("obstacle at t = 0")))
             v = velocities[k] * 10.0
-            ax.annotate("", xy=c + v, xytext=c, arrowprops=dict(arrowstyle="->", color="0.2", lw=1.2))
-            ax.plot([], [], color="0.2", lw=1.2, label=once("velocity x 10 s"))
+            ax.annotate("", xy=c + v, xytext=c, arrowprops=dict(arrowstyle="->", color=color, lw=1.2))
+            ax.plot([], [], color=color, lw=1.2, label=once("velocity x 10 s"))
         ax.update_datalim([c - r - clearance, c + r + clearance])
 
 
