@@ -45,13 +45,20 @@ def trajectories(result, generation: int = -1, samples: int = 201, title: str | 
                  clearance: float = 0.0, speed: float | None = None):  # fmt: skip
     """Fig. 9: the ``N`` trajectories of a generation (default the last); best in bold.
 
-    Infeasible individuals (no branch meets ``kappa_max``) are dashed grey.  ``obstacles`` (a
+    Infeasible individuals (no branch meets ``kappa_max``, or, with ``obstacles``, the branch that
+    meets it passes closer than ``clearance``) are dashed grey.  ``obstacles`` (a
     :class:`phjax.Obstacle`, as planned around with ``clearance`` and ``speed``) are drawn as
     grey discs with the clearance ring dashed; a moving one (orange) at time 0 (dotted outline) and
     where it is at the best path's closest approach (disc, ring, velocity arrow), the UAV there a
     red dot.
     """
     curves, feas, _ = generation_curves(result, generation)
+    if obstacles is not None:  # an individual's branch closer than the clearance is infeasible too
+        from phjax import obstacles as O
+
+        obs = O.obstacle(np.asarray(obstacles.center), np.asarray(obstacles.radius), np.asarray(obstacles.velocity))
+        near = np.asarray(O.min_flight_clearance(curves, obs, 1.0 if speed is None else speed)) < clearance
+        feas = feas & ~near
     t = np.linspace(0.0, 1.0, samples)
     xy = np.asarray(ph.evaluate(curves, t))
     fig, ax = _figure()
