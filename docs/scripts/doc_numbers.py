@@ -37,6 +37,31 @@ def _sim1(out):
             "max_curvature": f"{r['max_curvature']:.5f}"}
 
 
+def _sim1_x64(out):
+    """Simulation 1 in float64, with the printed eps evaluated on the printed problem."""
+    got = _sim1(out)
+    j = json.loads((out / "result.json").read_text())
+    lo, hi = j["bounds"]
+    printed = j["paper_eps_on_printed_problem"]
+    got["box"] = f"(`d = {j['distance']:.2f}`, box `[{lo:.2f}, {hi:.2f}]`)"
+    got["printed_lengths"] = " / ".join(f"{s:.2f}" for s in printed["length"])
+    got["printed_kappa"] = " / ".join(f"{k:#.3g}".rstrip(".") for k in printed["max_curvature"])
+    return got
+
+
+def _sim1_seeds(out):
+    j = json.loads((out / "seeds.json").read_text())
+    p, i, g = j["paper"], j["improved"], j["grid"]
+    gap = lambda J: 100 * (J / g["J"] - 1)  # noqa: E731
+    return {"medians": f"J = {p['median_J']:.4f} (paper variant, {p['n_evals']} evaluations), "
+                       f"{i['median_J']:.4f} (improved, {i['n_evals']} evaluations)",
+            "seeds": f"seeds 0-{j['seeds'] - 1}",
+            "seed0": f"seed 0 of the batch J = {p['seed0_J']:.4f}",
+            "grid": f"({g['eps'][0]:.2f}, {g['eps'][1]:.2f}) | {g['length']:.2f} | {g['max_curvature']:.5f}",
+            "grid_J": f"J = {g['J']:.5f} (grid)",
+            "gap_paper": f"within {gap(p['median_J']):.3f}%", "gap_improved": f"within {gap(i['median_J']):.3f}%"}
+
+
 def _replan(out, study=True):
     j = json.loads((out / "replan.json").read_text())
     e = j["events"]
@@ -77,6 +102,22 @@ def _fleet(out):
     return got
 
 
+def _fleet3d(out):
+    """The line ``phjax fleet`` prints for a 3-D fleet, from ``fleet.json``."""
+    j = json.loads((out / "fleet.json").read_text())
+    lo = min(u["climb_range_deg"][0] for u in j["uavs"])
+    hi = max(u["climb_range_deg"][1] for u in j["uavs"])
+    return {"status": f"3D fleet of {j['n_uavs']} ({j['mode']}): {'feasible' if j['feasible'] else 'INFEASIBLE'}, "
+                      f"climb [{lo:.1f}, {hi:.1f}] deg, cost {j['cost']:.4g}",
+            "separation": f"min separation {j['min_separation_m']} m (certified >= {j['min_separation_bound_m']} m"}
+
+
+def _sweep_counts(out):
+    """The point and feasible counts ``phjax sweep`` prints, from ``summary.json``."""
+    s = json.loads((out / "summary.json").read_text())
+    return {"points": f"sweep: {s['n_points']} points", "feasible": f"sweep: {s['n_feasible']} feasible"}
+
+
 def _sweep_plans(out):
     with open(out / "sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -99,9 +140,11 @@ def _sweep_obstacle(out):
 
 
 #: name -> (page, command as the page shows it, extractor); the command runs with ``--out DIR``
+#: (a ``phjax`` command as ``python -m phjax``, a ``python SCRIPT`` with this Python)
 CHECKS = {
     "sim1-float32": ("docs/simulation1.md", "phjax plan", _sim1),
-    "sim1-float64": ("docs/simulation1.md", "phjax --x64 plan", _sim1),
+    "sim1-float64": ("docs/simulation1.md", "phjax --x64 plan", _sim1_x64),
+    "sim1-seeds": ("docs/simulation1.md", "python docs/scripts/sim1_seeds.py", _sim1_seeds),
     "replan-sim2-float64": ("docs/replan.md", "phjax --x64 replan configs/paper_sim2.toml", _replan),
     "replan-sim2-float32": ("docs/replan.md", "phjax replan configs/paper_sim2.toml",
                             lambda out: _replan(out, study=False)),
@@ -109,6 +152,8 @@ CHECKS = {
     "fleet-swap8": ("docs/fleet.md", "phjax fleet configs/fleet_swap8.toml", _fleet),
     "sweep-plans": ("docs/sweep.md", "phjax sweep configs/sweep_plans.toml", _sweep_plans),
     "sweep-obstacle": ("docs/sweep.md", "phjax sweep configs/sweep_obstacle.toml", _sweep_obstacle),
+    "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
+    "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
 }
 
 
@@ -138,7 +183,8 @@ def run(name: str) -> dict:
     doc, command, extract = CHECKS[name]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
-        argv = [sys.executable, "-m", "phjax", *command.split()[1:], "--out", str(out)]
+        words = command.split()  # "phjax ARGS" runs this Python's phjax; "python SCRIPT ARGS" the script
+        argv = [sys.executable, *(["-m", "phjax"] if words[0] == "phjax" else []), *words[1:], "--out", str(out)]
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
         proc = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
         if proc.returncode not in (0, 1):  # 1: an infeasible result, still written
