@@ -77,9 +77,61 @@ def _replan(out, study=True):
         "max_curvature": f"max curvature {e['max_curvature']:.4f}",
         "detect_join_gap": f"gap {e['join_curvature_gap'][0]:.4f} 1/m",
     }
-    for row in j.get("study", []) if study else []:  # the study table's avoided rows at 215 deg
-        if row["obstacle_heading_deg"] == 215.0 and row["status"] == "avoided":
-            got[f"study_215_{row['kappa_max']}"] = f"{row['min_clearance']:.3f}"
+    if study and j.get("study"):
+        got.update(_study_rows(j["study"]))
+    return got
+
+
+#: The study table of docs/replan.md, row by row: headings, kappa_max values, the kappa cell as
+#: written, then (format, collapse) of the turn, the min clearance and the max kappa.  collapse
+#: "all": one value for the row (all equal), "kappa": one per heading (equal over kappa_max),
+#: None: every value; a turn of format None is written 0.
+_STUDY_ROWS = (
+    ((135, 180, 200, 300), (0.015,), "0.015", (None, None), ("#.3g", None), ("#.3g", "all")),
+    ((135, 180, 200, 300), (0.02, 0.03), "0.02, 0.03", (None, None), ("#.3g", "kappa"), ("#.3g", "all")),
+    ((215,), (0.015,), "0.015", ("#.3g", None), (".5g", None), ("#.2g", None)),
+    ((215,), (0.02, 0.03), "0.02 / 0.03", ("#.3g", "all"), (".3f", None), ("#.3g", None)),
+    ((230,), (0.015,), "0.015", ("#.3g", None), ("#.3g", None), ("#.3g", None)),
+    ((230,), (0.02, 0.03), "0.02, 0.03", ("#.3g", "all"), ("#.3g", "all"), ("#.3g", "all")),
+    ((260,), (0.015, 0.02, 0.03), "0.015 / 0.02 / 0.03", ("#.3g", None), (".3f", None), ("#.3g", None)),
+)
+_STATUS = {"no avoidance needed": "no avoidance needed", "avoided": "avoided",
+           "no feasible avoidance found": "**no feasible avoidance**"}
+
+
+def _study_rows(study):
+    """Each row of the study table as docs/replan.md writes it, from ``replan.json["study"]``."""
+    cell = {(r["obstacle_heading_deg"], r["kappa_max"]): r for r in study}
+    got = {}
+    for headings, kappas, kcell, *columns in _STUDY_ROWS:
+        grid = [[cell[(float(h), k)] for k in kappas] for h in headings]
+        rows = [r for per_heading in grid for r in per_heading]
+        infeasible = rows[0]["status"].startswith("no feasible")
+        texts = []
+        for key, (fmt, collapse) in zip(("turn_angle_deg", "min_clearance", "max_curvature"), columns):
+            if fmt is None:
+                texts.append("0")
+                continue
+            v = [[format(r[key], fmt).rstrip(".") for r in per_heading] for per_heading in grid]
+            flat = [x for per_heading in v for x in per_heading]
+            if collapse == "all" and len(set(flat)) == 1:
+                flat = flat[:1]
+            elif collapse == "kappa" and all(len(set(per_heading)) == 1 for per_heading in v):
+                flat = [per_heading[0] for per_heading in v]
+            text = " / ".join(flat)
+            texts.append(f"({text})" if infeasible and key != "turn_angle_deg" else text)
+        status = " or ".join(sorted({_STATUS[r["status"]] for r in rows}))
+        label = " / ".join(map(str, headings))
+        got[f"study_{label}_{kcell}"] = f"| {label} | {kcell} | {status} | " + " | ".join(texts) + " |"
+    avoided = [r for r in study if r["status"] == "avoided"]
+    n_int = sum(r["curvature_continuous"][1] for r in avoided)
+    n_det = sum(r["curvature_continuous"][0] for r in avoided)
+    gaps = [r["join_curvature_gap"][0] for r in avoided]
+    got["study_continuity"] = (
+        "the interrupt join is curvature-continuous in "
+        + (f"all {len(avoided)}" if n_int == len(avoided) else f"{n_int} of {len(avoided)}")
+        + " avoided rows and the detection join in " + ("none" if n_det == 0 else str(n_det))
+        + f" (gaps {min(gaps):.4f}-{max(gaps):.4f} 1/m)")
     return got
 
 
