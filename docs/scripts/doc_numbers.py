@@ -180,6 +180,18 @@ def _sweep_plans(out):
             "J_180": f"J = {hi:.2f} against {lo:.2f}"}
 
 
+def _sweep_table1(out):
+    """docs/reproduction.md's Table 1 rows: max curvature per start heading, eps d/15 ... 2d/3."""
+    with open(out / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    table = {}
+    for r in rows:
+        table.setdefault(round(math.degrees(float(r["theta_s"]))), []).append(
+            (float(r["eps"]), float(r["max_curvature"])))
+    return {f"row_{h}": f"| {h} | " + " | ".join(f"{k:.4f}" for _, k in sorted(cells)) + " |"
+            for h, cells in sorted(table.items())}
+
+
 def _sweep_obstacle(out):
     with open(out / "sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -204,6 +216,7 @@ CHECKS = {
     "fleet-swap8": ("docs/fleet.md", "phjax fleet configs/fleet_swap8.toml", _fleet),
     "sweep-plans": ("docs/sweep.md", "phjax sweep configs/sweep_plans.toml", _sweep_plans),
     "sweep-obstacle": ("docs/sweep.md", "phjax sweep configs/sweep_obstacle.toml", _sweep_obstacle),
+    "sweep-table1": ("docs/reproduction.md", "phjax --x64 sweep configs/sweep_table1.toml", _sweep_table1),
     "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
 }
