@@ -1,8 +1,10 @@
 """The numbers the docs quote next to a command are the numbers that command prints.
 
-Each check names a page, the command shown on it and how to read the quoted figures from the
-command's output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``), formatted as
-the page writes them.  ``doc_numbers.json`` records them.
+Each check names a page, the command shown on it (a ``phjax`` command, or a ``python`` script:
+``docs/scripts/sim1_seeds.py``, ``benchmarks/fuzz.py``) and how to read the quoted figures from
+the command's output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``,
+``summary.json``, ``seeds.json``, ``fuzz.json``), formatted as the page writes them.
+``doc_numbers.json`` records them.
 
     python docs/scripts/doc_numbers.py                 # every recorded figure is on its page (fast)
     python docs/scripts/doc_numbers.py --run           # run the commands, compare with the record
@@ -192,6 +194,32 @@ def _sweep_table1(out):
             for h, cells in sorted(table.items())}
 
 
+def _fuzz(out):
+    """docs/geometry.md's fuzz figures, from ``benchmarks/fuzz.py --json``."""
+    j = json.loads((out / "fuzz.json").read_text())
+    rows = j["measures"]
+    n = lambda v: f"{v:,}".replace(",", " ")  # noqa: E731
+    e = lambda v: re.sub(r"e([+-])0(\d)", r"e\1\2", f"{v:.1e}")  # noqa: E731  (8.0e-6, as the page)
+    total = lambda key, dtype=None: sum(r[key] for r in rows if dtype in (None, r["dtype"]))  # noqa: E731
+    kind = {(r["dtype"], r["kind"]): r for r in rows}
+    worst = max((r for r in rows if r["dtype"] == "float64"), key=lambda r: r["worst_under"])
+    straight, cusp = kind[("float32", "straight")], kind[("float32", "near_cusp")]
+    scale = {s["dtype"]: s for s in j["scales"]}
+    dev = lambda d: max((v, k[:-4]) for k, v in scale[d].items() if k.endswith("_dev"))  # noqa: E731
+    (d32, f32), (d64, _) = dev("float32"), dev("float64")
+    return {
+        "curves": f"{n(total('curves'))} valid curves): {total('nan')} NaN, {total('under')} maxima under-reported",
+        "worst": f"(the worst float64 shortfall {e(worst['worst_under'])}, {worst['kind']} kind), "
+                 f"{total('finite_cusps')} cusps with a finite measure",
+        "straight": f"({n(straight['inf_near_cusp'])} of {n(straight['curves'])} branches; "
+                    f"{n(straight['cusps'])} of them cusps",
+        "near_cusp": f"({n(cusp['inf_near_cusp'])} of {n(cusp['curves'])}; {n(cusp['cusps'])} cusps)",
+        "inf_far": f"on {total('inf_far', 'float32')} float32 branches",
+        "scale": f"float32 deviation from `d = 1` at most {e(d32)} ({f32.replace('max_', '')}), "
+                 f"float64 {e(d64)}",
+    }
+
+
 def _sweep_obstacle(out):
     with open(out / "sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -217,9 +245,14 @@ CHECKS = {
     "sweep-plans": ("docs/sweep.md", "phjax sweep configs/sweep_plans.toml", _sweep_plans),
     "sweep-obstacle": ("docs/sweep.md", "phjax sweep configs/sweep_obstacle.toml", _sweep_obstacle),
     "sweep-table1": ("docs/reproduction.md", "phjax --x64 sweep configs/sweep_table1.toml", _sweep_table1),
+    "fuzz": ("docs/geometry.md", "python benchmarks/fuzz.py --n32 100000 --n64 20000 --energy 20000", _fuzz),
     "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
 }
+
+
+#: checks whose command takes ``--json FILE`` instead of ``--out DIR``: the file's name in DIR
+JSON_OUTPUT = {"fuzz": "fuzz.json"}
 
 
 def _page(doc: str) -> str:
@@ -249,7 +282,12 @@ def run(name: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
         words = command.split()  # "phjax ARGS" runs this Python's phjax; "python SCRIPT ARGS" the script
-        argv = [sys.executable, *(["-m", "phjax"] if words[0] == "phjax" else []), *words[1:], "--out", str(out)]
+        argv = [sys.executable, *(["-m", "phjax"] if words[0] == "phjax" else []), *words[1:]]
+        if name in JSON_OUTPUT:  # a script that writes one JSON file
+            out.mkdir()
+            argv += ["--json", str(out / JSON_OUTPUT[name])]
+        else:
+            argv += ["--out", str(out)]
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
         proc = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
         if proc.returncode not in (0, 1):  # 1: an infeasible result, still written
