@@ -1,8 +1,10 @@
 """The numbers the docs quote next to a command are the numbers that command prints.
 
-Each check names a page, the command shown on it and how to read the quoted figures from the
-command's output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``), formatted as
-the page writes them.  ``doc_numbers.json`` records them.
+Each check names a page, the command shown on it (a ``phjax`` command, or a ``python`` script:
+``docs/scripts/sim1_seeds.py``, ``benchmarks/fuzz.py``) and how to read the quoted figures from
+the command's output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``,
+``summary.json``, ``seeds.json``, ``fuzz.json``), formatted as the page writes them.
+``doc_numbers.json`` records them.
 
     python docs/scripts/doc_numbers.py                 # every recorded figure is on its page (fast)
     python docs/scripts/doc_numbers.py --run           # run the commands, compare with the record
@@ -37,6 +39,31 @@ def _sim1(out):
             "max_curvature": f"{r['max_curvature']:.5f}"}
 
 
+def _sim1_x64(out):
+    """Simulation 1 in float64, with the printed eps evaluated on the printed problem."""
+    got = _sim1(out)
+    j = json.loads((out / "result.json").read_text())
+    lo, hi = j["bounds"]
+    printed = j["paper_eps_on_printed_problem"]
+    got["box"] = f"(`d = {j['distance']:.2f}`, box `[{lo:.2f}, {hi:.2f}]`)"
+    got["printed_lengths"] = " / ".join(f"{s:.2f}" for s in printed["length"])
+    got["printed_kappa"] = " / ".join(f"{k:#.3g}".rstrip(".") for k in printed["max_curvature"])
+    return got
+
+
+def _sim1_seeds(out):
+    j = json.loads((out / "seeds.json").read_text())
+    p, i, g = j["paper"], j["improved"], j["grid"]
+    gap = lambda J: 100 * (J / g["J"] - 1)  # noqa: E731
+    return {"medians": f"J = {p['median_J']:.4f} (paper variant, {p['n_evals']} evaluations), "
+                       f"{i['median_J']:.4f} (improved, {i['n_evals']} evaluations)",
+            "seeds": f"seeds 0-{j['seeds'] - 1}",
+            "seed0": f"seed 0 of the batch J = {p['seed0_J']:.4f}",
+            "grid": f"({g['eps'][0]:.2f}, {g['eps'][1]:.2f}) | {g['length']:.2f} | {g['max_curvature']:.5f}",
+            "grid_J": f"J = {g['J']:.5f} (grid)",
+            "gap_paper": f"within {gap(p['median_J']):.3f}%", "gap_improved": f"within {gap(i['median_J']):.3f}%"}
+
+
 def _replan(out, study=True):
     j = json.loads((out / "replan.json").read_text())
     e = j["events"]
@@ -52,9 +79,61 @@ def _replan(out, study=True):
         "max_curvature": f"max curvature {e['max_curvature']:.4f}",
         "detect_join_gap": f"gap {e['join_curvature_gap'][0]:.4f} 1/m",
     }
-    for row in j.get("study", []) if study else []:  # the study table's avoided rows at 215 deg
-        if row["obstacle_heading_deg"] == 215.0 and row["status"] == "avoided":
-            got[f"study_215_{row['kappa_max']}"] = f"{row['min_clearance']:.3f}"
+    if study and j.get("study"):
+        got.update(_study_rows(j["study"]))
+    return got
+
+
+#: The study table of docs/replan.md, row by row: headings, kappa_max values, the kappa cell as
+#: written, then (format, collapse) of the turn, the min clearance and the max kappa.  collapse
+#: "all": one value for the row (all equal), "kappa": one per heading (equal over kappa_max),
+#: None: every value; a turn of format None is written 0.
+_STUDY_ROWS = (
+    ((135, 180, 200, 300), (0.015,), "0.015", (None, None), ("#.3g", None), ("#.3g", "all")),
+    ((135, 180, 200, 300), (0.02, 0.03), "0.02, 0.03", (None, None), ("#.3g", "kappa"), ("#.3g", "all")),
+    ((215,), (0.015,), "0.015", ("#.3g", None), (".5g", None), ("#.2g", None)),
+    ((215,), (0.02, 0.03), "0.02 / 0.03", ("#.3g", "all"), (".3f", None), ("#.3g", None)),
+    ((230,), (0.015,), "0.015", ("#.3g", None), ("#.3g", None), ("#.3g", None)),
+    ((230,), (0.02, 0.03), "0.02, 0.03", ("#.3g", "all"), ("#.3g", "all"), ("#.3g", "all")),
+    ((260,), (0.015, 0.02, 0.03), "0.015 / 0.02 / 0.03", ("#.3g", None), (".3f", None), ("#.3g", None)),
+)
+_STATUS = {"no avoidance needed": "no avoidance needed", "avoided": "avoided",
+           "no feasible avoidance found": "**no feasible avoidance**"}
+
+
+def _study_rows(study):
+    """Each row of the study table as docs/replan.md writes it, from ``replan.json["study"]``."""
+    cell = {(r["obstacle_heading_deg"], r["kappa_max"]): r for r in study}
+    got = {}
+    for headings, kappas, kcell, *columns in _STUDY_ROWS:
+        grid = [[cell[(float(h), k)] for k in kappas] for h in headings]
+        rows = [r for per_heading in grid for r in per_heading]
+        infeasible = rows[0]["status"].startswith("no feasible")
+        texts = []
+        for key, (fmt, collapse) in zip(("turn_angle_deg", "min_clearance", "max_curvature"), columns):
+            if fmt is None:
+                texts.append("0")
+                continue
+            v = [[format(r[key], fmt).rstrip(".") for r in per_heading] for per_heading in grid]
+            flat = [x for per_heading in v for x in per_heading]
+            if collapse == "all" and len(set(flat)) == 1:
+                flat = flat[:1]
+            elif collapse == "kappa" and all(len(set(per_heading)) == 1 for per_heading in v):
+                flat = [per_heading[0] for per_heading in v]
+            text = " / ".join(flat)
+            texts.append(f"({text})" if infeasible and key != "turn_angle_deg" else text)
+        status = " or ".join(sorted({_STATUS[r["status"]] for r in rows}))
+        label = " / ".join(map(str, headings))
+        got[f"study_{label}_{kcell}"] = f"| {label} | {kcell} | {status} | " + " | ".join(texts) + " |"
+    avoided = [r for r in study if r["status"] == "avoided"]
+    n_int = sum(r["curvature_continuous"][1] for r in avoided)
+    n_det = sum(r["curvature_continuous"][0] for r in avoided)
+    gaps = [r["join_curvature_gap"][0] for r in avoided]
+    got["study_continuity"] = (
+        "the interrupt join is curvature-continuous in "
+        + (f"all {len(avoided)}" if n_int == len(avoided) else f"{n_int} of {len(avoided)}")
+        + " avoided rows and the detection join in " + ("none" if n_det == 0 else str(n_det))
+        + f" (gaps {min(gaps):.4f}-{max(gaps):.4f} 1/m)")
     return got
 
 
@@ -77,6 +156,22 @@ def _fleet(out):
     return got
 
 
+def _fleet3d(out):
+    """The line ``phjax fleet`` prints for a 3-D fleet, from ``fleet.json``."""
+    j = json.loads((out / "fleet.json").read_text())
+    lo = min(u["climb_range_deg"][0] for u in j["uavs"])
+    hi = max(u["climb_range_deg"][1] for u in j["uavs"])
+    return {"status": f"3D fleet of {j['n_uavs']} ({j['mode']}): {'feasible' if j['feasible'] else 'INFEASIBLE'}, "
+                      f"climb [{lo:.1f}, {hi:.1f}] deg, cost {j['cost']:.4g}",
+            "separation": f"min separation {j['min_separation_m']} m (certified >= {j['min_separation_bound_m']} m"}
+
+
+def _sweep_counts(out):
+    """The point and feasible counts ``phjax sweep`` prints, from ``summary.json``."""
+    s = json.loads((out / "summary.json").read_text())
+    return {"points": f"sweep: {s['n_points']} points", "feasible": f"sweep: {s['n_feasible']} feasible"}
+
+
 def _sweep_plans(out):
     with open(out / "sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -85,6 +180,44 @@ def _sweep_plans(out):
     hi, lo = J[(180, 0.005)], J[(180, 0.04)]
     return {"best_heading": f"theta_f = {best[0]} deg", "ratio": f"{100 * (hi / lo - 1):.0f} % more",
             "J_180": f"J = {hi:.2f} against {lo:.2f}"}
+
+
+def _sweep_table1(out):
+    """docs/reproduction.md's Table 1 rows: max curvature per start heading, eps d/15 ... 2d/3."""
+    with open(out / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    table = {}
+    for r in rows:
+        table.setdefault(round(math.degrees(float(r["theta_s"]))), []).append(
+            (float(r["eps"]), float(r["max_curvature"])))
+    return {f"row_{h}": f"| {h} | " + " | ".join(f"{k:.4f}" for _, k in sorted(cells)) + " |"
+            for h, cells in sorted(table.items())}
+
+
+def _fuzz(out):
+    """docs/geometry.md's fuzz figures, from ``benchmarks/fuzz.py --json``."""
+    j = json.loads((out / "fuzz.json").read_text())
+    rows = j["measures"]
+    n = lambda v: f"{v:,}".replace(",", " ")  # noqa: E731
+    e = lambda v: re.sub(r"e([+-])0(\d)", r"e\1\2", f"{v:.1e}")  # noqa: E731  (8.0e-6, as the page)
+    total = lambda key, dtype=None: sum(r[key] for r in rows if dtype in (None, r["dtype"]))  # noqa: E731
+    kind = {(r["dtype"], r["kind"]): r for r in rows}
+    worst = max((r for r in rows if r["dtype"] == "float64"), key=lambda r: r["worst_under"])
+    straight, cusp = kind[("float32", "straight")], kind[("float32", "near_cusp")]
+    scale = {s["dtype"]: s for s in j["scales"]}
+    dev = lambda d: max((v, k[:-4]) for k, v in scale[d].items() if k.endswith("_dev"))  # noqa: E731
+    (d32, f32), (d64, _) = dev("float32"), dev("float64")
+    return {
+        "curves": f"{n(total('curves'))} valid curves): {total('nan')} NaN, {total('under')} maxima under-reported",
+        "worst": f"(the worst float64 shortfall {e(worst['worst_under'])}, {worst['kind']} kind), "
+                 f"{total('finite_cusps')} cusps with a finite measure",
+        "straight": f"({n(straight['inf_near_cusp'])} of {n(straight['curves'])} branches; "
+                    f"{n(straight['cusps'])} of them cusps",
+        "near_cusp": f"({n(cusp['inf_near_cusp'])} of {n(cusp['curves'])}; {n(cusp['cusps'])} cusps)",
+        "inf_far": f"on {total('inf_far', 'float32')} float32 branches",
+        "scale": f"float32 deviation from `d = 1` at most {e(d32)} ({f32.replace('max_', '')}), "
+                 f"float64 {e(d64)}",
+    }
 
 
 def _sweep_obstacle(out):
@@ -99,9 +232,11 @@ def _sweep_obstacle(out):
 
 
 #: name -> (page, command as the page shows it, extractor); the command runs with ``--out DIR``
+#: (a ``phjax`` command as ``python -m phjax``, a ``python SCRIPT`` with this Python)
 CHECKS = {
     "sim1-float32": ("docs/simulation1.md", "phjax plan", _sim1),
-    "sim1-float64": ("docs/simulation1.md", "phjax --x64 plan", _sim1),
+    "sim1-float64": ("docs/simulation1.md", "phjax --x64 plan", _sim1_x64),
+    "sim1-seeds": ("docs/simulation1.md", "python docs/scripts/sim1_seeds.py", _sim1_seeds),
     "replan-sim2-float64": ("docs/replan.md", "phjax --x64 replan configs/paper_sim2.toml", _replan),
     "replan-sim2-float32": ("docs/replan.md", "phjax replan configs/paper_sim2.toml",
                             lambda out: _replan(out, study=False)),
@@ -109,7 +244,15 @@ CHECKS = {
     "fleet-swap8": ("docs/fleet.md", "phjax fleet configs/fleet_swap8.toml", _fleet),
     "sweep-plans": ("docs/sweep.md", "phjax sweep configs/sweep_plans.toml", _sweep_plans),
     "sweep-obstacle": ("docs/sweep.md", "phjax sweep configs/sweep_obstacle.toml", _sweep_obstacle),
+    "sweep-table1": ("docs/reproduction.md", "phjax --x64 sweep configs/sweep_table1.toml", _sweep_table1),
+    "fuzz": ("docs/geometry.md", "python benchmarks/fuzz.py --n32 100000 --n64 20000 --energy 20000", _fuzz),
+    "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
+    "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
 }
+
+
+#: checks whose command takes ``--json FILE`` instead of ``--out DIR``: the file's name in DIR
+JSON_OUTPUT = {"fuzz": "fuzz.json"}
 
 
 def _page(doc: str) -> str:
@@ -138,7 +281,13 @@ def run(name: str) -> dict:
     doc, command, extract = CHECKS[name]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
-        argv = [sys.executable, "-m", "phjax", *command.split()[1:], "--out", str(out)]
+        words = command.split()  # "phjax ARGS" runs this Python's phjax; "python SCRIPT ARGS" the script
+        argv = [sys.executable, *(["-m", "phjax"] if words[0] == "phjax" else []), *words[1:]]
+        if name in JSON_OUTPUT:  # a script that writes one JSON file
+            out.mkdir()
+            argv += ["--json", str(out / JSON_OUTPUT[name])]
+        else:
+            argv += ["--out", str(out)]
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
         proc = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
         if proc.returncode not in (0, 1):  # 1: an infeasible result, still written
