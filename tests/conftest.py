@@ -23,6 +23,8 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 #: Compile-heavy tests (each over 20 s on the 2-core CI machine, by `pytest --durations`): marked
 #: slow here so the default suite stays under 10 minutes; `pytest -m slow` runs them.
 HEAVY = {
+    "tests/test_eda.py::test_stall_stop_ends_the_loop_and_equals_masked_steps[paper]",  # [improved] stays
+    "tests/test_cli_curve.py::test_curve_config_writes_json_and_png",
     "tests/test_plan_cli_obstacles.py::test_cli_plan_around_a_static_and_a_moving_circle",  # 134 s cold
     "tests/test_notebooks.py::test_notebook_runs[04_eda]",
     "tests/test_notebooks.py::test_notebook_runs[00_quickstart]",  # 5 entry points: 68 s with a warm cache
