@@ -23,7 +23,16 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 #: Compile-heavy tests (each over 20 s on the 2-core CI machine, by `pytest --durations`): marked
 #: slow here so the default suite stays under 10 minutes; `pytest -m slow` runs them.
 HEAVY = {
-    "tests/test_eda.py::test_stall_stop_ends_the_loop_and_equals_masked_steps[paper]",  # [improved] stays
+    # over 18 s each in a cold clean-clone run (pytest --durations, 2 workers)
+    "tests/test_eda.py::test_stall_stop_ends_the_loop_and_equals_masked_steps[improved]",
+    "tests/test_plan_obstacles.py::test_obstacle_violation_is_graded_and_falls_as_it_moves_away",
+    "tests/test_eda.py::test_improved_beats_paper_on_a_constrained_optimum",
+    "tests/test_ph.py::test_select_by_each_criterion",
+    "tests/test_eda.py::test_predrawn_random_numbers_equal_stepwise_draws[improved]",
+    "tests/test_eda.py::test_improved_backtracks_an_infeasible_surrogate_step",
+    "tests/test_cli_curve.py::test_curve_flags_equal_config",
+    "tests/test_sweep.py::test_four_devices_equal_single_device",
+    "tests/test_eda.py::test_stall_stop_ends_the_loop_and_equals_masked_steps[paper]",
     "tests/test_cli_curve.py::test_curve_config_writes_json_and_png",
     "tests/test_plan_cli_obstacles.py::test_cli_plan_around_a_static_and_a_moving_circle",  # 134 s cold
     "tests/test_notebooks.py::test_notebook_runs[04_eda]",
