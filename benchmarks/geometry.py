@@ -29,6 +29,8 @@ import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
+from _numpy_port import NumpyNamespace, fori_loop  # noqa: E402 (benchmarks/, the script's folder)
+
 import phjax as P  # noqa: E402
 from phjax import ph  # noqa: E402
 
@@ -50,40 +52,12 @@ def np_hermite(p0, p5, d0, d1):
     return w0, w1, w2
 
 
-def np_polys(w0, w1, w2):
-    A = (w0, 2 * (w1 - w0), w0 - 2 * w1 + w2)
-    a = [x.real for x in A]
-    b = [x.imag for x in A]
-    n = (a[0] * b[1] - a[1] * b[0], 2 * (a[0] * b[2] - a[2] * b[0]), a[1] * b[2] - a[2] * b[1])
-    s = (
-        a[0] ** 2 + b[0] ** 2,
-        2 * (a[0] * a[1] + b[0] * b[1]),
-        a[1] ** 2 + b[1] ** 2 + 2 * (a[0] * a[2] + b[0] * b[2]),
-        2 * (a[1] * a[2] + b[1] * b[2]),
-        a[2] ** 2 + b[2] ** 2,
-    )
-    return n, s
-
-
-class _NumpyNamespace(types.SimpleNamespace):
-    """``jax.numpy`` names the kernels use, as NumPy functions."""
-
-    def __getattr__(self, name):
-        return getattr(np, name)
-
-
-def _np_fori_loop(lo, hi, body, init, unroll=1):
-    for i in range(lo, hi):
-        init = body(i, init)
-    return init
-
-
 @contextlib.contextmanager
 def numpy_kernels():
     """Run :mod:`phjax.ph`'s kernels (:func:`phjax.ph.preimage_measures`) on NumPy arrays."""
     saved = ph.jnp, ph.jax
-    ph.jnp = _NumpyNamespace()
-    ph.jax = types.SimpleNamespace(lax=types.SimpleNamespace(fori_loop=_np_fori_loop), Array=np.ndarray)
+    ph.jnp = NumpyNamespace()
+    ph.jax = types.SimpleNamespace(lax=types.SimpleNamespace(fori_loop=fori_loop), Array=np.ndarray)
     try:
         with np.errstate(all="ignore"):
             yield

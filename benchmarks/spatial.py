@@ -38,6 +38,7 @@ from phjax import spatial as S  # noqa: E402
 from phjax.spatial import _geometry as G  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _numpy_port import NumpyNamespace  # noqa: E402 (benchmarks/, the script's folder)
 from _spatial_reference import random_problems  # noqa: E402 (the curves tests/test_spatial.py checks)
 
 
@@ -53,20 +54,13 @@ def _np_bracketed_newton(fn, t0, lo, hi, iterations, unroll=1):
     return t
 
 
-class _NumpyNamespace(types.SimpleNamespace):
-    """``jax.numpy`` names the geometry uses, as NumPy functions."""
-
-    def __getattr__(self, name):
-        return getattr(np, name)
-
-
 @contextlib.contextmanager
 def numpy_geometry():
     """Run :mod:`phjax.spatial._geometry`'s metric functions on NumPy arrays."""
     saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax)
     fake_jax = types.SimpleNamespace(ensure_compile_time_eval=contextlib.nullcontext, Array=np.ndarray)
     G.jnp, ph.bracketed_newton, G.arc_length, G.jax = (
-        _NumpyNamespace(),
+        NumpyNamespace(),
         _np_bracketed_newton,
         G.arc_length.__wrapped__,
         fake_jax,
