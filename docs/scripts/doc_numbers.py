@@ -231,6 +231,30 @@ def _sweep_obstacle(out):
             "worst_at": "({:.0f}, {:.0f})".format(float(worst["obstacle_x"]), float(worst["obstacle_y"]))}  # fmt: skip
 
 
+def _montecarlo(out):
+    """docs/cluster.md's Monte-Carlo figures, from ``summary.json``."""
+    j = json.loads((out / "summary.json").read_text())
+    n = lambda v: f"{v:,}".replace(",", " ")  # noqa: E731
+    many = lambda k, word: f"{k} {word}" + ("" if k == 1 else "s")  # noqa: E731
+    pct = j["clearance_avoided_percentiles"]
+    return {
+        "clear": f"| no avoidance needed | {n(j['clear'])} |",
+        "avoided": f"| avoided | {n(j['avoided'])} |",
+        "none": f"| no feasible avoidance found | {j['no_feasible_avoidance']} "
+                f"({100 * j['no_feasible_share_of_needed']:.1f} % of the {n(j['needed'])} that needed one; "
+                f"{100 * j['no_feasible_share']:.1f} % of all) |",
+        "overlap": f"| emergency overlap at detection | {j['overlap']} |",
+        "flown": f"{n(j['avoided'] + j['clear'])} encounters avoided or needing no avoidance: "
+                 f"{many(j['collisions'], 'collision')}",
+        "flown_violations": f"{j['safety_violations']} safety violations (clearance < R_s) and "
+                            f"{j['curvature_violations']} curvature violations",
+        "percentiles": " / ".join(f"{pct[q]:.3f}" for q in ("0", "5", "25", "50", "75"))
+                       + " / " + " / ".join(f"{pct[q]:.1f}" for q in ("95", "100")) + " m",
+        "all": f"({many(j['collisions_all'], 'collision')}, {j['safety_violations_all']} safety and "
+               f"{j['curvature_violations_all']} curvature violations)",
+    }
+
+
 #: name -> (page, command as the page shows it, extractor); the command runs with ``--out DIR``
 #: (a ``phjax`` command as ``python -m phjax``, a ``python SCRIPT`` with this Python)
 CHECKS = {
@@ -248,6 +272,7 @@ CHECKS = {
     "fuzz": ("docs/geometry.md", "python benchmarks/fuzz.py --n32 100000 --n64 20000 --energy 20000", _fuzz),
     "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
+    "montecarlo": ("docs/cluster.md", "phjax --x64 montecarlo configs/montecarlo.toml", _montecarlo),
 }
 
 
