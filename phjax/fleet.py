@@ -4,8 +4,8 @@ Problem
 -------
 ``M`` UAVs fly PH quintics from start poses to goal poses (``(x, y, heading rad)``), with a common
 curvature bound :math:`\kappa_{max}`, a safety radius :math:`R_s`, speed bounds
-:math:`[V_{min}, V_{max}]` and shared static circular obstacles.  UAV ``i`` flies its path at a
-constant speed :math:`V_i`, so its position at time :math:`\tau` is
+:math:`[V_{min}, V_{max}]` and shared circular obstacles, static or moving at constant velocity.
+UAV ``i`` flies its path at a constant speed :math:`V_i`, so its position at time :math:`\tau` is
 :math:`r_i(s_i^{-1}(V_i \tau))` (exact arc-length parametrisation, :mod:`phjax.timing`); after its
 arrival time :math:`T_i = S_i / V_i` it holds its goal position (conservative: it stays an
 obstacle).
@@ -27,9 +27,13 @@ Constraints (all must hold for ``feasible``):
 * curvature: :math:`\max_t|\kappa_i(t)| \le \kappa_{max}` for every UAV (paper's constraint);
 * separation: the safety circles of UAVs ``i`` and ``j`` never intersect at equal times,
   :math:`|x_i(\tau) - x_j(\tau)| \ge 2 R_s` for all :math:`\tau`;
-* obstacles: every UAV's safety circle stays outside every (static) obstacle,
-  :math:`\min_t |r_i(t) - c_k| - \rho_k \ge R_s`, computed by :func:`phjax.obstacles.min_clearance`
-  (root-polished, exact to rounding);
+* obstacles: every UAV's safety circle stays outside every obstacle during its own flight.
+  Obstacle ``k`` is at :math:`c_k + v_k \tau` at time :math:`\tau` (:math:`v_k = 0`: static) and
+  UAV ``i`` passes :math:`r_i(t)` at :math:`\tau = s_i(t)/V_i`, so the constraint is
+  :math:`\min_t |r_i(t) - c_k - v_k s_i(t)/V_i| - \rho_k \ge R_s` over its flight
+  :math:`[0, T_i]` (not while it holds its goal), computed at the UAV's speed by
+  :func:`phjax.obstacles.min_flight_clearance` (root-polished, exact to rounding); for a static
+  obstacle it is :math:`\min_t |r_i(t) - c_k| - \rho_k`, whatever the speed;
 * timing (simultaneous mode): the interval above is non-empty.
 
 Certified separation between samples
@@ -127,7 +131,7 @@ class FleetEval(NamedTuple):
     common_time: jax.Array  # () T of simultaneous mode (max arrival in free mode)
     pair_separation: jax.Array  # (P,) min over sampled chords (CPA), no bound subtracted
     pair_separation_bound: jax.Array  # (P,) certified lower bound of the true minimum distance
-    obstacle_clearance: jax.Array  # (M,) min over the path of |r - c| - rho (inf if no obstacles)
+    obstacle_clearance: jax.Array  # (M,) min over the flight of |r - c(tau)| - rho (inf if no obstacles)
     curvature_ok: jax.Array  # (M,) bool
     separation_ok: jax.Array  # () bool
     obstacle_ok: jax.Array  # () bool
@@ -222,10 +226,11 @@ def _separation(points, times, accel, safety_radius, scale):
     return sep, sep_lb, jnp.sum(jnp.maximum(need - sep_lb, 0.0)) / scale, jnp.all(sep_lb >= need)
 
 
-def _assess(paths: dict, points_at, params: FleetParams, clearance, scale, mode: str, n_samples: int) -> FleetEval:
+def _assess(paths: dict, points_at, params: FleetParams, clearance_at, scale, mode: str, n_samples: int) -> FleetEval:
     """The fleet stages common to every geometry: speeds and arrival (``mode``), the common
     sample times, the certified separation of ``points_at(speed, times) (M, K, n)``, the
-    obstacle clearances ``(M,)`` and the feasibility, violation and fitness.  ``paths``: per-UAV
+    obstacle clearances ``clearance_at(speed) (M,)`` (each UAV at its own speed) and the
+    feasibility, violation and fitness.  ``paths``: per-UAV
     ``J, branch, length, max_curvature, energy, valid, ok`` (its own bounds met) and ``excess``
     (their graded violation, finite)."""
     dtype = paths["length"].dtype
@@ -235,6 +240,7 @@ def _assess(paths: dict, points_at, params: FleetParams, clearance, scale, mode:
     accel = speed * speed * jnp.where(jnp.isfinite(kmax), kmax, 0.0)  # (M,) bound on |x_i''|
     rs = jnp.asarray(params.safety_radius, dtype)
     sep, sep_lb, sep_def, sep_ok = _separation(points_at(speed, times), times, accel, rs, scale)
+    clearance = clearance_at(speed)
     obs_def = jnp.sum(jnp.where(jnp.isfinite(clearance), jnp.maximum(rs - clearance, 0.0), 0.0)) / scale
     obs_ok = jnp.all(clearance >= rs)
     all_valid = jnp.all(paths["valid"])
@@ -319,6 +325,7 @@ def evaluate_fleet(
     params: FleetParams,
     centers,
     radii,
+    velocities=None,
     *,
     mode: str = "free",
     n_samples: int = 64,
@@ -335,7 +342,11 @@ def evaluate_fleet(
       start, goal: ``(M, 3)`` or ``(M, 5)`` poses.
       eps: ``(M, 2)`` tangent lengths ``(eps0, eps1)`` per UAV, or ``(M, 4)`` genes for 3D poses.
       params: :class:`FleetParams`.
-      centers, radii: ``(K, 2)``, ``(K,)`` static circular obstacles (``K`` may be 0; planar only).
+      centers, radii: ``(K, 2)``, ``(K,)`` circular obstacles at time 0 (``K`` may be 0; planar
+        only).
+      velocities: ``(K, 2)`` obstacle velocities (m/s), or None: static (zeros).  UAV ``i``'s
+        clearance is measured at its own flight time, flying at its speed ``V_i`` from time 0
+        (:func:`phjax.objective.obstacle_clearance`).
       mode: ``"free"`` or ``"simultaneous"`` (static).
       n_samples: uniform time steps of the separation check (static).
       climb: ``(gamma_min, gamma_max)`` flight-path angle bounds (radians) of a 3D fleet.
@@ -346,21 +357,26 @@ def evaluate_fleet(
     paths, curves = _fleet_paths(start, goal, eps, params, climb)
     if _width(start) == 2:
         scale = jnp.mean(jnp.hypot(goal[:, 0] - start[:, 0], goal[:, 1] - start[:, 1]))
-        clearance = _obstacles.min_clearance(curves, centers, radii)  # (M,), inf when K = 0
+
+        def clearance_at(speed):  # (M,), inf when K = 0; UAV i at its own speed, from time 0
+            obs = objective.PlanObstacles(centers, radii, params.safety_radius, velocities, speed)
+            return objective.obstacle_clearance(curves, obs)
 
         def points_at(speed, times):
             return timing.state_at_time(curves, speed, times).xy
     else:
         scale = jnp.mean(jnp.linalg.norm(goal[:, :3] - start[:, :3], axis=-1))
-        clearance = jnp.full(start.shape[:1], jnp.inf, eps.dtype)
+
+        def clearance_at(speed):
+            return jnp.full(start.shape[:1], jnp.inf, eps.dtype)
 
         def points_at(speed, times):
             return spatial_points(curves, speed, times)
 
-    return _assess(paths, points_at, params, clearance, scale, mode, n_samples)
+    return _assess(paths, points_at, params, clearance_at, scale, mode, n_samples)
 
 
-def fleet_problem(start, goal, params: FleetParams, centers, radii, *, mode="free", n_samples=64,
+def fleet_problem(start, goal, params: FleetParams, centers, radii, velocities=None, *, mode="free", n_samples=64,
                   climb=(-0.5 * np.pi, 0.5 * np.pi)) -> eda.Problem:  # fmt: skip
     """The fleet as an :class:`phjax.eda.Problem` over the flat genes ``x (2M,)`` (planar poses:
     each UAV's ``eps0, eps1``) or ``x (4M,)`` (3D poses: ``eps0, eps1, phi0, phi2``).
@@ -369,6 +385,7 @@ def fleet_problem(start, goal, params: FleetParams, centers, radii, *, mode="fre
     ``[PHI_LOW, PHI_HIGH]^2`` (:data:`phjax.spatial.PHI_LOW`); the fitness is ``(sum_i J_i, v)``
     with ``v`` the summed, scaled constraint violation (:func:`evaluate_fleet`), ``+inf`` cost for
     an infeasible fleet, so the EDA's feasibility rules rank every safe fleet above every unsafe one.
+    ``centers``, ``radii``, ``velocities``: the obstacles, as :func:`evaluate_fleet` takes them.
     """
     m, width = start.shape[0], _width(start)
     if width == 2:
@@ -382,11 +399,12 @@ def fleet_problem(start, goal, params: FleetParams, centers, radii, *, mode="fre
         lower = jnp.stack([d * EPS_LOW, d * EPS_LOW, lo, lo], axis=-1).reshape(-1)
         upper = jnp.stack([d * EPS_HIGH, d * EPS_HIGH, hi, hi], axis=-1).reshape(-1)
 
+    def one(e):
+        return evaluate_fleet(start, goal, e.reshape(m, width), params, centers, radii, velocities, mode=mode,
+                              n_samples=n_samples, climb=climb)  # fmt: skip
+
     def fitness(x):
-        ev = jax.vmap(
-            lambda e: evaluate_fleet(start, goal, e.reshape(m, width), params, centers, radii, mode=mode,
-                                     n_samples=n_samples, climb=climb)  # fmt: skip
-        )(x)
+        ev = jax.vmap(one)(x)
         return ev.fitness, ev.violation
 
     return eda.Problem(lower, upper, fitness)
@@ -410,8 +428,9 @@ class FleetResult(NamedTuple):
       n_evals: number of fleet evaluations.
       mode: ``"free"`` or ``"simultaneous"``.
       params: the :class:`FleetParams` used.
-      start, goal: ``(M, 3)`` (or ``(M, 5)``) poses; centers, radii: obstacles.
+      start, goal: ``(M, 3)`` (or ``(M, 5)``) poses; centers, radii: obstacles (at time 0).
       phi: ``(M, 2)`` free angles ``(phi0, phi2)`` of a 3D fleet (None for a planar one).
+      velocities: ``(K, 2)`` obstacle velocities (zeros: static).
     """
 
     curves: ph.PHQuintic
@@ -431,6 +450,7 @@ class FleetResult(NamedTuple):
     centers: jax.Array
     radii: jax.Array
     phi: jax.Array | None = None
+    velocities: jax.Array | None = None
 
     @property
     def speed(self):
@@ -487,48 +507,53 @@ def fleet_states(result: FleetResult, times) -> timing.FlightState:
 
 
 @entry_point(static_argnames=("mode", "algorithm", "n_samples", "n_check"))
-def _plan(start, goal, params, centers, radii, climb, key, eda_params, *, mode, algorithm, n_samples, n_check):
+def _plan(start, goal, params, centers, radii, velocities, climb, key, eda_params, *, mode, algorithm, n_samples,
+          n_check):  # fmt: skip
     m = start.shape[0]
-    problem = fleet_problem(start, goal, params, centers, radii, mode=mode, n_samples=n_samples, climb=climb)
+    problem = fleet_problem(start, goal, params, centers, radii, velocities, mode=mode, n_samples=n_samples,
+                            climb=climb)  # fmt: skip
     res = eda.minimize(key, problem, algorithm, eda_params)
     genes = res.x.reshape(m, _width(start))
-    ev = evaluate_fleet(start, goal, genes, params, centers, radii, mode=mode, n_samples=n_check, climb=climb)
+    ev = evaluate_fleet(start, goal, genes, params, centers, radii, velocities, mode=mode, n_samples=n_check,
+                        climb=climb)  # fmt: skip
     curves = _fleet_paths(start, goal, genes, params, climb)[1]
     return curves, genes, ev, res.history_f, res.n_evals
 
 
 def _check_obstacles(obstacles, dtype):
-    """Accept ``None``, one batch :class:`phjax.Obstacle` (``center (K, 2)``, ``radius (K,)``), a
-    list of ``Obstacle``s (``center``, ``radius``) or ``(centers, radii)``; host values stay on
-    the host (a bad input costs no compilation)."""
+    """The checked ``(centers (K, 2), radii (K,), velocities (K, 2))`` of ``None``, one batch
+    :class:`phjax.Obstacle` (``center (K, 2)``, ``radius (K,)``, ``velocity (K, 2)``), a list of
+    ``Obstacle``s (or objects with ``center`` and ``radius``, and optionally ``velocity``), or
+    ``(centers, radii)`` (static) or ``(centers, radii, velocities)``; host values stay on the host
+    (a bad input costs no compilation).  A ValueError names the field and the value."""
     if isinstance(obstacles, _obstacles.Obstacle):  # checked first: a NamedTuple is a tuple too
-        centers, radii = _obstacles.static_arrays(obstacles, dtype, "obstacles")
+        centers, radii, velocities = _obstacles.flight_arrays(obstacles, dtype, "obstacles")
         if centers.ndim != 2:
             raise ValueError(f"obstacles.center must have shape (K, 2) or (2,) (one obstacle set per fleet), "
                              f"got {tuple(np.shape(obstacles.center))}")  # fmt: skip
-        return centers, radii
+        return centers, radii, velocities
     if obstacles is None or (isinstance(obstacles, (list, tuple)) and len(obstacles) == 0):
-        return np.zeros((0, 2), dtype), np.zeros((0,), dtype)
+        return np.zeros((0, 2), dtype), np.zeros((0,), dtype), np.zeros((0, 2), dtype)
+    velocities = None
     if isinstance(obstacles, (list, tuple)) and all(hasattr(o, "radius") for o in obstacles):
         for k, o in enumerate(obstacles):
             vel = getattr(o, "velocity", None)
-            if vel is not None and np.any(np.asarray(vel) != 0):
-                raise ValueError(
-                    f"obstacles[{k}].velocity must be zero (fleet obstacles are static), "
-                    f"got {np.asarray(vel)}"
-                )
-        for k, o in enumerate(obstacles):
-            if np.shape(o.center) != (2,) or np.shape(o.radius) != ():
-                raise ValueError(f"obstacles[{k}] must be one circle (center (2,), radius ()), got center "
-                                 f"{np.shape(o.center)} and radius {np.shape(o.radius)}")  # fmt: skip
+            if np.shape(o.center) != (2,) or np.shape(o.radius) != () or (vel is not None and np.shape(vel) != (2,)):
+                raise ValueError(f"obstacles[{k}] must be one circle (center (2,), radius (), velocity (2,)), got "
+                                 f"center {np.shape(o.center)}, radius {np.shape(o.radius)} and velocity "
+                                 f"{np.shape(vel)}")  # fmt: skip
         centers = [V.as_float_host(f"obstacles[{k}].center", o.center, dtype) for k, o in enumerate(obstacles)]
         radii = [V.as_float_host(f"obstacles[{k}].radius", o.radius, dtype) for k, o in enumerate(obstacles)]
-    elif isinstance(obstacles, (list, tuple)) and len(obstacles) == 2:
-        centers, radii = obstacles
+        velocities = [np.zeros(2, dtype) if getattr(o, "velocity", None) is None
+                      else V.as_float_host(f"obstacles[{k}].velocity", o.velocity, dtype)
+                      for k, o in enumerate(obstacles)]  # fmt: skip
+    elif isinstance(obstacles, (list, tuple)) and len(obstacles) in (2, 3):
+        centers, radii, *rest = obstacles
+        velocities = rest[0] if rest else None
     else:
         raise ValueError(
-            "obstacles must be None, an Obstacle, a list of Obstacle objects or a (centers, radii) pair, "
-            f"got {obstacles!r}"
+            "obstacles must be None, an Obstacle, a list of Obstacle objects, a (centers, radii) pair or a "
+            f"(centers, radii, velocities) triple, got {obstacles!r}"
         )
     centers = V.as_float_host("obstacles.centers", centers, dtype)
     radii = V.as_float_host("obstacles.radii", radii, dtype)
@@ -539,9 +564,15 @@ def _check_obstacles(obstacles, dtype):
             f"obstacles.radii must have shape ({centers.shape[0]},) to match the centers, "
             f"got {tuple(radii.shape)}"
         )
+    velocities = np.zeros_like(centers) if velocities is None else V.as_float_host(
+        "obstacles.velocities", velocities, dtype)  # fmt: skip
+    if velocities.shape != centers.shape:
+        raise ValueError(f"obstacles.velocities must have shape {tuple(centers.shape)} to match the centers, "
+                         f"got {tuple(velocities.shape)}")  # fmt: skip
     V.check_finite("obstacles.centers", centers)
     V.check_nonnegative("obstacles.radii", radii)
-    return centers, radii
+    V.check_finite("obstacles.velocities", velocities)
+    return centers, radii, velocities
 
 
 def _check_climb(climb, spatial: bool, starts, goals, dtype):
@@ -597,8 +628,9 @@ def plan_fleet(
 
     One EDA over the ``2M`` tangent lengths minimises :math:`\sum_i J_i` (paper eq. 19) subject to
     :math:`\kappa_i \le \kappa_{max}`, pairwise separation :math:`\ge 2R_s` at equal times,
-    obstacle clearance :math:`\ge R_s` and, in ``"simultaneous"`` mode, a common arrival time with
-    speeds in :math:`[V_{min}, V_{max}]` (module docstring for the formulation and the certificate).
+    obstacle clearance :math:`\ge R_s` (each UAV at its own flight time) and, in
+    ``"simultaneous"`` mode, a common arrival time with speeds in :math:`[V_{min}, V_{max}]`
+    (module docstring for the formulation and the certificate).
     The returned fleet is re-evaluated with ``n_check`` time steps; ``feasible`` is ``False``
     whenever any constraint is not certified, so an unsafe fleet is never reported as safe.
 
@@ -614,9 +646,16 @@ def plan_fleet(
       safety_radius: ``R_s`` (m), >= 0.
       v_min, v_max: speed bounds (m/s), ``0 < v_min <= v_max``.
       mode: ``"free"`` (all at ``v_max``) or ``"simultaneous"``.
-      obstacles: ``None``, one :class:`phjax.Obstacle` of ``K`` static circles (``center (K, 2)``,
-        ``radius (K,)``: :func:`phjax.obstacles.obstacle`), a list of objects with ``center`` and
-        ``radius`` (e.g. :class:`phjax.Obstacle`) or a pair ``(centers (K, 2), radii (K,))``.
+      obstacles: ``None``, one :class:`phjax.Obstacle` of ``K`` circles (``center (K, 2)``,
+        ``radius (K,)``, ``velocity (K, 2)``: :func:`phjax.obstacles.obstacle`), a list of
+        objects with ``center``, ``radius`` and optionally ``velocity`` (e.g.
+        :class:`phjax.Obstacle`), a pair ``(centers (K, 2), radii (K,))`` (static) or a triple
+        ``(centers, radii, velocities (K, 2))``.  Obstacle ``k`` moves at constant velocity
+        (m/s; zero: static) from ``center[k]`` at time 0, when every UAV leaves its start; UAV
+        ``i`` must keep ``R_s`` from it at every instant of its own flight, at its own speed
+        ``V_i`` (``v_max`` in ``"free"`` mode, ``S_i / T`` in ``"simultaneous"`` mode), to its
+        arrival ``T_i`` (:func:`phjax.obstacles.min_flight_clearance`, exact).  The obstacles are
+        data: new positions or velocities reuse the compiled planner.
       key: one ``jax.random`` key (default ``PRNGKey(0)``).  seed: an integer in
         ``[0, 2**32 - 1]`` instead of ``key`` (``seed=3`` is ``key=jax.random.key(3)``; give one
         of the two).
@@ -698,7 +737,7 @@ def plan_fleet(
     V.check_nonnegative("lam2", scalars["lam2"])
     if float(scalars["v_min"]) > float(scalars["v_max"]):
         raise ValueError(f"v_min must be <= v_max, got v_min={float(v_min)}, v_max={float(v_max)}")
-    centers, radii = _check_obstacles(obstacles, dtype)
+    centers, radii, velocities = _check_obstacles(obstacles, dtype)
     if spatial and centers.shape[0] > 0:
         raise ValueError(f"obstacles must be None for a 3D fleet (the obstacles are planar circles), got "
                          f"{centers.shape[0]} obstacles")  # fmt: skip
@@ -714,7 +753,8 @@ def plan_fleet(
     kw = {} if n_intervals is None else {"n_intervals": n_intervals}
     algorithm = eda.make(variant, n_pop=n_pop, n_gen=n_gen, **kw)
     algorithm.check_params(eda_params)
-    starts, goals, centers, radii = (jnp.asarray(x, dtype) for x in (starts, goals, centers, radii))
+    starts, goals, centers, radii, velocities = (jnp.asarray(x, dtype) for x in (starts, goals, centers, radii,
+                                                                            velocities))  # fmt: skip
     scalars = {k: jnp.asarray(v, dtype) for k, v in scalars.items()}
     params = FleetParams(
         scalars["lam1"],
@@ -724,7 +764,8 @@ def plan_fleet(
         scalars["v_min"],
         scalars["v_max"],
     )
-    curves, genes, ev, hist, n_evals = _plan(starts, goals, params, centers, radii, jnp.asarray(climb_range, dtype),
+    curves, genes, ev, hist, n_evals = _plan(starts, goals, params, centers, radii, velocities,
+                                             jnp.asarray(climb_range, dtype),
                                              key, eda_params, mode=mode, algorithm=algorithm, n_samples=n_samples,
                                              n_check=n_check)  # fmt: skip
     eps, phi = genes[:, :2], (genes[:, 2:] if spatial else None)
@@ -755,4 +796,5 @@ def plan_fleet(
         centers,
         radii,
         phi,
+        velocities,
     )

@@ -47,7 +47,7 @@ def _replan(monkeypatch, **kw):
 
 
 def _fleet(monkeypatch, **kw):
-    def stand_in(start, goal, params, centers, radii, climb, key, *args, **kwargs):
+    def stand_in(start, goal, params, centers, radii, velocities, climb, key, *args, **kwargs):
         raise _Stop(key)
 
     monkeypatch.setattr(fleet, "_plan", stand_in)

@@ -314,7 +314,7 @@ def test_bad_poses():
 def test_batch_obstacle_same_as_pair(planned):
     """One Obstacle holding K circles (center (K, 2), radius (K,)) plans as the (centers, radii)
     pair does: the same static configuration (no new compile) and the same result bit for bit."""
-    from phjax.obstacles import obstacle
+    from phjax.obstacles import Obstacle, obstacle
 
     kw = dict(KW, obstacles=obstacle(*OBSTACLES))
     res = fleet.plan_fleet(CONVERGE_STARTS, CONVERGE_GOALS, key=jax.random.PRNGKey(0), **kw)
@@ -323,18 +323,8 @@ def test_batch_obstacle_same_as_pair(planned):
     with pytest.raises(ValueError, match="obstacles.center"):
         fleet.plan_fleet(CONVERGE_STARTS, CONVERGE_GOALS, obstacles=obstacle(np.zeros((2, 1, 2)), 1.0))
     with pytest.raises(ValueError, match="obstacles.velocity"):
-        fleet.plan_fleet(CONVERGE_STARTS, CONVERGE_GOALS, obstacles=obstacle([[0.0, 0.0]], [5.0], [[1.0, 0.0]]))
-
-
-def test_moving_obstacle_rejected():
-    from phjax.obstacles import obstacle
-
-    with pytest.raises(ValueError, match="velocity"):
-        fleet.plan_fleet(
-            CONVERGE_STARTS,
-            CONVERGE_GOALS,
-            obstacles=[obstacle([0.0, 0.0], 5.0, velocity=[1.0, 0.0])],
-        )
+        bad = Obstacle(np.zeros((1, 2)), np.full(1, 5.0), np.array([[np.nan, 0.0]]))  # moving is fine, NaN is not
+        fleet.plan_fleet(CONVERGE_STARTS, CONVERGE_GOALS, obstacles=bad)
 
 
 # -------------------------------------------------------------------------------------------------
