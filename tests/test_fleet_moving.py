@@ -1,5 +1,5 @@
 """Moving obstacles in phjax.plan_fleet: each UAV's clearance at its own flight time, static
-obstacles unchanged bit for bit, the obstacles as data (no recompilation), avoidance, checks.
+obstacles unchanged bit for bit, the obstacles as data (no recompilation), avoidance, checks, CLI.
 
 Every plan here has the static configuration of tests/test_fleet.py (M = 3 converging UAVs, one
 circle, simultaneous mode, the same EDA sizes), so the planner compiled there (or by the fixture
@@ -10,6 +10,8 @@ samples (tests/test_fleet.py's arc-length table, linear interpolation) against t
 position c + v tau at the same times.
 """
 
+import json
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -19,6 +21,7 @@ from test_fleet import CONVERGE_GOALS, CONVERGE_STARTS, KW, OBSTACLES, dense_pos
 
 from phjax import fleet, timing
 from phjax import obstacles as O
+from phjax.commands import fleet as fleet_cmd
 
 RADIUS, RS = 25.0, 5.0
 #: crosses UAV 0's statically planned path at mid-flight, northbound at 8 m/s; at time 0 it is
@@ -216,3 +219,81 @@ def test_obstacle_forms_agree_and_bad_velocities_name_the_field():
 def test_3d_fleet_still_refuses_moving_obstacles():
     with pytest.raises(ValueError, match="obstacles must be None for a 3D fleet"):
         fleet.plan_fleet([[0, 0, 0, 0, 0]], [[100, 0, 0, 0, 0]], obstacles=O.obstacle([50.0, 5.0], 1.0, [1.0, 0.0]))
+
+
+# -------------------------------------------------------------------------------------------------
+# command line
+
+
+def _config(path, obstacles, output="[output]\nn_times = 11\ngif = false\n"):
+    path.write_text(f"""
+[fleet]
+mode = "simultaneous"
+kappa_max = 0.02
+safety_radius = {RS}
+v_min = 10.0
+v_max = 20.0
+starts = {json.dumps(CONVERGE_STARTS)}
+goals = {json.dumps(CONVERGE_GOALS)}
+[obstacles]
+{obstacles}
+[optimizer]
+n_pop = {KW["n_pop"]}
+n_gen = {KW["n_gen"]}
+n_samples = {KW["n_samples"]}
+n_check = {KW["n_check"]}
+{output}""")
+    return path
+
+
+@pytest.mark.parametrize(
+    "table, velocities",
+    [
+        ("centers = [[-260.0, -40.0]]\nradii = [25.0]", [[0.0, 0.0]]),
+        ("center = [-270.0, -98.0]\nradius = 25.0\nvelocity = [0.0, 8.0]", [[0.0, 8.0]]),
+        (
+            "centers = [[-270.0, -98.0], [0, 0]]\nradius = 25.0\nvelocities = [[0.0, 8.0], [1, 2]]",
+            [[0.0, 8.0], [1.0, 2.0]],
+        ),
+    ],
+)
+def test_cli_obstacle_table_parses(tmp_path, table, velocities):
+    cfg = fleet_cmd.load(_config(tmp_path / "f.toml", table))
+    np.testing.assert_array_equal(cfg["obstacles"].velocity, velocities)
+
+
+@pytest.mark.parametrize(
+    "table, match",
+    [
+        ("centers = [[0, 0]]", r"needs obstacles\.radius or obstacles\.radii"),
+        ("radii = [1.0]", r"needs obstacles\.center or obstacles\.centers"),
+        ("centers = [[0, 0], [1]]\nradii = [1, 2]", r"obstacles\.centers\[1\] must have 2 numbers"),
+        ("centers = [[0, 0]]\nradii = [-1]", r"obstacles\.radii must all be >= 0"),
+        (
+            "centers = [[0, 0]]\nradii = [1]\nvelocities = [[1, 0], [2, 0]]",
+            r"obstacles\.velocities must have one entry per centre \(1\), got 2",
+        ),
+        ("centers = [[0, 0]]\nradii = [1]\nvelocities = [[nan, 0]]", r"obstacles\.velocities\[0\] must be finite"),
+        ("centers = [[0, 0]]\nradii = [1]\nspeed = 20.0", r"unknown key 'obstacles\.speed'"),
+        ("centers = [[0, 0]]\nradii = [1]\nclearance = 5.0", r"unknown key 'obstacles\.clearance'"),
+    ],
+)
+def test_cli_bad_obstacle_table_names_the_key(tmp_path, table, match):
+    with pytest.raises(ValueError, match=match):
+        fleet_cmd.load(_config(tmp_path / "f.toml", table))
+
+
+def test_cli_plans_around_a_moving_obstacle(tmp_path, avoided):
+    """``phjax fleet`` with ``velocity`` in ``[obstacles]``: the planner of the library call (the
+    same result), fleet.json records the obstacle and clearances >= R_s."""
+    from phjax.cli import main
+
+    cfg = _config(tmp_path / "f.toml", "center = [-270.0, -98.0]\nradius = 25.0\nvelocity = [0.0, 8.0]")
+    out = tmp_path / "out"
+    assert main(["fleet", str(cfg), "--out", str(out)]) == 0
+    data = json.loads((out / "fleet.json").read_text())
+    assert data["feasible"] and data["constraints"]["obstacle_ok"]
+    assert data["obstacles"] == {"centers": [[-270.0, -98.0]], "radii": [25.0], "velocities": [[0.0, 8.0]]}
+    clear = [u["obstacle_clearance_m"] for u in data["uavs"]]
+    np.testing.assert_allclose(clear, np.asarray(avoided.evaluation.obstacle_clearance), rtol=1e-12)
+    assert min(clear) >= RS and (out / "fleet.png").stat().st_size > 0

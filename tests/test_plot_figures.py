@@ -96,6 +96,25 @@ def test_fleet_paths_and_gif(tmp_path, monkeypatch):
     assert frame[:, :3].min() == 255 and frame[:, : frame.shape[1] // 10].min() < 128
 
 
+def test_fleet_moving_obstacle_track_and_frames(tmp_path, monkeypatch):
+    """A moving obstacle: drawn at time 0 with its dashed track in the paths figure, and where it
+    is at each frame's time in the GIF (c + v t)."""
+    from phjax.plot import fleet as fplot
+
+    result = _fake_fleet(monkeypatch)
+    result.velocities = np.array([[0.0, -4.0]])
+    fig = fplot.paths(result)
+    ax = fig.axes[0]
+    dashed = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+    assert len(dashed) == 1
+    np.testing.assert_allclose(dashed[0].get_xydata()[[0, -1]], [[100.0, 40.0], [100.0, 0.0]])
+    assert tuple(ax.patches[0].center) == (100.0, 40.0)
+    np.testing.assert_allclose(fplot._obstacle_centers(result, [0.0, 2.5])[:, 0], [[100.0, 40.0], [100.0, 30.0]])
+    path = fplot.animate(result, tmp_path / "fleet.gif", frames=3)
+    with PIL.open(path) as im:
+        assert min(im.size) >= 480 and im.n_frames == 21  # the fake samples: 21 times
+
+
 def _sweep(feasible):
     from phjax.sweeps import SweepResult
 

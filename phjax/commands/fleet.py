@@ -13,9 +13,10 @@ Config layout (see ``configs/fleet_converge3.toml``, ``configs/fleet_swap8.toml`
     starts_deg = [[x, y, heading_deg], ...]    # or starts = [...] in radians
     goals_deg = [[x, y, heading_deg], ...]
 
-    [obstacles]                    # optional static circles
-    centers = [[x, y], ...]
-    radii = [r, ...]
+    [obstacles]                    # optional circles (center / radius for one)
+    centers = [[x, y], ...]        # at time 0, when the UAVs leave their starts
+    radii = [r, ...]               # or radius = r for all
+    velocities = [[vx, vy], ...]   # optional, m/s (or velocity = [vx, vy] for all); zero: static
 
     [optimizer]
     n_pop = 40
@@ -35,8 +36,14 @@ flight_path_angle]`` (``starts_deg`` / ``goals_deg``: the two angles in degrees)
 ``climb_deg = [gamma_min, gamma_max]`` (or ``climb`` in radians) in ``[fleet]``; it has no
 obstacles and no animation.
 
-Writes ``DIR/fleet.json`` (per UAV: time-stamped samples, speed, arrival time; the minimum
-pairwise separation and its certified bound), ``DIR/fleet.png`` and ``DIR/fleet.gif`` (3D:
+The ``[obstacles]`` table is the one of ``phjax plan`` and ``phjax sweep``
+(:mod:`phjax.commands._obstacles`) without ``clearance`` and ``speed``: the clearance is
+``fleet.safety_radius`` and each UAV flies at its own planned speed.  A moving obstacle is kept
+``R_s`` away from every UAV at every instant of that UAV's flight.
+
+Writes ``DIR/fleet.json`` (per UAV: time-stamped samples, speed, arrival time, obstacle
+clearance; the minimum pairwise separation and its certified bound; the obstacles),
+``DIR/fleet.png`` and ``DIR/fleet.gif`` (3D:
 ``fleet.png`` has the paths with their ground tracks, altitude and separation against time).
 Exit code 0 when the fleet is feasible, 1 when it is not (the files are written either way and
 say so).
@@ -48,6 +55,7 @@ import json
 import math
 from pathlib import Path
 
+from phjax.commands import _obstacles
 from phjax.config import SEED, Field, climb_field, names_3d, parse_config, read_toml
 
 _pos = (lambda v: v > 0, "must be positive")
@@ -67,10 +75,8 @@ SCHEMA = {
         "starts": Field("poses"),
         "goals": Field("poses"),
     },
-    "obstacles": {
-        "centers": Field("list", None),
-        "radii": Field("floats", None),
-    },
+    # circles the fleet avoids, static or moving: phjax/commands/_obstacles.py (shared with plan, sweep)
+    "obstacles": _obstacles.CIRCLES,
     "optimizer": {
         "n_pop": Field(int, 40, *_pos),
         "n_gen": Field(int, 40, *_pos),
@@ -120,12 +126,14 @@ def add_parser(subparsers) -> None:
 
 
 def load(path) -> dict:
-    """Read and check a fleet config (planar or 3D, :func:`is_3d`); ``ValueError`` names the bad key."""
+    """Read and check a fleet config (planar or 3D, :func:`is_3d`); ``ValueError`` names the bad key.
+    ``cfg["obstacles"]`` is None without an ``[obstacles]`` table, else one :class:`phjax.Obstacle`
+    of its circles (:func:`phjax.commands._obstacles.circles`)."""
     data = read_toml(path)
     spatial = is_3d(data)
     cfg = parse_config(data, SCHEMA_3D if spatial else SCHEMA)
     f = cfg["fleet"]
-    if spatial and cfg["obstacles"]["centers"] is not None:
+    if spatial and "obstacles" in data:
         raise ValueError("obstacles: a 3D fleet has no obstacles (they are planar circles); drop [obstacles]")
     if spatial and f["climb"] is not None:
         _check_poses_in_climb(data["fleet"], f)
@@ -136,22 +144,7 @@ def load(path) -> dict:
         )
     if f["v_min"] > f["v_max"]:
         raise ValueError(f"fleet.v_min must be <= fleet.v_max, got {f['v_min']} > {f['v_max']}")
-    o = cfg["obstacles"]
-    if (o["centers"] is None) != (o["radii"] is None):
-        raise ValueError("obstacles.centers and obstacles.radii must be given together")
-    if o["centers"] is not None:
-        for k, c in enumerate(o["centers"]):
-            ok = isinstance(c, list) and len(c) == 2
-            ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in c)
-            if not ok or not all(math.isfinite(v) for v in c):
-                raise ValueError(f"obstacles.centers[{k}] must be [x, y] (2 numbers), got {c!r}")
-        if len(o["centers"]) != len(o["radii"]):
-            raise ValueError(
-                f"obstacles.centers and obstacles.radii must have the same length, "
-                f"got {len(o['centers'])} and {len(o['radii'])}"
-            )
-        if any(r < 0 for r in o["radii"]):
-            raise ValueError(f"obstacles.radii must be non-negative, got {o['radii']!r}")
+    cfg["obstacles"] = _obstacles.circles(cfg["obstacles"]) if "obstacles" in data else None
     return cfg
 
 
@@ -173,8 +166,7 @@ def plan_from_config(cfg: dict):
 
     from phjax.fleet import plan_fleet
 
-    f, o, opt = cfg["fleet"], cfg["obstacles"], cfg["optimizer"]
-    obstacles = None if o["centers"] is None else (o["centers"], o["radii"])
+    f, opt = cfg["fleet"], cfg["optimizer"]
     return plan_fleet(
         f["starts"],
         f["goals"],
@@ -183,7 +175,7 @@ def plan_from_config(cfg: dict):
         v_min=f["v_min"],
         v_max=f["v_max"],
         mode=f["mode"],
-        obstacles=obstacles,
+        obstacles=cfg["obstacles"],
         key=jax.random.PRNGKey(opt["seed"]),
         lam1=f["lam1"],
         lam2=f["lam2"],
@@ -276,8 +268,20 @@ def summary(result, n_times: int = 101) -> dict:
         "closest_pair": [int(v) for v in np.asarray(result.closest_pair)],
         "n_evals": int(result.n_evals),
         "dimension": 3 if spatial else 2,
+        # the circles at time 0 and their velocities (m/s), null without obstacles
+        "obstacles": _obstacles_json(result),
         "uavs": uavs,
     }
+
+
+def _obstacles_json(result) -> dict | None:
+    import numpy as np
+
+    if np.shape(result.centers)[0] == 0:
+        return None
+    vel = np.zeros(np.shape(result.centers)) if result.velocities is None else np.asarray(result.velocities)
+    return {"centers": np.asarray(result.centers).tolist(), "radii": np.asarray(result.radii).tolist(),
+            "velocities": vel.tolist()}  # fmt: skip
 
 
 def run(args) -> int:

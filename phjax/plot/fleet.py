@@ -33,13 +33,31 @@ def fleet_samples(result, n_times: int = 201):
     return times, xy, dist
 
 
-def _draw_scene(ax, result, xy):
+def _obstacle_centers(result, times):
+    """Obstacle centres ``(len(times), K, 2)`` at ``times`` (each ``c + v t``; a result without
+    ``velocities`` has static obstacles)."""
+    from phjax.plot.replan import _obstacle_xy
+
+    centers = np.asarray(result.centers, float).reshape(-1, 2)
+    vel = getattr(result, "velocities", None)
+    vel = np.zeros_like(centers) if vel is None else np.asarray(vel, float).reshape(-1, 2)
+    track = [_obstacle_xy(c, v, times) for c, v in zip(centers, vel, strict=True)]
+    return np.stack(track, axis=1) if track else np.zeros((len(times), 0, 2))
+
+
+def _draw_scene(ax, result, xy, times):
+    """Paths, starts, goals and the obstacles at ``times[0]`` (a moving one with its dashed track
+    over ``times``); returns the UAV colours and the obstacle patches."""
     m = xy.shape[0]
     from matplotlib import colormaps
 
     colors = colormaps["tab10"](np.arange(m) % 10)
-    for c, r in zip(np.asarray(result.centers), np.asarray(result.radii), strict=True):
-        ax.add_patch(Circle(c, r, color="0.6", alpha=0.5, lw=0))
+    track = _obstacle_centers(result, times)
+    patches = []
+    for k, r in enumerate(np.asarray(result.radii)):
+        patches.append(ax.add_patch(Circle(track[0, k], r, color="0.6", alpha=0.5, lw=0)))
+        if np.any(track[-1, k] != track[0, k]):
+            ax.plot(track[:, k, 0], track[:, k, 1], "--", color="0.5", lw=0.8)
     for i in range(m):
         ax.plot(xy[i, :, 0], xy[i, :, 1], color=colors[i], lw=1.2, label=f"UAV {i}")
         s, g = np.asarray(result.start)[i], np.asarray(result.goal)[i]
@@ -48,14 +66,15 @@ def _draw_scene(ax, result, xy):
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    return colors
+    return colors, patches
 
 
 def paths(result, n_times: int = 201):
     """Paths with safety circles at the closest-approach instant, and separation against time.
 
-    Left: every UAV's path (start o, goal square), static obstacles (grey) and the safety circles
-    (radius ``R_s``) of all UAVs at the time the closest pair is closest.  Right: the smallest
+    Left: every UAV's path (start o, goal square), the obstacles (grey; a moving one at time 0
+    with its track dashed) and the safety circles (radius ``R_s``) of all UAVs at the time the
+    closest pair is closest.  Right: the smallest
     pairwise distance over time, with the limit ``2 R_s``.
 
     Returns:
@@ -67,7 +86,7 @@ def paths(result, n_times: int = 201):
 
     fig = Figure(figsize=(10, 4.5), layout="constrained")
     ax, ax2 = fig.subplots(1, 2)
-    colors = _draw_scene(ax, result, xy)
+    colors, _ = _draw_scene(ax, result, xy, times)
     dmin_t = dist.min(axis=(0, 1)) if xy.shape[0] > 1 else np.full_like(times, np.inf)
     k = int(np.argmin(dmin_t))
     for i in range(xy.shape[0]):
@@ -90,8 +109,9 @@ def paths(result, n_times: int = 201):
 def animate(result, path, frames: int = 40, fps: int = 10, dpi: int = 100):
     """Write a GIF of the fleet flying (matplotlib ``PillowWriter``); returns ``path``.
 
-    Each frame shows the paths, the UAVs' current positions and their safety circles; at the
-    default ``dpi`` the frames are 520 x 520 px, axis labels inside.
+    Each frame shows the paths, the UAVs' current positions and their safety circles, and the
+    obstacles where they are; at the default ``dpi`` the frames are 520 x 520 px, axis labels
+    inside.
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
     from matplotlib.figure import Figure
@@ -100,7 +120,8 @@ def animate(result, path, frames: int = 40, fps: int = 10, dpi: int = 100):
     rs = float(np.asarray(result.params.safety_radius))
     fig = Figure(figsize=(5.2, 5.2), layout="constrained")
     ax = fig.add_subplot()
-    colors = _draw_scene(ax, result, xy)
+    colors, patches = _draw_scene(ax, result, xy, times)
+    track = _obstacle_centers(result, times)
     dots = [ax.plot([], [], "o", color=colors[i], ms=3)[0] for i in range(xy.shape[0])]
     rings = [
         ax.add_patch(Circle(xy[i, 0], rs, fill=False, color=colors[i], lw=0.8))
@@ -112,8 +133,10 @@ def animate(result, path, frames: int = 40, fps: int = 10, dpi: int = 100):
         for i, (d, r) in enumerate(zip(dots, rings, strict=True)):
             d.set_data([xy[i, k, 0]], [xy[i, k, 1]])
             r.center = tuple(xy[i, k])
+        for j, p in enumerate(patches):
+            p.center = tuple(track[k, j])
         title.set_text(f"t = {times[k]:.1f} s")
-        return [*dots, *rings, title]
+        return [*dots, *rings, *patches, title]
 
     anim = FuncAnimation(fig, update, frames=len(times), blit=False)
     anim.save(str(path), writer=PillowWriter(fps=fps), dpi=dpi)
