@@ -24,4 +24,5 @@ def test_a_figure_missing_from_its_page_is_reported():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(doc_numbers.CHECKS))
 def test_the_command_prints_the_recorded_figures(name):
-    assert doc_numbers.run(name) == json.loads(doc_numbers.RECORD.read_text())[name]
+    recorded = json.loads(doc_numbers.RECORD.read_text())[name]
+    assert doc_numbers.comparable(name, doc_numbers.run(name)) == doc_numbers.comparable(name, recorded)

@@ -1,18 +1,21 @@
 """The numbers the docs quote next to a command are the numbers that command prints.
 
-Each check names a page, the command shown on it (a ``phjax`` command, or a ``python`` script:
-``docs/scripts/sim1_seeds.py``, ``benchmarks/fuzz.py``) and how to read the quoted figures from
-the command's output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``,
-``summary.json``, ``seeds.json``, ``fuzz.json``), formatted as the page writes them.
-``doc_numbers.json`` records them.
+Each check names a page, the command shown on it (a ``phjax`` command, or a ``python`` script
+of ``docs/scripts/`` or ``benchmarks/``) and how to read the quoted figures from the command's
+output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``, ``summary.json``,
+``seeds.json``, or the one file a script writes with ``--json`` / ``--detail-json``:
+:data:`FILE_OUTPUT`), formatted as the page writes them.  ``doc_numbers.json`` records them.
 
     python docs/scripts/doc_numbers.py                 # every recorded figure is on its page (fast)
     python docs/scripts/doc_numbers.py --run           # run the commands, compare with the record
     python docs/scripts/doc_numbers.py --run fleet-swap8 --write   # ... and update the record
+    python docs/scripts/doc_numbers.py --output baselines DIR --write  # read a long run made before
 
 Exit 1 on a mismatch, listing it.  ``tests/test_doc_numbers.py`` runs the first form (default
-suite) and ``--run`` (slow set).  A change that moves a figure: ``--run NAME --write``, then
-quote the new figures on the page.
+suite) and ``--run`` (slow set; ``baselines`` and the two ``replan-*`` checks take tens of minutes
+on a small CPU).  A change that moves a figure: ``--run NAME --write`` (or run the command with
+its output in DIR, then ``--output NAME DIR --write``), then quote the new figures on the page.
+Timings (:data:`TIMINGS`) are quoted from the recorded run and not compared by ``--run``.
 """
 
 from __future__ import annotations
@@ -220,6 +223,11 @@ def _fuzz(out):
     }
 
 
+def _fleet_symmetric(out):
+    j = json.loads((out / "fleet_symmetric.json").read_text())
+    return {"symmetric": f"would give {j['min_separation_m']:.1f} m at a higher cost, {j['cost']:.2f} against"}
+
+
 def _sweep_obstacle(out):
     with open(out / "sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -248,11 +256,26 @@ CHECKS = {
     "fuzz": ("docs/geometry.md", "python benchmarks/fuzz.py --n32 100000 --n64 20000 --energy 20000", _fuzz),
     "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
+    "fleet-symmetric": ("docs/fleet.md", "python docs/scripts/fleet_symmetric.py", _fleet_symmetric),
 }
 
 
-#: checks whose command takes ``--json FILE`` instead of ``--out DIR``: the file's name in DIR
-JSON_OUTPUT = {"fuzz": "fuzz.json"}
+#: checks whose command writes one file (``OPTION FILE``) instead of taking ``--out DIR``:
+#: ``(OPTION, the file's name in DIR)``; a command that names the option on its page has that
+#: file name replaced by the path in DIR
+FILE_OUTPUT = {
+    "fuzz": ("--json", "fuzz.json"),
+    "fleet-symmetric": ("--json", "fleet_symmetric.json"),
+}
+
+#: figures that are timings: quoted from the recorded run (the machine of docs/benchmarks.md);
+#: a rerun prints them again but does not compare them (they move with the machine and its load)
+TIMINGS = {}
+
+
+def comparable(name: str, figures: dict) -> dict:
+    """The figures of check ``name`` that a rerun must reproduce exactly (all but its timings)."""
+    return {k: v for k, v in figures.items() if k not in TIMINGS.get(name, ())}
 
 
 def _page(doc: str) -> str:
@@ -283,9 +306,13 @@ def run(name: str) -> dict:
         out = Path(tmp) / "out"
         words = command.split()  # "phjax ARGS" runs this Python's phjax; "python SCRIPT ARGS" the script
         argv = [sys.executable, *(["-m", "phjax"] if words[0] == "phjax" else []), *words[1:]]
-        if name in JSON_OUTPUT:  # a script that writes one JSON file
+        if name in FILE_OUTPUT:  # a script that writes one file
             out.mkdir()
-            argv += ["--json", str(out / JSON_OUTPUT[name])]
+            option, filename = FILE_OUTPUT[name]
+            if option in argv:
+                argv[argv.index(option) + 1] = str(out / filename)
+            else:
+                argv += [option, str(out / filename)]
         else:
             argv += ["--out", str(out)]
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
@@ -299,7 +326,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", nargs="*", default=None, metavar="NAME", help="run these checks' commands (default all)")
     ap.add_argument("--output", nargs=2, action="append", default=[], metavar=("NAME", "DIR"),
-                    help="read a check's figures from DIR, the --out of its command run before")
+                    help="read a check's figures from DIR, the --out of its command run before (or the "
+                         "directory of the file it wrote, named as in FILE_OUTPUT)")
     ap.add_argument("--write", action="store_true", help="with --run / --output: update the record")
     args = ap.parse_args(argv)
     record = json.loads(RECORD.read_text()) if RECORD.exists() else {}
@@ -311,7 +339,7 @@ def main(argv=None) -> int:
         for name in args.run or list(CHECKS):
             got = run(name)
             print(f"{name}: {got}")
-            if got != record.get(name):
+            if comparable(name, got) != comparable(name, record.get(name) or {}):
                 problems.append(f"{name}: the command prints {got}, the record has {record.get(name)}")
             record[name] = got
     if args.write:
