@@ -28,8 +28,12 @@ percentile of the relative gap ``(J - J*) / J*`` (an infeasible answer counts as
 and the feasibility rate.  Usage: ``python benchmarks/baselines.py [--problems 100] [--grid 128]
 [--seed 0]`` (float64; ``--seed`` draws another problem set and the EDA keys).  ``--json OUT``
 writes the EDA's figures as rows for ``benchmarks/run_all.py`` (each against differential evolution
-at the same budget), ``--detail-json PATH`` the table data (full-precision gaps, and every
-problem's gap under ``_gaps``), ``--save-reference PATH.npz`` the reference optimum.
+at the same budget), ``--detail-json PATH`` the table data (full-precision gaps; per seed under
+``_per_seed``, every problem's gap under ``_gaps``, the key streams under ``_streams``),
+``--save-reference PATH.npz`` the reference optimum.  ``--eda-streams K`` also runs eda-improved
+with ``K - 1`` further key streams, ``jax.random.key(1000 k + seed)`` (the table's stream is
+``jax.random.key(seed)``), and prints each stream's figures and the pooled ones: the EDA's
+key-stream noise beside the table (docs/eda.md).
 
 Paired statistics (``--seeds 0 3`` pools the problem sets of several seeds and prints them;
 ``--paired`` prints them for one seed): for each method against eda-improved at the same budget,
@@ -53,6 +57,7 @@ IMPROVED_SIZES = {100: (2, 12, 6), 1000: (10, 49, 10)}
 METHODS = ["eda-paper", "eda-improved", "grid", "random", "cma-es", "de"]
 TIE = 1e-9  # paired comparisons: relative gaps closer than this are a tie
 INF_GAP = 1e9  # an infeasible answer's gap in the bootstrap (ranks above every finite gap)
+_EDA_RUNS = {}  # (variant, n_pop, n_gen, n_local) -> the jitted, vmapped run (one compile per size)
 
 
 def problems(n, seed=0):
@@ -144,15 +149,18 @@ class Suite:
             if eda.evals_per_run(n_pop, n_gen, variant, n_local) > budget:
                 raise ValueError(f"{name} sizes {(n_pop, n_gen, n_local)} exceed budget {budget}")
             key = jax.random.key(self.seed) if key is None else key
+            size = (variant, n_pop, n_gen, n_local)
+            if size not in _EDA_RUNS:
 
-            def one(s, g, k, kk):
-                p = O.ObjectiveParams(0.008, 40.0, k)
-                improved = variant == "improved"  # as phjax.plan
-                problem = O.planning_problem(s, g, p, graded=improved, projection=improved)
-                r = eda.minimize(kk, problem, eda.make(variant, n_pop=n_pop, n_gen=n_gen, n_local=n_local))
-                return r.f, r.n_evals
+                def one(s, g, k, kk):
+                    p = O.ObjectiveParams(0.008, 40.0, k)
+                    improved = variant == "improved"  # as phjax.plan
+                    problem = O.planning_problem(s, g, p, graded=improved, projection=improved)
+                    r = eda.minimize(kk, problem, eda.make(variant, n_pop=n_pop, n_gen=n_gen, n_local=n_local))
+                    return r.f, r.n_evals
 
-            J, ev = jax.jit(jax.vmap(one))(S, Gl, K, jax.random.split(key, n))
+                _EDA_RUNS[size] = jax.jit(jax.vmap(one))
+            J, ev = _EDA_RUNS[size](S, Gl, K, jax.random.split(key, n))
             return np.asarray(J), int(np.max(ev))
         if name == "grid":
             k_side = int(math.isqrt(budget))
@@ -258,6 +266,9 @@ def main(argv=None) -> dict:
                     help="override (n_pop, n_gen, n_local) of eda-improved at budget 100")
     ap.add_argument("--improved-1000", type=int, nargs=3, default=None, metavar=("N", "G", "L"),
                     help="override (n_pop, n_gen, n_local) of eda-improved at budget 1000")
+    ap.add_argument("--eda-streams", type=int, default=1, metavar="K",
+                    help="also run eda-improved with K - 1 further key streams, jax.random.key(1000 k + seed) "
+                         "for k = 1 ... K - 1 (stream 0 is the table's, jax.random.key(seed)), and print each")
     args = ap.parse_args(argv)
     seeds = args.seeds if args.seeds is not None else [args.seed]
 
@@ -268,12 +279,13 @@ def main(argv=None) -> dict:
         if ngl is not None:
             sizes[("eda-improved", budget)] = tuple(ngl)
 
-    gaps, evals, walls, refs = {}, {}, {}, []
-    n_ok, t_ref = 0, 0.0
+    gaps, evals, walls, refs, streams = {}, {}, {}, [], {}
+    n_ok, t_ref, ok_per_seed = 0, 0.0, []
     for seed in seeds:
         suite = Suite(args.problems, seed, args.grid)
         refs.append((suite.J_ref, suite.x_ref))
         n_ok += int(suite.ok.sum())
+        ok_per_seed.append(int(suite.ok.sum()))
         t_ref += suite.t_ref
         print(f"seed {seed} reference: {args.grid}^2 grid + 2 zooms, {suite.t_ref:.1f} s; "
               f"{suite.ok.sum()}/{args.problems} problems feasible")
@@ -291,6 +303,17 @@ def main(argv=None) -> dict:
                 print(f"  {name:13s} B={budget:5d} evals={ev:5d} median gap "
                       f"{100 * r['median_gap']:8.4f}% p90 {100 * r['p90_gap']:8.4f}% "
                       f"feasible {100 * r['feasible']:5.1f}%  ({wall:.1f} s)")
+            if args.eda_streams > 1 and "eda-improved" in args.methods:
+                runs = streams.setdefault(budget, [[] for _ in range(args.eda_streams)])
+                runs[0].append(gaps[("eda-improved", budget)][-1])
+                for k in range(1, args.eda_streams):
+                    J, _ = suite.run("eda-improved", budget, sizes[("eda-improved", budget)],
+                                     key=suite.jax.random.key(1000 * k + seed))
+                    runs[k].append(suite.gaps(J))
+                    r = summary(runs[k][-1])
+                    print(f"  eda-improved B={budget:5d} key stream {k} (key {1000 * k + seed}): median gap "
+                          f"{100 * r['median_gap']:8.4f}% p90 {100 * r['p90_gap']:8.4f}% "
+                          f"feasible {100 * r['feasible']:5.1f}%")
     if args.save_reference:
         np.savez(args.save_reference, J=np.concatenate([r[0] for r in refs]),
                  x=np.concatenate([r[1] for r in refs]))
@@ -335,10 +358,23 @@ def main(argv=None) -> dict:
                 print(f"| {name} | {budget} | {100 * p['better']:.0f}% | {100 * p['worse']:.0f}% | "
                       + " | ".join(cells) + " |")
 
+    stream_stats = {}
+    for budget, runs in streams.items():
+        per = [summary(np.concatenate(r)) for r in runs]
+        pooled = summary(np.concatenate([g for r in runs for g in r]))
+        stream_stats[f"eda-improved@{budget}"] = dict(streams=per, pooled=pooled)
+        print(f"\neda-improved at {budget}, {len(runs)} key streams ({label}): median / p90 / feasible "
+              + "; ".join(f"{100 * r['median_gap']:.4f}% / {100 * r['p90_gap']:.4f}% / {100 * r['feasible']:.1f}%"
+                          for r in per)
+              + f"; pooled {100 * pooled['median_gap']:.4f}% / {100 * pooled['p90_gap']:.4f}% / "
+                f"{100 * pooled['feasible']:.1f}%")
+
     out = {f"{k[0]}@{k[1]}": v for k, v in results.items()}
     out.update({f"paired:{k[0]}@{k[1]}": v for k, v in pairs.items()})
     out["_reference"] = dict(grid=args.grid, problems=args.problems * len(seeds), seeds=seeds,
-                             feasible_problems=n_ok, wall_s=t_ref)
+                             feasible_problems=n_ok, feasible_per_seed=ok_per_seed, wall_s=t_ref)
+    out["_per_seed"] = {f"{k[0]}@{k[1]}": [summary(g) for g in gl] for k, gl in gaps.items()}
+    out["_streams"] = stream_stats
     out["_gaps"] = {f"{k[0]}@{k[1]}": np.concatenate(v).tolist() for k, v in gaps.items()}
     if args.detail_json:
         with open(args.detail_json, "w") as fh:

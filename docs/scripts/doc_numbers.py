@@ -223,6 +223,56 @@ def _fuzz(out):
     }
 
 
+def _gap(v, sign=False, relative=None):
+    """A relative gap as docs/eda.md writes it: in % (3 digits), or as a relative number
+    (``-3.5e-9``) below 1e-6 (``relative``: True / False forces one form)."""
+    if not math.isfinite(v):
+        return "+inf" if v > 0 else "-inf"
+    if abs(v) < 1e-6 if relative is None else relative:
+        return "0" if v == 0 else re.sub(r"e([+-])0*(\d)", r"e\1\2", f"{v:{'+' if sign else ''}.1e}").replace("e+", "e")
+    return f"{100 * v:{'+' if sign else ''}#.3g}".rstrip(".") + "%"
+
+
+def _share(v):
+    return f"{100 * v:#.3g}".rstrip(".") + "%"
+
+
+def _baselines(out):
+    """docs/eda.md's baseline tables, from ``benchmarks/baselines.py --detail-json``."""
+    j = json.loads((out / "baselines.json").read_text())
+    ref = j["_reference"]
+    got = {"problems": " + ".join(map(str, ref["feasible_per_seed"])) + f" = {ref['feasible_problems']}"}
+    for key, r in j.items():
+        if key.startswith("_") or key.startswith("paired:"):
+            continue
+        name, budget = key.split("@")
+        seeds = [f"{_gap(s['median_gap'])} / {_gap(s['p90_gap'])} / {_share(s['feasible'])}"
+                 for s in j["_per_seed"][key]]  # fmt: skip
+        got[f"table_{key}"] = (f"| {name} | {budget} | {r['evals']} | {_gap(r['median_gap'])} | {_gap(r['p90_gap'])} "
+                               f"| {_share(r['feasible'])} | " + " | ".join(seeds) + " |")  # fmt: skip
+    for key, p in j.items():
+        if not key.startswith("paired:"):
+            continue
+        name, budget = key[len("paired:"):].split("@")
+        cells = []
+        for stat in ("median", "p90"):  # one form per cell: relative when all three are below 1e-5
+            d, (lo, hi) = p[f"d_{stat}"], p[f"d_{stat}_ci"]
+            rel = max(abs(d), abs(lo), abs(hi)) < 1e-5
+            cells.append(f"{_gap(d, True, rel)} [{_gap(lo, True, rel)}, {_gap(hi, True, rel)}]")
+        lo, hi = p["d_feasible_ci"]
+        cells.append(f"{100 * p['d_feasible']:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}] pp")
+        got[f"paired_{name}@{budget}"] = (f"| {name} | {budget} | {100 * p['better']:.0f}% | {100 * p['worse']:.0f}% | "
+                                          + " | ".join(cells) + " |")  # fmt: skip
+    st = j["_streams"]["eda-improved@100"]
+    per, pooled = st["streams"], st["pooled"]
+    got["streams_100"] = (
+        "median " + " / ".join(_gap(r["median_gap"]) for r in per)
+        + ", p90 " + " / ".join(_gap(r["p90_gap"]) for r in per)
+        + ", feasible " + " / ".join(_share(r["feasible"]) for r in per)
+        + f" (pooled {_gap(pooled['median_gap'])} / {_gap(pooled['p90_gap'])} / {_share(pooled['feasible'])})")
+    return got
+
+
 def _fleet_symmetric(out):
     j = json.loads((out / "fleet_symmetric.json").read_text())
     return {"symmetric": f"would give {j['min_separation_m']:.1f} m at a higher cost, {j['cost']:.2f} against"}
@@ -256,6 +306,8 @@ CHECKS = {
     "fuzz": ("docs/geometry.md", "python benchmarks/fuzz.py --n32 100000 --n64 20000 --energy 20000", _fuzz),
     "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
+    "baselines": ("docs/eda.md", "python benchmarks/baselines.py --seeds 0 3 --eda-streams 3 --detail-json "
+                  "baselines.json", _baselines),
     "fleet-symmetric": ("docs/fleet.md", "python docs/scripts/fleet_symmetric.py", _fleet_symmetric),
 }
 
@@ -265,6 +317,7 @@ CHECKS = {
 #: file name replaced by the path in DIR
 FILE_OUTPUT = {
     "fuzz": ("--json", "fuzz.json"),
+    "baselines": ("--detail-json", "baselines.json"),
     "fleet-symmetric": ("--json", "fleet_symmetric.json"),
 }
 
