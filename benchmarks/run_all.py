@@ -5,9 +5,8 @@
 Each benchmark runs as a subprocess of the same Python with ``--json TMP`` and writes a list of
 rows ``{"what", "value", "unit", "baseline", "baseline_what"}``; the baseline is the one that
 benchmark measures in the same run (a per-candidate Python loop, a NumPy port, scipy, one device).
-``benchmarks/replan.py`` has no ``--json`` option: its printed summary is parsed instead (it is
-called with ``--json`` as soon as its ``--help`` lists one).  A benchmark whose script is missing
-or that fails is listed under the table with the reason; the others still make the page.
+A benchmark whose script is missing or that fails is listed under the table with the reason; the
+others still make the page.
 
 The page records beside the figures the CPU model, the core counts (``os.cpu_count`` and the
 process's affinity), the JAX devices, the jax / jaxlib versions, the git commit (``-dirty`` when
@@ -23,7 +22,6 @@ import importlib.metadata
 import json
 import os
 import platform
-import re
 import subprocess
 import sys
 import tempfile
@@ -58,33 +56,6 @@ def _help(script: Path) -> str:
     return out.stdout
 
 
-def _parse_replan(text: str) -> list[dict]:
-    """Rows from ``benchmarks/replan.py``'s printed summary (it has no ``--json`` option)."""
-    rows = []
-    plan = re.search(r"single planner\.plan warm: median ([\d.]+) ms", text)
-    plan_ms = float(plan.group(1)) if plan else None
-    base = dict(baseline=plan_ms, baseline_what="one warm phjax.plan, median of 20") if plan else {}
-    n = re.search(r"^encounters: (\d+)", text, re.M)
-    for m in re.finditer(r"single replan warm, '([^']+)' \((\d+) calls\): median ([\d.]+) ms", text):
-        rows.append(dict(what=f"warm single re-plan, {m.group(1)}, median of {m.group(2)}",
-                         value=float(m.group(3)), unit="ms", **base))
-    m = re.search(r"batch of (\d+): [\d.]+ s = ([\d.]+) ms/replan", text)
-    if m:
-        rows.append(dict(what=f"{m.group(1)} encounters re-planned in one call", value=float(m.group(2)),
-                         unit="ms per re-plan", **base))
-    m = re.search(r"avoided: (\d+)\s+no feasible avoidance: (\d+)", text)
-    if m and n:
-        rows.append(dict(what=f"encounters avoided (of {n.group(1)})", value=int(m.group(1)), unit="count"))
-        rows.append(dict(what="encounters with no feasible avoidance (reported)", value=int(m.group(2)), unit="count"))
-    for label, pat in (("collisions", r"collisions \(clearance < 0\)[^:]*: (\d+)"),
-                       ("safety violations (clearance < R_s)", r"safety violations [^:]*: (\d+)"),
-                       ("curvature violations (> kappa_max)", r"curvature violations [^:]*: (\d+)")):
-        m = re.search(pat, text)
-        if m:
-            rows.append(dict(what=f"{label} of the flown paths", value=int(m.group(1)), unit="count"))
-    return rows
-
-
 def run_one(name: str, quick: bool, timeout: float | None) -> tuple[list[dict], str, float]:
     """Run one benchmark; returns its rows, a note ('' when it went well) and its wall time."""
     script, _, full, small = BENCHMARKS[name]
@@ -92,12 +63,11 @@ def run_one(name: str, quick: bool, timeout: float | None) -> tuple[list[dict], 
     if not path.exists():
         return [], f"skipped: `benchmarks/{script}` is not in this tree", 0.0
     args = list(small if quick else full)
-    use_json = name != "replan" or "--json" in _help(path)
     if name == "compile" and quick and "--quick" not in _help(path):
         args = []
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "rows.json"
-        cmd = [sys.executable, str(path), *args, *(["--json", str(out)] if use_json else [])]
+        cmd = [sys.executable, str(path), *args, "--json", str(out)]
         t0 = time.perf_counter()
         try:
             proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
@@ -108,12 +78,9 @@ def run_one(name: str, quick: bool, timeout: float | None) -> tuple[list[dict], 
         if proc.returncode != 0:
             tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
             return [], f"failed (exit {proc.returncode}): `{shown}`: {tail}", wall
-        if use_json:
-            if not out.exists():
-                return [], f"failed: `{shown}` wrote no rows", wall
-            rows = json.loads(out.read_text())
-        else:
-            rows = _parse_replan(proc.stdout)
+        if not out.exists():
+            return [], f"failed: `{shown}` wrote no rows", wall
+        rows = json.loads(out.read_text())
     for r in rows:
         r.setdefault("baseline", None)
         r.setdefault("baseline_what", None)

@@ -58,14 +58,12 @@ infeasible one.
 
 **Turn order** (:data:`TURN_ORDER`).  Each minimal turn leaves the collision cone by one of its
 edges: one passes *behind* the moving obstacle (turning away from the side it moves to), the
-other in *front* of it.  In the 1000-encounter Monte-Carlo (``benchmarks/replan.py``, 174
-encounters needing avoidance) the smaller minimal turn was feasible in 79 of the 90 where it
-passes behind and in 1 of the 84 where it passes in front.  ``turn_order="behind"`` (the
-default) flies the behind turn whenever it is feasible and tries the other only when it is not
-(the rules of the air likewise keep a give-way aircraft from passing ahead of the other): one
-EDA run for most avoidances, and in that Monte-Carlo the same outcome in 999 of 1000 encounters
-(in one the smaller front-passing turn was feasible; the behind turn flown instead keeps 5.45 m
-of clearance instead of 5.00 m).  ``turn_order="smallest"`` is the paper's rule, the smallest
+other in *front* of it, and the front-passing one is rarely feasible (docs/replan.md, "Turn
+order": ``benchmarks/replan.py --compare-orders`` counts both on the Monte-Carlo encounters).
+``turn_order="behind"`` (the default) flies the behind turn whenever it is feasible and tries the
+other only when it is not (the rules of the air likewise keep a give-way aircraft from passing
+ahead of the other): one EDA run for most avoidances, and almost always the turn that
+evaluating every candidate would fly.  ``turn_order="smallest"`` is the paper's rule, the smallest
 heading change: it evaluates the smaller turn alone when it passes behind, both at once when it
 passes in front, and the other one only when the first fails or could still be beaten by it, so
 it returns what evaluating every candidate turn would.

@@ -29,6 +29,12 @@ def test_gaps_are_written_as_the_pages_write_them():
     assert [share(1.0), share(0.989), share(0.995)] == ["100%", "98.9%", "99.5%"]
 
 
+def test_timings_are_left_out_of_the_rerun_comparison():
+    figures = {"ratio_avoided": "| avoided | 2.04 |", "needed": "17.4 % needed avoidance (174)"}
+    assert doc_numbers.comparable("replan-montecarlo", figures) == {"needed": "17.4 % needed avoidance (174)"}
+    assert doc_numbers.comparable("fleet-swap8", figures) == figures
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(doc_numbers.CHECKS))
 def test_the_command_prints_the_recorded_figures(name):

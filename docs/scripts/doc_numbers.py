@@ -273,6 +273,67 @@ def _baselines(out):
     return got
 
 
+def _rows(out, name):
+    return {r["what"]: r for r in json.loads((out / name).read_text())}
+
+
+def _montecarlo(out):
+    """docs/replan.md's Monte-Carlo figures, from ``benchmarks/replan.py --json`` (rows)."""
+    r = _rows(out, "montecarlo.json")
+    v = lambda what: r[what]["value"]  # noqa: E731
+    n, needed = v("encounters"), v("encounters needing avoidance")
+    avoided, none = v(f"encounters avoided (of {n})"), v("encounters with no feasible avoidance (reported)")
+    q = [v(f"clearance of avoided encounters, percentile {p}") for p in (0, 5, 25, 50, 75, 95, 100)]
+    ratio = lambda outcome: next(x["value"] / x["baseline"] for w, x in r.items()  # noqa: E731
+                                 if w.startswith(f"warm single re-plan, {outcome}, "))
+    batched = next(x["value"] for w, x in r.items() if w.startswith("compile, batched"))
+    single = v("compile, single replan_at")
+    return {
+        "encounters": f"{n} random encounters",
+        "needed": f"{100 * needed / n:.1f} % needed avoidance ({needed})",
+        "outcome": f"{avoided} avoided, {none} no feasible avoidance found ({100 * none / needed:.1f} % of needed",
+        "overlap": f"{v('encounters overlapping the obstacle at detection')} overlaps at detection",
+        "violations": f"Collisions {v('collisions of the flown paths')}, safety violations (clearance < R_s - 1e-6) "
+                      f"{v('safety violations (clearance < R_s) of the flown paths')}, curvature violations "
+                      f"{v('curvature violations (> kappa_max) of the flown paths')}",
+        "clearance": " / ".join(f"{x:#.4g}" for x in q),
+        "continuity": f"interrupt join **{100 * v('avoided encounters curvature-continuous at the interrupt join'):.0f}"
+                      f" %**, detection join "
+                      f"**{100 * v('avoided encounters curvature-continuous at the detection join'):.0f} %**",
+        "ratio_avoided": f"| avoided | {ratio('avoided'):.3g} |",
+        "ratio_clear": f"| no avoidance needed | {ratio('no avoidance needed'):.3g} |",
+        "ratio_none": f"one after another) | {ratio('no feasible avoidance found'):.3g} |",
+        "compile": f"{batched / single:.1f}x as long as a single one ({batched:.1f} s and {single:.1f} s",
+        "target": f"takes under {5 / ratio('avoided'):.1f} ms (5 ms / {ratio('avoided'):.3g})",
+    }  # fmt: skip
+
+
+def _turn_order(out):
+    """docs/replan.md's turn-order figures, from ``benchmarks/replan.py --compare-orders --json``."""
+    r = _rows(out, "turn_order.json")
+    v = lambda what: r[what]["value"]  # noqa: E731
+    n_b = v("encounters whose smaller minimal turn passes behind the obstacle")
+    n_f = v("encounters whose smaller minimal turn passes in front of it")
+    s_b = v("smallest order: encounters where it flies the smaller turn, which passes behind")
+    s_f = v("smallest order: encounters where it flies the smaller turn, which passes in front")
+    one, avoided = v("behind order: avoidances flown with its first turn (one EDA run)"), v("behind order: avoidances")
+    got = {
+        "needed": f"({n_b + n_f} encounters needing avoidance)",
+        "smaller": f"flies the smaller minimal turn in **{s_b} of the {n_b}** encounters where it passes behind and "
+                   f"in **{s_f} of the {n_f}** where it passes in front",
+        "one_run": f"flies its first turn, one EDA run, in {one} of its {avoided} avoidances",
+        "differ": f"a different turn in {v('encounters where the two turn orders fly different turns')} of "
+                  f"{v('encounters')} encounters",
+    }  # fmt: skip
+    for what, x in r.items():
+        m = re.match(r"encounter (\d+), (\w+) order: (flown turn|min clearance)", what)
+        if m:
+            deg = m.group(3) == "flown turn"
+            got[f"encounter_{m.group(1)}_{m.group(2)}_{m.group(3).replace(' ', '_')}"] = (
+                f"{x['value']:.1f} deg" if deg else f"{x['value']:.2f} m")
+    return got
+
+
 def _fleet_symmetric(out):
     j = json.loads((out / "fleet_symmetric.json").read_text())
     return {"symmetric": f"would give {j['min_separation_m']:.1f} m at a higher cost, {j['cost']:.2f} against"}
@@ -308,6 +369,8 @@ CHECKS = {
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
     "baselines": ("docs/eda.md", "python benchmarks/baselines.py --seeds 0 3 --eda-streams 3 --detail-json "
                   "baselines.json", _baselines),
+    "replan-montecarlo": ("docs/replan.md", "python benchmarks/replan.py --n 1000 --x64", _montecarlo),
+    "replan-turn-order": ("docs/replan.md", "python benchmarks/replan.py --n 1000 --x64 --compare-orders", _turn_order),
     "fleet-symmetric": ("docs/fleet.md", "python docs/scripts/fleet_symmetric.py", _fleet_symmetric),
 }
 
@@ -318,12 +381,14 @@ CHECKS = {
 FILE_OUTPUT = {
     "fuzz": ("--json", "fuzz.json"),
     "baselines": ("--detail-json", "baselines.json"),
+    "replan-montecarlo": ("--json", "montecarlo.json"),
+    "replan-turn-order": ("--json", "turn_order.json"),
     "fleet-symmetric": ("--json", "fleet_symmetric.json"),
 }
 
 #: figures that are timings: quoted from the recorded run (the machine of docs/benchmarks.md);
 #: a rerun prints them again but does not compare them (they move with the machine and its load)
-TIMINGS = {}
+TIMINGS = {"replan-montecarlo": ("ratio_avoided", "ratio_clear", "ratio_none", "compile", "target")}
 
 
 def comparable(name: str, figures: dict) -> dict:
