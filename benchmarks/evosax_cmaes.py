@@ -25,9 +25,10 @@ Each is one jitted, vmapped call over the problems and ``--streams`` key streams
 gap on simulation 1 (median over the streams).  Usage::
 
     pip install evosax   # or phjax[bench]
-    python benchmarks/evosax_cmaes.py [--problems 20] [--streams 3] [--budgets 100 1000]
+    python benchmarks/evosax_cmaes.py [--problems 20] [--streams 3] [--budgets 100 1000] [--json OUT]
 
-(float64).  :func:`cmaes_minimize` is the adapter; ``tests/test_evosax_example.py`` runs it.
+(float64; ``--json`` writes the table with full-precision gaps).  :func:`cmaes_minimize` is the
+adapter; ``tests/test_evosax_example.py`` runs it.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import functools
 import math
 import time
 
+import _json_out
 import numpy as np
 
 PENALTY = 1e6  # fitness of an infeasible candidate: PENALTY + its violation
@@ -105,6 +107,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--streams", type=int, default=3, help="key streams per method")
     ap.add_argument("--budgets", type=int, nargs="+", default=[100, 1000], choices=sorted(CMAES_SIZES))
     ap.add_argument("--grid", type=int, default=128)
+    _json_out.add_json_argument(ap, "the table (full-precision gaps) and the reference's problem counts")
     args = ap.parse_args(argv)
 
     import jax
@@ -183,7 +186,10 @@ def main(argv=None) -> dict:
     for (name, budget), r in rows.items():
         print(f"| {name} | {budget} | {r['evals']} | {100 * r['median_gap']:.4f}% | {100 * r['p90_gap']:.4f}% | "
               f"{100 * r['feasible']:.1f}% | {100 * r['sim1_gap']:.4f}% | {r['wall_s']:.1f} |")
-    return {f"{k[0]}@{k[1]}": v for k, v in rows.items()}
+    out = {f"{k[0]}@{k[1]}": v for k, v in rows.items()}
+    _json_out.write_json(args.json, dict(out, _reference=dict(
+        problems=n, feasible=int(ok.sum()), random_problems=args.problems, seed=args.seed, streams=args.streams)))
+    return out
 
 
 if __name__ == "__main__":

@@ -273,6 +273,24 @@ def _baselines(out):
     return got
 
 
+def _evosax(out):
+    """docs/eda.md's evosax CMA-ES table, from ``benchmarks/evosax_cmaes.py --json``."""
+    j = json.loads((out / "evosax.json").read_text())
+    ref = j["_reference"]
+    got = {"problems": f"{ref['feasible']} of the {ref['problems']} with a feasible reference J*",
+           "runs": f"{ref['feasible'] * ref['streams']} runs per row"}
+    for key, r in j.items():
+        if key.startswith("_"):
+            continue
+        name, budget = key.split("@")
+        got[f"table_{key}"] = (f"| {name} | {budget} | {r['evals']} | {_gap(r['median_gap'])} | {_gap(r['p90_gap'])} "
+                               f"| {_share(r['feasible'])} | {_gap(r['sim1_gap'])} |")  # fmt: skip
+    e, c = j["eda-improved@100"], j["evosax-cma-es@100"]
+    got["ratio"] = (f"median gap is {c['median_gap'] / e['median_gap']:.0f}x smaller and its p90 "
+                    f"{c['p90_gap'] / e['p90_gap']:.0f}x smaller")  # fmt: skip
+    return got
+
+
 def _rows(out, name):
     return {r["what"]: r for r in json.loads((out / name).read_text())}
 
@@ -367,6 +385,7 @@ CHECKS = {
     "fuzz": ("docs/geometry.md", "python benchmarks/fuzz.py --n32 100000 --n64 20000 --energy 20000", _fuzz),
     "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
+    "evosax": ("docs/eda.md", "python benchmarks/evosax_cmaes.py", _evosax),
     "baselines": ("docs/eda.md", "python benchmarks/baselines.py --seeds 0 3 --eda-streams 3 --detail-json "
                   "baselines.json", _baselines),
     "replan-montecarlo": ("docs/replan.md", "python benchmarks/replan.py --n 1000 --x64", _montecarlo),
@@ -380,6 +399,7 @@ CHECKS = {
 #: file name replaced by the path in DIR
 FILE_OUTPUT = {
     "fuzz": ("--json", "fuzz.json"),
+    "evosax": ("--json", "evosax.json"),
     "baselines": ("--detail-json", "baselines.json"),
     "replan-montecarlo": ("--json", "montecarlo.json"),
     "replan-turn-order": ("--json", "turn_order.json"),
