@@ -1,6 +1,7 @@
 """Spatial geometry and planning throughput, in one run.
 
-    python benchmarks/spatial.py [--n 20000] [--batch 256] [--repeat 3] [--json OUT]
+    python benchmarks/spatial.py [--n 20000] [--batch 256] [--repeat 3] [--dubins N] [--json OUT]
+    python benchmarks/spatial.py --skip-geometry --skip-plan --dubins 64   # part 3 alone
 
 1. Geometry: :func:`phjax.spatial.metrics` (length, max curvature, max |torsion|, climb range,
    bending energy of random spatial Hermite problems; jit, float64) against the same maths on
@@ -250,18 +251,20 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=20_000)
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--skip-plan", action="store_true")
+    ap.add_argument("--skip-geometry", action="store_true", help="skip part 1 (the metrics against NumPy)")
+    ap.add_argument("--skip-plan", action="store_true", help="skip part 2 (the planning latency and throughput)")
     ap.add_argument(
         "--dubins", type=int, default=0, metavar="N", help="also compare N climbing problems with the Dubins airplane"
     )
     ap.add_argument("--json")
     args = ap.parse_args(argv)
     phjax.enable_compilation_cache()
-    res = {"device": str(jax.devices()[0]), "geometry": geometry(args.n, args.repeat)}
-    g = res["geometry"]
-    print(f"geometry ({g['n']} curves, float64): phjax {g['jax_curves_per_s']:.3g}/s, "
-          f"NumPy {g['numpy_curves_per_s']:.3g}/s, ratio {g['ratio']:.1f}x")  # fmt: skip
-    print("  largest NumPy - phjax difference: " + ", ".join(f"{k} {v:.1e}" for k, v in g["diff"].items()))
+    res = {"device": str(jax.devices()[0])}
+    if not args.skip_geometry:
+        g = res["geometry"] = geometry(args.n, args.repeat)
+        print(f"geometry ({g['n']} curves, float64): phjax {g['jax_curves_per_s']:.3g}/s, "
+              f"NumPy {g['numpy_curves_per_s']:.3g}/s, ratio {g['ratio']:.1f}x")  # fmt: skip
+        print("  largest NumPy - phjax difference: " + ", ".join(f"{k} {v:.1e}" for k, v in g["diff"].items()))
     if not args.skip_plan:
         p = res["plan"] = planning(args.batch, args.repeat)
         print(f"plan one problem (warm): spatial {1e3 * p['spatial_one_warm_s']:.1f} ms, planar "

@@ -291,6 +291,15 @@ def _evosax(out):
     return got
 
 
+def _dubins(out):
+    """docs/spatial.md's Dubins-airplane comparison, from ``benchmarks/spatial.py --json``."""
+    d = json.loads((out / "spatial.json").read_text())["dubins"]
+    return {"low": f"which {d['low_altitude']} of the {d['n']} are",
+            "ratio": f"{100 * (d['ratio_median'] - 1):.1f} % longer in the median, {100 * (d['ratio_min'] - 1):.1f} % "
+                     f"to {100 * (d['ratio_max'] - 1):.0f} % over the {d['feasible']} feasible plans",
+            "infeasible": f"{d['n'] - d['feasible']} of the {d['n']} had no feasible PH member"}  # fmt: skip
+
+
 def _rows(out, name):
     return {r["what"]: r for r in json.loads((out / name).read_text())}
 
@@ -385,6 +394,7 @@ CHECKS = {
     "fuzz": ("docs/geometry.md", "python benchmarks/fuzz.py --n32 100000 --n64 20000 --energy 20000", _fuzz),
     "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
+    "dubins": ("docs/spatial.md", "python benchmarks/spatial.py --skip-geometry --skip-plan --dubins 64", _dubins),
     "evosax": ("docs/eda.md", "python benchmarks/evosax_cmaes.py", _evosax),
     "baselines": ("docs/eda.md", "python benchmarks/baselines.py --seeds 0 3 --eda-streams 3 --detail-json "
                   "baselines.json", _baselines),
@@ -399,6 +409,7 @@ CHECKS = {
 #: file name replaced by the path in DIR
 FILE_OUTPUT = {
     "fuzz": ("--json", "fuzz.json"),
+    "dubins": ("--json", "spatial.json"),
     "evosax": ("--json", "evosax.json"),
     "baselines": ("--detail-json", "baselines.json"),
     "replan-montecarlo": ("--json", "montecarlo.json"),
