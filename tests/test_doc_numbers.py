@@ -35,6 +35,22 @@ def test_timings_are_left_out_of_the_rerun_comparison():
     assert doc_numbers.comparable("fleet-swap8", figures) == figures
 
 
+def test_a_file_the_page_names_is_written_to_the_run_directory(monkeypatch):
+    seen = {}
+
+    def fake_run(argv, **kw):  # the command as run: the page's file name replaced by one in DIR
+        seen["argv"] = argv
+        return type("Done", (), {"returncode": 0, "stderr": ""})()
+
+    monkeypatch.setattr(doc_numbers.subprocess, "run", fake_run)
+    page, command, _ = doc_numbers.CHECKS["baselines"]
+    monkeypatch.setitem(doc_numbers.CHECKS, "baselines", (page, command, lambda out: {"dir": out}))
+    out = doc_numbers.run("baselines")["dir"]
+    argv = seen["argv"]
+    assert argv[argv.index("--detail-json") + 1] == str(out / "baselines.json")
+    assert argv.count("--detail-json") == 1 and "baselines.json" not in argv
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(doc_numbers.CHECKS))
 def test_the_command_prints_the_recorded_figures(name):
