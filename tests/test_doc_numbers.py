@@ -23,8 +23,8 @@ def test_a_figure_missing_from_its_page_is_reported():
 
 def test_gaps_are_written_as_the_pages_write_them():
     gap, share = doc_numbers._gap, doc_numbers._share
-    assert [gap(0.00632), gap(0.049), gap(1.9e-5), gap(-3.5e-9), gap(float("inf"))] == [
-        "0.632%", "4.90%", "0.00190%", "-3.5e-9", "+inf"]
+    got = [gap(0.00632), gap(0.049), gap(1.9e-5), gap(-3.5e-9), gap(float("inf"))]
+    assert got == ["0.632%", "4.90%", "0.00190%", "-3.5e-9", "+inf"]
     assert [gap(2.01e-4, sign=True), gap(-2.3e-10, sign=True), gap(0.0)] == ["+0.0201%", "-2.3e-10", "0"]
     assert [share(1.0), share(0.989), share(0.995)] == ["100%", "98.9%", "99.5%"]
 
