@@ -21,7 +21,38 @@ def test_a_figure_missing_from_its_page_is_reported():
     assert doc_numbers.check(record) == ["fleet-swap8: docs/fleet.md does not quote cost = '| 99.99 |'"]
 
 
+def test_gaps_are_written_as_the_pages_write_them():
+    gap, share = doc_numbers._gap, doc_numbers._share
+    got = [gap(0.00632), gap(0.049), gap(1.9e-5), gap(-3.5e-9), gap(float("inf"))]
+    assert got == ["0.632%", "4.90%", "0.00190%", "-3.5e-9", "+inf"]
+    assert [gap(2.01e-4, sign=True), gap(-2.3e-10, sign=True), gap(0.0)] == ["+0.0201%", "-2.3e-10", "0"]
+    assert [share(1.0), share(0.989), share(0.995)] == ["100%", "98.9%", "99.5%"]
+
+
+def test_timings_are_left_out_of_the_rerun_comparison():
+    figures = {"ratio_avoided": "| avoided | 2.04 |", "needed": "17.4 % needed avoidance (174)"}
+    assert doc_numbers.comparable("replan-montecarlo", figures) == {"needed": "17.4 % needed avoidance (174)"}
+    assert doc_numbers.comparable("fleet-swap8", figures) == figures
+
+
+def test_a_file_the_page_names_is_written_to_the_run_directory(monkeypatch):
+    seen = {}
+
+    def fake_run(argv, **kw):  # the command as run: the page's file name replaced by one in DIR
+        seen["argv"] = argv
+        return type("Done", (), {"returncode": 0, "stderr": ""})()
+
+    monkeypatch.setattr(doc_numbers.subprocess, "run", fake_run)
+    page, command, _ = doc_numbers.CHECKS["baselines"]
+    monkeypatch.setitem(doc_numbers.CHECKS, "baselines", (page, command, lambda out: {"dir": out}))
+    out = doc_numbers.run("baselines")["dir"]
+    argv = seen["argv"]
+    assert argv[argv.index("--detail-json") + 1] == str(out / "baselines.json")
+    assert argv.count("--detail-json") == 1 and "baselines.json" not in argv
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(doc_numbers.CHECKS))
 def test_the_command_prints_the_recorded_figures(name):
-    assert doc_numbers.run(name) == json.loads(doc_numbers.RECORD.read_text())[name]
+    recorded = json.loads(doc_numbers.RECORD.read_text())[name]
+    assert doc_numbers.comparable(name, doc_numbers.run(name)) == doc_numbers.comparable(name, recorded)

@@ -1,18 +1,21 @@
 """The numbers the docs quote next to a command are the numbers that command prints.
 
-Each check names a page, the command shown on it (a ``phjax`` command, or a ``python`` script:
-``docs/scripts/sim1_seeds.py``, ``benchmarks/fuzz.py``) and how to read the quoted figures from
-the command's output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``,
-``summary.json``, ``seeds.json``, ``fuzz.json``), formatted as the page writes them.
-``doc_numbers.json`` records them.
+Each check names a page, the command shown on it (a ``phjax`` command, or a ``python`` script
+of ``docs/scripts/`` or ``benchmarks/``) and how to read the quoted figures from the command's
+output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``, ``summary.json``,
+``seeds.json``, or the one file a script writes with ``--json`` / ``--detail-json``:
+:data:`FILE_OUTPUT`), formatted as the page writes them.  ``doc_numbers.json`` records them.
 
     python docs/scripts/doc_numbers.py                 # every recorded figure is on its page (fast)
     python docs/scripts/doc_numbers.py --run           # run the commands, compare with the record
     python docs/scripts/doc_numbers.py --run fleet-swap8 --write   # ... and update the record
+    python docs/scripts/doc_numbers.py --output baselines DIR --write  # read a long run made before
 
 Exit 1 on a mismatch, listing it.  ``tests/test_doc_numbers.py`` runs the first form (default
-suite) and ``--run`` (slow set).  A change that moves a figure: ``--run NAME --write``, then
-quote the new figures on the page.
+suite) and ``--run`` (slow set; ``baselines`` and the two ``replan-*`` checks take tens of minutes
+on a small CPU).  A change that moves a figure: ``--run NAME --write`` (or run the command with
+its output in DIR, then ``--output NAME DIR --write``), then quote the new figures on the page.
+Timings (:data:`TIMINGS`) are quoted from the recorded run and not compared by ``--run``.
 """
 
 from __future__ import annotations
@@ -220,6 +223,149 @@ def _fuzz(out):
     }
 
 
+def _gap(v, sign=False, relative=None):
+    """A relative gap as docs/eda.md writes it: in % (3 digits), or as a relative number
+    (``-3.5e-9``) below 1e-6 (``relative``: True / False forces one form)."""
+    if not math.isfinite(v):
+        return "+inf" if v > 0 else "-inf"
+    if abs(v) < 1e-6 if relative is None else relative:
+        return "0" if v == 0 else re.sub(r"e([+-])0*(\d)", r"e\1\2", f"{v:{'+' if sign else ''}.1e}").replace("e+", "e")
+    return f"{100 * v:{'+' if sign else ''}#.3g}".rstrip(".") + "%"
+
+
+def _share(v):
+    return f"{100 * v:#.3g}".rstrip(".") + "%"
+
+
+def _baselines(out):
+    """docs/eda.md's baseline tables, from ``benchmarks/baselines.py --detail-json``."""
+    j = json.loads((out / "baselines.json").read_text())
+    ref = j["_reference"]
+    got = {"problems": " + ".join(map(str, ref["feasible_per_seed"])) + f" = {ref['feasible_problems']}"}
+    for key, r in j.items():
+        if key.startswith("_") or key.startswith("paired:"):
+            continue
+        name, budget = key.split("@")
+        seeds = [f"{_gap(s['median_gap'])} / {_gap(s['p90_gap'])} / {_share(s['feasible'])}"
+                 for s in j["_per_seed"][key]]  # fmt: skip
+        got[f"table_{key}"] = (f"| {name} | {budget} | {r['evals']} | {_gap(r['median_gap'])} | {_gap(r['p90_gap'])} "
+                               f"| {_share(r['feasible'])} | " + " | ".join(seeds) + " |")  # fmt: skip
+    for key, p in j.items():
+        if not key.startswith("paired:"):
+            continue
+        name, budget = key[len("paired:"):].split("@")
+        cells = []
+        for stat in ("median", "p90"):  # one form per cell: relative when all three are below 1e-5
+            d, (lo, hi) = p[f"d_{stat}"], p[f"d_{stat}_ci"]
+            rel = max(abs(d), abs(lo), abs(hi)) < 1e-5
+            cells.append(f"{_gap(d, True, rel)} [{_gap(lo, True, rel)}, {_gap(hi, True, rel)}]")
+        lo, hi = p["d_feasible_ci"]
+        cells.append(f"{100 * p['d_feasible']:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}] pp")
+        got[f"paired_{name}@{budget}"] = (f"| {name} | {budget} | {100 * p['better']:.0f}% | {100 * p['worse']:.0f}% | "
+                                          + " | ".join(cells) + " |")  # fmt: skip
+    st = j["_streams"]["eda-improved@100"]
+    per, pooled = st["streams"], st["pooled"]
+    got["streams_100"] = (
+        "median " + " / ".join(_gap(r["median_gap"]) for r in per)
+        + ", p90 " + " / ".join(_gap(r["p90_gap"]) for r in per)
+        + ", feasible " + " / ".join(_share(r["feasible"]) for r in per)
+        + f" (pooled {_gap(pooled['median_gap'])} / {_gap(pooled['p90_gap'])} / {_share(pooled['feasible'])})")
+    return got
+
+
+def _evosax(out):
+    """docs/eda.md's evosax CMA-ES table, from ``benchmarks/evosax_cmaes.py --json``."""
+    j = json.loads((out / "evosax.json").read_text())
+    ref = j["_reference"]
+    got = {"problems": f"{ref['feasible']} of the {ref['problems']} with a feasible reference J*",
+           "runs": f"{ref['feasible'] * ref['streams']} runs per row"}
+    for key, r in j.items():
+        if key.startswith("_"):
+            continue
+        name, budget = key.split("@")
+        got[f"table_{key}"] = (f"| {name} | {budget} | {r['evals']} | {_gap(r['median_gap'])} | {_gap(r['p90_gap'])} "
+                               f"| {_share(r['feasible'])} | {_gap(r['sim1_gap'])} |")  # fmt: skip
+    e, c = j["eda-improved@100"], j["evosax-cma-es@100"]
+    got["ratio"] = (f"median gap is {c['median_gap'] / e['median_gap']:.0f}x smaller and its p90 "
+                    f"{c['p90_gap'] / e['p90_gap']:.0f}x smaller")  # fmt: skip
+    return got
+
+
+def _dubins(out):
+    """docs/spatial.md's Dubins-airplane comparison, from ``benchmarks/spatial.py --json``."""
+    d = json.loads((out / "spatial.json").read_text())["dubins"]
+    return {"low": f"which {d['low_altitude']} of the {d['n']} are",
+            "ratio": f"{100 * (d['ratio_median'] - 1):.1f} % longer in the median, {100 * (d['ratio_min'] - 1):.1f} % "
+                     f"to {100 * (d['ratio_max'] - 1):.0f} % over the {d['feasible']} feasible plans",
+            "infeasible": f"{d['n'] - d['feasible']} of the {d['n']} had no feasible PH member"}  # fmt: skip
+
+
+def _rows(out, name):
+    return {r["what"]: r for r in json.loads((out / name).read_text())}
+
+
+def _montecarlo(out):
+    """docs/replan.md's Monte-Carlo figures, from ``benchmarks/replan.py --json`` (rows)."""
+    r = _rows(out, "montecarlo.json")
+    v = lambda what: r[what]["value"]  # noqa: E731
+    n, needed = v("encounters"), v("encounters needing avoidance")
+    avoided, none = v(f"encounters avoided (of {n})"), v("encounters with no feasible avoidance (reported)")
+    q = [v(f"clearance of avoided encounters, percentile {p}") for p in (0, 5, 25, 50, 75, 95, 100)]
+    ratio = lambda outcome: next(x["value"] / x["baseline"] for w, x in r.items()  # noqa: E731
+                                 if w.startswith(f"warm single re-plan, {outcome}, "))
+    batched = next(x["value"] for w, x in r.items() if w.startswith("compile, batched"))
+    single = v("compile, single replan_at")
+    return {
+        "encounters": f"{n} random encounters",
+        "needed": f"{100 * needed / n:.1f} % needed avoidance ({needed})",
+        "outcome": f"{avoided} avoided, {none} no feasible avoidance found ({100 * none / needed:.1f} % of needed",
+        "overlap": f"{v('encounters overlapping the obstacle at detection')} overlaps at detection",
+        "violations": f"Collisions {v('collisions of the flown paths')}, safety violations (clearance < R_s - 1e-6) "
+                      f"{v('safety violations (clearance < R_s) of the flown paths')}, curvature violations "
+                      f"{v('curvature violations (> kappa_max) of the flown paths')}",
+        "clearance": " / ".join(f"{x:#.4g}" for x in q),
+        "continuity": f"interrupt join **{100 * v('avoided encounters curvature-continuous at the interrupt join'):.0f}"
+                      f" %**, detection join "
+                      f"**{100 * v('avoided encounters curvature-continuous at the detection join'):.0f} %**",
+        "ratio_avoided": f"| avoided | {ratio('avoided'):.3g} |",
+        "ratio_clear": f"| no avoidance needed | {ratio('no avoidance needed'):.3g} |",
+        "ratio_none": f"one after another) | {ratio('no feasible avoidance found'):.3g} |",
+        "compile": f"{batched / single:.1f}x as long as a single one ({batched:.1f} s and {single:.1f} s",
+        "target": f"takes under {5 / ratio('avoided'):.1f} ms (5 ms / {ratio('avoided'):.3g})",
+    }  # fmt: skip
+
+
+def _turn_order(out):
+    """docs/replan.md's turn-order figures, from ``benchmarks/replan.py --compare-orders --json``."""
+    r = _rows(out, "turn_order.json")
+    v = lambda what: r[what]["value"]  # noqa: E731
+    n_b = v("encounters whose smaller minimal turn passes behind the obstacle")
+    n_f = v("encounters whose smaller minimal turn passes in front of it")
+    s_b = v("smallest order: encounters where it flies the smaller turn, which passes behind")
+    s_f = v("smallest order: encounters where it flies the smaller turn, which passes in front")
+    one, avoided = v("behind order: avoidances flown with its first turn (one EDA run)"), v("behind order: avoidances")
+    got = {
+        "needed": f"({n_b + n_f} encounters needing avoidance)",
+        "smaller": f"flies the smaller minimal turn in **{s_b} of the {n_b}** encounters where it passes behind and "
+                   f"in **{s_f} of the {n_f}** where it passes in front",
+        "one_run": f"flies its first turn, one EDA run, in {one} of its {avoided} avoidances",
+        "differ": f"a different turn in {v('encounters where the two turn orders fly different turns')} of "
+                  f"{v('encounters')} encounters",
+    }  # fmt: skip
+    for what, x in r.items():
+        m = re.match(r"encounter (\d+), (\w+) order: (flown turn|min clearance)", what)
+        if m:
+            deg = m.group(3) == "flown turn"
+            got[f"encounter_{m.group(1)}_{m.group(2)}_{m.group(3).replace(' ', '_')}"] = (
+                f"{x['value']:.1f} deg" if deg else f"{x['value']:.2f} m")
+    return got
+
+
+def _fleet_symmetric(out):
+    j = json.loads((out / "fleet_symmetric.json").read_text())
+    return {"symmetric": f"would give {j['min_separation_m']:.1f} m at a higher cost, {j['cost']:.2f} against"}
+
+
 def _sweep_obstacle(out):
     with open(out / "sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -231,7 +377,7 @@ def _sweep_obstacle(out):
             "worst_at": "({:.0f}, {:.0f})".format(float(worst["obstacle_x"]), float(worst["obstacle_y"]))}  # fmt: skip
 
 
-def _montecarlo(out):
+def _mc_study(out):
     """docs/cluster.md's Monte-Carlo figures, from ``summary.json``."""
     j = json.loads((out / "summary.json").read_text())
     n = lambda v: f"{v:,}".replace(",", " ")  # noqa: E731
@@ -272,12 +418,38 @@ CHECKS = {
     "fuzz": ("docs/geometry.md", "python benchmarks/fuzz.py --n32 100000 --n64 20000 --energy 20000", _fuzz),
     "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
-    "montecarlo": ("docs/cluster.md", "phjax --x64 montecarlo configs/montecarlo.toml", _montecarlo),
+    "dubins": ("docs/spatial.md", "python benchmarks/spatial.py --skip-geometry --skip-plan --dubins 64", _dubins),
+    "evosax": ("docs/eda.md", "python benchmarks/evosax_cmaes.py", _evosax),
+    "baselines": ("docs/eda.md", "python benchmarks/baselines.py --seeds 0 3 --eda-streams 3 --detail-json "
+                  "baselines.json", _baselines),
+    "replan-montecarlo": ("docs/replan.md", "python benchmarks/replan.py --n 1000 --x64", _montecarlo),
+    "replan-turn-order": ("docs/replan.md", "python benchmarks/replan.py --n 1000 --x64 --compare-orders", _turn_order),
+    "fleet-symmetric": ("docs/fleet.md", "python docs/scripts/fleet_symmetric.py", _fleet_symmetric),
+    "montecarlo": ("docs/cluster.md", "phjax --x64 montecarlo configs/montecarlo.toml", _mc_study),
 }
 
 
-#: checks whose command takes ``--json FILE`` instead of ``--out DIR``: the file's name in DIR
-JSON_OUTPUT = {"fuzz": "fuzz.json"}
+#: checks whose command writes one file (``OPTION FILE``) instead of taking ``--out DIR``:
+#: ``(OPTION, the file's name in DIR)``; a command that names the option on its page has that
+#: file name replaced by the path in DIR
+FILE_OUTPUT = {
+    "fuzz": ("--json", "fuzz.json"),
+    "dubins": ("--json", "spatial.json"),
+    "evosax": ("--json", "evosax.json"),
+    "baselines": ("--detail-json", "baselines.json"),
+    "replan-montecarlo": ("--json", "montecarlo.json"),
+    "replan-turn-order": ("--json", "turn_order.json"),
+    "fleet-symmetric": ("--json", "fleet_symmetric.json"),
+}
+
+#: figures that are timings: quoted from the recorded run (the machine of docs/benchmarks.md);
+#: a rerun prints them again but does not compare them (they move with the machine and its load)
+TIMINGS = {"replan-montecarlo": ("ratio_avoided", "ratio_clear", "ratio_none", "compile", "target")}
+
+
+def comparable(name: str, figures: dict) -> dict:
+    """The figures of check ``name`` that a rerun must reproduce exactly (all but its timings)."""
+    return {k: v for k, v in figures.items() if k not in TIMINGS.get(name, ())}
 
 
 def _page(doc: str) -> str:
@@ -308,9 +480,13 @@ def run(name: str) -> dict:
         out = Path(tmp) / "out"
         words = command.split()  # "phjax ARGS" runs this Python's phjax; "python SCRIPT ARGS" the script
         argv = [sys.executable, *(["-m", "phjax"] if words[0] == "phjax" else []), *words[1:]]
-        if name in JSON_OUTPUT:  # a script that writes one JSON file
+        if name in FILE_OUTPUT:  # a script that writes one file
             out.mkdir()
-            argv += ["--json", str(out / JSON_OUTPUT[name])]
+            option, filename = FILE_OUTPUT[name]
+            if option in argv:
+                argv[argv.index(option) + 1] = str(out / filename)
+            else:
+                argv += [option, str(out / filename)]
         else:
             argv += ["--out", str(out)]
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
@@ -324,7 +500,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", nargs="*", default=None, metavar="NAME", help="run these checks' commands (default all)")
     ap.add_argument("--output", nargs=2, action="append", default=[], metavar=("NAME", "DIR"),
-                    help="read a check's figures from DIR, the --out of its command run before")
+                    help="read a check's figures from DIR, the --out of its command run before (or the "
+                         "directory of the file it wrote, named as in FILE_OUTPUT)")
     ap.add_argument("--write", action="store_true", help="with --run / --output: update the record")
     args = ap.parse_args(argv)
     record = json.loads(RECORD.read_text()) if RECORD.exists() else {}
@@ -336,7 +513,7 @@ def main(argv=None) -> int:
         for name in args.run or list(CHECKS):
             got = run(name)
             print(f"{name}: {got}")
-            if got != record.get(name):
+            if comparable(name, got) != comparable(name, record.get(name) or {}):
                 problems.append(f"{name}: the command prints {got}, the record has {record.get(name)}")
             record[name] = got
     if args.write:
