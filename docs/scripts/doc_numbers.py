@@ -304,7 +304,7 @@ def _rows(out, name):
     return {r["what"]: r for r in json.loads((out / name).read_text())}
 
 
-def _montecarlo(out):
+def _replan_mc(out):
     """docs/replan.md's Monte-Carlo figures, from ``benchmarks/replan.py --json`` (rows)."""
     r = _rows(out, "montecarlo.json")
     v = lambda what: r[what]["value"]  # noqa: E731
@@ -422,7 +422,7 @@ CHECKS = {
     "evosax": ("docs/eda.md", "python benchmarks/evosax_cmaes.py", _evosax),
     "baselines": ("docs/eda.md", "python benchmarks/baselines.py --seeds 0 3 --eda-streams 3 --detail-json "
                   "baselines.json", _baselines),
-    "replan-montecarlo": ("docs/replan.md", "python benchmarks/replan.py --n 1000 --x64", _montecarlo),
+    "replan-montecarlo": ("docs/replan.md", "python benchmarks/replan.py --n 1000 --x64", _replan_mc),
     "replan-turn-order": ("docs/replan.md", "python benchmarks/replan.py --n 1000 --x64 --compare-orders", _turn_order),
     "fleet-symmetric": ("docs/fleet.md", "python docs/scripts/fleet_symmetric.py", _fleet_symmetric),
     "montecarlo": ("docs/cluster.md", "phjax --x64 montecarlo configs/montecarlo.toml", _mc_study),
