@@ -1,6 +1,6 @@
 """Compile-time benchmark: each entry point in a fresh process, cold and from the persistent cache.
 
-    python benchmarks/compile.py [--only plan,replan] [--json out.json] [--repeat 1]
+    python benchmarks/compile.py [--only plan,replan] [--json rows.json] [--detail-json out.json] [--repeat 1]
 
 For each entry point two fresh processes run on one temporary cache directory: *cold* (the
 directory empty: everything compiles, and the executables are written) and *cached* (a second
@@ -188,13 +188,36 @@ def verdicts(results: dict) -> list[str]:
     return lines
 
 
+def table_rows(results: dict) -> list[dict]:
+    """The figures as rows of ``docs/benchmarks.md``: per entry point the cold wall and compile
+    time, and the cached ones against the cold (the baseline of the same run); the peak RSS."""
+    out = []
+    for name, modes in results.items():
+        cold = modes["cold"]
+        for mode, row in modes.items():
+            failed = any(rc not in (0, 1) for rc in row["rc"])
+            for col, label in (("compile_s", "compilation"), ("wall_s", "process wall time")):
+                base = None if mode == "cold" else cold[col]
+                out.append(dict(what=f"{name}, {mode}: {label}" + (" (failed)" if failed else ""),
+                                value=row[col], unit="s", baseline=base,
+                                baseline_what=None if base is None else "cold, same run"))  # fmt: skip
+            out.append(dict(what=f"{name}, {mode}: peak RSS", value=row["rss_mb"], unit="MB",
+                            baseline=None, baseline_what=None))  # fmt: skip
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", default=None, help=f"comma-separated subset of {','.join(ENTRIES)}")
-    ap.add_argument("--json", default=None, metavar="OUT", help="write the figures to OUT")
+    ap.add_argument("--json", default=None, metavar="OUT",
+                    help="write the figures as rows for benchmarks/run_all.py to OUT")
+    ap.add_argument("--detail-json", default=None, metavar="OUT", help="write every process's figures to OUT")
+    ap.add_argument("--quick", action="store_true", help="only the single plan (for run_all.py --quick)")
     ap.add_argument("--repeat", type=int, default=1, help="cold+cached pairs per entry (median reported)")
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per process")
     a = ap.parse_args(argv)
+    if a.quick and a.only is None:
+        a.only = "plan"
     names = list(ENTRIES) if a.only is None else [n.strip() for n in a.only.split(",") if n.strip()]
     bad = [n for n in names if n not in ENTRIES]
     if bad:
@@ -225,7 +248,9 @@ def main(argv=None) -> int:
     lines = verdicts(results)
     print("\n".join(lines))
     if a.json:
-        Path(a.json).write_text(json.dumps({"python": sys.version, "results": results, "runs": runs,
+        Path(a.json).write_text(json.dumps(table_rows(results), indent=1))
+    if a.detail_json:
+        Path(a.detail_json).write_text(json.dumps({"python": sys.version, "results": results, "runs": runs,
                                             "targets": lines}, indent=1))
     return 0
 

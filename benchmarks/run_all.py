@@ -51,11 +51,6 @@ BENCHMARKS = {
 }
 
 
-def _help(script: Path) -> str:
-    out = subprocess.run([sys.executable, str(script), "--help"], cwd=ROOT, capture_output=True, text=True)
-    return out.stdout
-
-
 def run_one(name: str, quick: bool, timeout: float | None) -> tuple[list[dict], str, float]:
     """Run one benchmark; returns its rows, a note ('' when it went well) and its wall time."""
     script, _, full, small = BENCHMARKS[name]
@@ -63,8 +58,6 @@ def run_one(name: str, quick: bool, timeout: float | None) -> tuple[list[dict], 
     if not path.exists():
         return [], f"skipped: `benchmarks/{script}` is not in this tree", 0.0
     args = list(small if quick else full)
-    if name == "compile" and quick and "--quick" not in _help(path):
-        args = []
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "rows.json"
         cmd = [sys.executable, str(path), *args, "--json", str(out)]
