@@ -210,6 +210,13 @@ def _fuzz(out):
     scale = {s["dtype"]: s for s in j["scales"]}
     dev = lambda d: max((v, k[:-4]) for k, v in scale[d].items() if k.endswith("_dev"))  # noqa: E731
     (d32, f32), (d64, _) = dev("float32"), dev("float64")
+    def energy_row(r):  # "[0, 1e-05)" / "[0.1, inf)" as the page writes them: "[0, 1e-5)" / ">= 1e-1"
+        lo, hi = (float(x) for x in r["dist"].strip("[)").split(","))
+        b = lambda x: "0" if x == 0 else f"1e{round(math.log10(x))}"  # noqa: E731
+        where = f">= {b(lo)}" if math.isinf(hi) else f"[{b(lo)}, {b(hi)})"
+        return f"| {r['dtype']} | {where} | {r['n']} | {e(r['median'])} | {e(r['p99'])} | {e(r['max'])} |"
+
+    energy = {f"energy_{r['dtype']}_{k}": energy_row(r) for k, r in enumerate(j["energy"])}
     return {
         "curves": f"{n(total('curves'))} valid curves): {total('nan')} NaN, {total('under')} maxima under-reported",
         "worst": f"(the worst float64 shortfall {e(worst['worst_under'])}, {worst['kind']} kind), "
@@ -220,6 +227,7 @@ def _fuzz(out):
         "inf_far": f"on {total('inf_far', 'float32')} float32 branches",
         "scale": f"float32 deviation from `d = 1` at most {e(d32)} ({f32.replace('max_', '')}), "
                  f"float64 {e(d64)}",
+        **energy,
     }
 
 
