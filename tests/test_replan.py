@@ -271,3 +271,26 @@ def test_cli_replan_paper_sim2(tmp_path, capsys):
     capsys.readouterr()
     assert main(["replan", str(bad), "--out", str(tmp_path / "bad")]) != 0
     assert "optimizer.turn_order" in capsys.readouterr().err
+
+
+def test_paper_sim2_turn_cannot_reach_76_deg():
+    """docs/replan.md: with S_t = 100, R_o + R_s = 25, V_o = 40, V_u = 50 and the line of sight
+    6.6 deg from the UAV heading, the minimal counter-clockwise cone-leaving turn over the obstacle
+    headings in 5 deg steps is at most 49 deg (obstacle heading 165 deg from the UAV's, 210 deg
+    absolute), 29 deg with the line of sight measured from the x axis (45 deg off the heading):
+    far from the paper's 76.4 deg."""
+
+    def max_ccw(los_deg):
+        hd = np.deg2rad(np.arange(0.0, 360.0, 5.0))
+        n, los = hd.size, np.deg2rad(los_deg)
+        p_obs = np.broadcast_to(100.0 * np.array([np.cos(los), np.sin(los)]), (n, 2))
+        v_obs = 40.0 * np.stack([np.cos(hd), np.sin(hd)], -1)
+        a_ccw, _, _ = ob.avoidance_turns(jnp.zeros((n, 2)), jnp.zeros(n), jnp.full(n, 50.0), jnp.asarray(p_obs),
+                                         jnp.asarray(v_obs), jnp.full(n, 25.0))  # fmt: skip
+        a = np.rad2deg(np.asarray(a_ccw))
+        i = int(np.argmax(np.where(np.isfinite(a), a, -np.inf)))
+        return a[i], np.rad2deg(hd[i])
+
+    turn, heading = max_ccw(6.6)
+    assert round(float(turn)) == 49 and heading == 165.0
+    assert round(float(max_ccw(6.6 - 45.0)[0])) == 29
