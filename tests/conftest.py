@@ -66,6 +66,11 @@ HEAVY = {
     "tests/test_fleet.py::test_cli_writes_outputs",
     "tests/test_export.py::test_cli_export_config_keys",
     "tests/test_eda.py::test_logistic_map_range_and_coverage",
+    "tests/test_notebooks.py::test_notebook_runs[01_ph_curves]",  # 45 s cold; full settings run slow
+    "tests/test_eda.py::test_improved_determinism_vmap_equals_loop_and_exact_evals",
+    "tests/test_sweep.py::test_equals_single_calls",
+    "tests/test_ph.py::test_float32_curvature_at_float32_rounding_level",
+    "tests/test_ph.py::test_bending_energy_against_adaptive_quadrature",  # test_certified keeps one in the default set
 }
 
 
