@@ -36,7 +36,7 @@ def fleets():
 def test_planar_fleet_posed_in_3d_costs_what_the_planar_fleet_costs(fleets):
     planar, flat, _ = fleets
     assert bool(planar.feasible) and bool(flat.feasible)
-    assert float(flat.cost) <= 1.001 * float(planar.cost)  # measured: +0.006 %
+    assert float(flat.cost) <= 1.001 * float(planar.cost)
     assert flat.phi.shape == (2, 2) and flat.curves.batch_shape == (2,)
 
 
@@ -94,7 +94,7 @@ def test_3d_sweep_equals_a_loop_of_spatial_metrics():
         m = S.metrics(S.from_poses(START, GOAL, e * d, e * d, a, b))
         for f in ("length", "max_curvature", "climb_min", "climb_max", "energy"):
             assert r[f][(0,) + idx] == pytest.approx(float(getattr(m, f)), rel=1e-12, abs=1e-15), f
-        # the torsion's maximiser is the most sensitive to the batch layout (2.5e-13 measured)
+        # the torsion's maximiser is the most sensitive to the batch layout
         assert r["max_torsion"][(0,) + idx] == pytest.approx(float(m.max_torsion), rel=1e-11)
         feasible = bool(m.max_curvature <= 0.01) and -math.pi / 2 <= float(m.climb_min) and float(m.climb_max) <= 0.3
         assert bool(r["feasible"][(0,) + idx]) == feasible
