@@ -36,13 +36,15 @@ def fleet_samples(result, n_times: int = 201):
 def _obstacle_centers(result, times):
     """Obstacle centres ``(len(times), K, 2)`` at ``times`` (each ``c + v t``; a result without
     ``velocities`` has static obstacles)."""
-    from phjax.plot.replan import _obstacle_xy
+    import jax.numpy as jnp
 
-    centers = np.asarray(result.centers, float).reshape(-1, 2)
+    from phjax.obstacles import Obstacle, position_at
+
+    centers = np.asarray(result.centers).reshape(-1, 2)
     vel = getattr(result, "velocities", None)
-    vel = np.zeros_like(centers) if vel is None else np.asarray(vel, float).reshape(-1, 2)
-    track = [_obstacle_xy(c, v, times) for c, v in zip(centers, vel, strict=True)]
-    return np.stack(track, axis=1) if track else np.zeros((len(times), 0, 2))
+    vel = np.zeros_like(centers) if vel is None else np.asarray(vel).reshape(-1, 2)
+    obs = Obstacle(jnp.asarray(centers), jnp.asarray(result.radii), jnp.asarray(vel))
+    return np.asarray(position_at(obs, np.asarray(times)[:, None]), float)  # (T, K, 2)
 
 
 def _draw_scene(ax, result, xy, times):
