@@ -315,14 +315,14 @@ def _c128(c):
     return z(c.w0), z(c.w1), z(c.w2)
 
 
-def run_dtype(dtype, n_total, n_energy, rng, rows):
-    per = max(1, n_total // len(KINDS))
-    e_per = max(1, n_energy // len(KINDS))
+def run_dtype(dtype, n_total, n_energy, rng, rows, kinds=KINDS, failures=None):
+    per = max(1, n_total // len(kinds))
+    e_per = max(1, n_energy // len(kinds))
     tol = TOL[dtype]
     eps = np.finfo(dtype).eps
     ctol = ph.CUSP_TOLERANCE[np.dtype(dtype).itemsize >= 8]
     energy_rows = []
-    for kind in KINDS:
+    for kind in kinds:
         prob = problems(kind, per if kind != "reproducers" else 64, rng)
         c = build(prob, dtype)
         m = jax.block_until_ready(ph.metrics(c))
@@ -343,6 +343,10 @@ def run_dtype(dtype, n_total, n_energy, rng, rows):
                    finite_cusps=int(np.sum(cusp & (np.isfinite(km) | np.isfinite(en)))),
                    cusps=int(cusp.sum()))  # fmt: skip
         rows.append(row)
+        if failures is not None:
+            bad = (under > tol) | (cusp & (np.isfinite(km) | np.isfinite(en)))
+            failures.append(dict(dtype=row["dtype"], kind=kind, w0=w0[bad], w1=w1[bad], w2=w2[bad],
+                                 reported=km[bad], energy=en[bad], reference=ref[bad], distance=dist[bad]))
         sub = np.flatnonzero(valid & np.isfinite(en))[:e_per]
         if sub.size:
             er = ref_energy(w0[sub], w1[sub], w2[sub])
@@ -417,6 +421,13 @@ def _print(title, rows):
         print("| " + " | ".join(f"{v:.3g}" if isinstance(v, float) else str(v) for v in r.values()) + " |")
 
 
+def _dump(path, failures):
+    """The failing curves of every (dtype, kind) in one .npz, keys ``{dtype}_{kind}_{field}``."""
+    arrays = {f"{f['dtype']}_{f['kind']}_{k}": v for f in failures for k, v in f.items() if k not in ("dtype", "kind")}
+    np.savez(path, **arrays)
+    print(f"failing curves: {sum(f['w0'].size for f in failures)} written to {path}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n32", type=int, default=1_000_000)
@@ -424,12 +435,17 @@ def main(argv=None):
     ap.add_argument("--energy", type=int, default=100_000, help="curves per dtype with the energy reference")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS), help="a subset of the kinds")
+    ap.add_argument("--dump-failures", default=None, metavar="NPZ",
+                    help="write the failing curves (preimage w0, w1, w2 as complex128, reported and "
+                         "reference values) to this .npz file")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    rows, energy = [], []
+    rows, energy, failures = [], [], []
     for dtype, n in ((np.float64, args.n64), (np.float32, args.n32)):
-        energy += energy_table(dtype, run_dtype(dtype, n, min(args.energy, n), rng, rows))
+        if n > 0:
+            energy += energy_table(dtype, run_dtype(dtype, n, min(args.energy, n), rng, rows, args.kinds, failures))
     res = dict(measures=rows, energy=energy, f32_vs_f64=f32_vs_f64(rng, 2000), scales=scale_sweep())
     _print("max |kappa| and cusps (under: reported below the reference by more than the tolerance)", rows)
     _print("bending energy: relative error against the graded Gauss reference, by distance to a cusp", energy)
@@ -441,6 +457,8 @@ def main(argv=None):
     if args.json:
         with open(args.json, "w") as f:
             json.dump(res, f, indent=1)
+    if args.dump_failures:
+        _dump(args.dump_failures, failures)
     return res
 
 

@@ -6,6 +6,10 @@ over generations and candidates that scores each candidate with one call of the 
 It uses numpy for the EDA operators (the same operators, same budget: 120 evaluations), so its
 cost is dominated by the 120 dispatches of the compiled objective per plan.
 
+Second baseline, in the same run (skip with ``--no-sampled``): the same planner with the maximum
+curvature of before the certified search, a sampled search that can miss narrow peaks
+(``benchmarks/_sampled_max.py``), and the full fitness; the ratios say what certification costs.
+
 Reported: compile time, warm single-plan latency (median, p10 and p90 of ``--repeat`` calls with fresh keys,
 made before the timed calls: creating a key is a dispatch of its own, ~33 us),
 the throughput of ``--batch`` problems planned in one call (median of ``--batch-repeat`` calls),
@@ -63,6 +67,32 @@ def baseline_plan(start, goal, kmax, rng, fit1, n_pop=10, n_gen=10, n_int=10):
     return X[np.argmin(F)], F.min()
 
 
+def _time_planner(phjax, start, goal, S, G, K, args):
+    """(compile s, warm single-plan times, batch compile s, batch times, last batched result)."""
+    import jax
+
+    t0 = time.perf_counter()
+    phjax.plan(start, goal, 0.02, jax.random.key(0)).J.block_until_ready()
+    t_compile = time.perf_counter() - t0
+    times = []
+    keys = [jax.block_until_ready(jax.random.key(i + 1)) for i in range(args.repeat)]  # made before timing
+    for k in keys:
+        t0 = time.perf_counter()
+        phjax.plan(start, goal, 0.02, k).J.block_until_ready()
+        times.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    phjax.plan(S, G, K, jax.random.key(0)).J.block_until_ready()
+    t_bcompile = time.perf_counter() - t0
+    bts = []
+    for r in range(args.batch_repeat):  # one batched call is long; on a shared VM it varies 1.5-2x
+        key_b = jax.block_until_ready(jax.random.key(r + 1))
+        t0 = time.perf_counter()
+        rb = phjax.plan(S, G, K, key_b)
+        rb.J.block_until_ready()
+        bts.append(time.perf_counter() - t0)
+    return t_compile, times, t_bcompile, bts, rb
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--batch", type=int, default=10000)
@@ -70,6 +100,8 @@ def main(argv=None):
     ap.add_argument("--baseline-plans", type=int, default=5)
     ap.add_argument("--batch-repeat", type=int, default=3, help="timed batched calls (median reported)")
     ap.add_argument("--x64", action="store_true")
+    ap.add_argument("--no-sampled", action="store_true",
+                    help="skip the same planner with the sampled (uncertified) maximum curvature")
     ap.add_argument("--cpu-threads", type=int, default=None, help="pin to N cores first (phjax.limit_cpu_threads)")
     ap.add_argument("--json", default=None, metavar="OUT", help="write the figures as a list of rows to OUT")
     args = ap.parse_args(argv)
@@ -91,18 +123,6 @@ def main(argv=None):
     start = np.array([0.0, 0.0, np.pi / 6], dt)
     goal = np.array([200.0, 500.0, 5 * np.pi / 4], dt)
 
-    t0 = time.perf_counter()
-    phjax.plan(start, goal, 0.02, jax.random.key(0)).J.block_until_ready()
-    t_compile = time.perf_counter() - t0
-    times = []
-    keys = [jax.block_until_ready(jax.random.key(i + 1)) for i in range(args.repeat)]  # made before timing
-    for k in keys:
-        t0 = time.perf_counter()
-        phjax.plan(start, goal, 0.02, k).J.block_until_ready()
-        times.append(time.perf_counter() - t0)
-    t_single = statistics.median(times)
-    t_p10, t_p90 = np.percentile(times, [10, 90])
-
     rng = np.random.default_rng(0)
     n = args.batch
     S = np.c_[np.zeros((n, 2)), rng.uniform(-np.pi, np.pi, n)].astype(dt)
@@ -110,17 +130,18 @@ def main(argv=None):
     bear = rng.uniform(-np.pi, np.pi, n)
     G = np.c_[dist * np.cos(bear), dist * np.sin(bear), rng.uniform(-np.pi, np.pi, n)].astype(dt)
     K = np.array([0.01, 0.02, 0.05], dt)[np.arange(n) % 3]
-    t0 = time.perf_counter()
-    phjax.plan(S, G, K, jax.random.key(0)).J.block_until_ready()
-    t_bcompile = time.perf_counter() - t0
-    bts = []
-    for r in range(args.batch_repeat):  # one batched call is long; on a shared VM it varies 1.5-2x
-        key_b = jax.block_until_ready(jax.random.key(r + 1))
-        t0 = time.perf_counter()
-        rb = phjax.plan(S, G, K, key_b)
-        rb.J.block_until_ready()
-        bts.append(time.perf_counter() - t0)
+
+    t_compile, times, t_bcompile, bts, rb = _time_planner(phjax, start, goal, S, G, K, args)
+    t_single = statistics.median(times)
+    t_p10, t_p90 = np.percentile(times, [10, 90])
     t_batch = statistics.median(bts)
+    sampled = None
+    if not args.no_sampled:  # the same planner with the sampled maximum of before (benchmarks/_sampled_max.py)
+        from _sampled_max import sampled_planner
+
+        with sampled_planner():
+            _, s_times, _, s_bts, _ = _time_planner(phjax, start, goal, S, G, K, args)
+        sampled = statistics.median(s_times), statistics.median(s_bts)
 
     fit1 = jax.jit(lambda s, g, e, k: O.candidate_fitness(s, g, e, O.ObjectiveParams(0.008, 40.0, k))[0])
     fit1(jnp.asarray(start), jnp.asarray(goal), jnp.asarray([100.0, 100.0], dt), dt(0.02)).block_until_ready()
@@ -142,6 +163,10 @@ def main(argv=None):
           f"feasible {100 * float(np.mean(np.asarray(rb.feasible))):.1f}%")
     print(f"baseline throughput              : {1 / t_base:10.1f} plans/s -> batched speed-up "
           f"{(n / t_batch) * t_base:8.1f}x")
+    if sampled is not None:
+        print(f"sampled maximum (before)         : single {1e3 * sampled[0]:8.3f} ms, batched {n / sampled[1]:10.0f} "
+              f"plans/s -> certified/sampled: single {sampled[0] / t_single:.3f}x, batched "
+              f"{sampled[1] / t_batch:.3f}x throughput")
     if args.json:
         loop = f"per-candidate Python loop, median of {len(bt)} plans"
         rows = [
@@ -153,6 +178,14 @@ def main(argv=None):
             dict(what="compile, single plan", value=t_compile, unit="s", baseline=None, baseline_what=None),
             dict(what=f"compile, batch of {n}", value=t_bcompile, unit="s", baseline=None, baseline_what=None),
         ]
+        if sampled is not None:
+            what = "the same planner with the sampled, uncertified maximum curvature"
+            rows[0:0] = [
+                dict(what="certified curvature: warm single plan", value=1e3 * t_single, unit="ms",
+                     baseline=1e3 * sampled[0], baseline_what=what),
+                dict(what=f"certified curvature: {n} problems in one call", value=n / t_batch, unit="plans/s",
+                     baseline=n / sampled[1], baseline_what=what),
+            ]
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)
     return dict(single_ms=1e3 * t_single, baseline_ms=1e3 * t_base, batch_per_s=n / t_batch,

@@ -262,6 +262,85 @@ def eps_bounds(start, goal, low: float = EPS_LOW, high: float = EPS_HIGH):
     return lower, upper
 
 
+#: Relative margin, in units of the machine epsilon, by which the screened fitness shrinks
+#: :func:`phjax.ph.abs_curvature_lower_bound` before it rules a branch out: the bound is one of
+#: the certified maximum's own terms, and the margin keeps the ruling safe whatever the
+#: compiler's rounding of that term in another fusion.
+SCREEN_MARGIN = 8.0
+
+
+def screened_objective(start, goal, eps, params: ObjectiveParams, constraint=None, obstacles=None):
+    r"""``(J, v, branch, metrics, clearance)`` of candidates ``eps`` (``clearance`` the chosen
+    branch's, None without obstacles), equal to :func:`best_branch` and
+    :func:`constraint_violation` of :func:`branch_objective` bit for bit, with the certified
+    maximum curvature computed only for the branches whose answer depends on it.
+
+    Everything but the maximum curvature (length, energy, clearance, the ``constraint``) comes from
+    :func:`phjax.ph.screening_metrics` for all four branches; its iteration-free lower bound ``L``
+    of the maximum rules out a branch with ``L > kappa_max``.  Then, per candidate:
+
+    1. ``p``, the branch of smallest raw ``J`` that ``L`` does not rule out (else the branch of
+       smallest violation bound), gets its certified maximum (one branch in four).  If it is
+       feasible it is the chosen branch: every branch of smaller ``J`` is ruled out, so
+       ``J``, ``v = 0``, the branch and its measures are those of the full evaluation.
+    2. Otherwise the other branches that can decide the result get theirs
+       (:func:`phjax.ph.max_curvature_where`, gathered over the whole batch): those ``L`` does
+       not rule out (they may be feasible), those whose violation bound ``max(L / kappa_max - 1,
+       0) + deficit`` is at most ``p``'s violation (they may give the smallest), and the branch
+       of smallest raw ``J`` (its measures describe an infeasible candidate).  A branch left out
+       cannot change ``J``, ``v`` or the branch, so the result is again the full one.
+
+    In the planner's populations about three candidates in four are settled by step 1, so the
+    root chain runs on about a third of the branches.
+    """
+    eps = jnp.asarray(eps)
+    start = jnp.asarray(start, eps.dtype)
+    goal = jnp.asarray(goal, eps.dtype)
+    curves = ph.from_poses(start, goal, eps[..., 0], eps[..., 1])
+    m = ph.screening_metrics(curves)
+    weights = ObjectiveParams(*(jnp.asarray(w, eps.dtype)[..., None] for w in params))
+    kmax = weights.kappa_max
+    raw = path_cost(m.length, m.energy, weights)
+    others = jnp.ones(raw.shape, bool)
+    cl = deficit = None
+    if obstacles is not None:
+        obstacles = PlanObstacles(*obstacles)
+        cl = obstacle_clearance(curves, obstacles)
+        required = jnp.asarray(obstacles.clearance, eps.dtype)
+        d = jnp.hypot(goal[..., 0] - start[..., 0], goal[..., 1] - start[..., 1])[..., None]
+        deficit = clearance_deficit(cl, required, d)
+        others = others & (cl >= required)
+    if constraint is not None:
+        others = others & jnp.broadcast_to(jnp.asarray(constraint(curves), bool), raw.shape)
+    lower = m.max_curvature * (1.0 - SCREEN_MARGIN * float(jnp.finfo(eps.dtype).eps))
+    base = m.valid & jnp.isfinite(raw)
+    possible = base & others & (lower <= kmax)
+    bound = jnp.maximum(lower / kmax - 1.0, 0.0) + (0.0 if deficit is None else deficit)
+    bound_ok = base & jnp.isfinite(bound)
+
+    # 1. the most promising branch of each candidate
+    p = jnp.where(jnp.any(possible, axis=-1), jnp.argmin(jnp.where(possible, raw, jnp.inf), axis=-1),
+                  jnp.argmin(jnp.where(bound_ok, bound, jnp.inf), axis=-1))  # fmt: skip
+    k_p = ph.max_curvature(ph.take_branch(curves, p))
+    is_p = jnp.arange(4) == p[..., None]
+    kappa = jnp.where(is_p, k_p[..., None], jnp.inf)
+    feasible_p = _take(possible, p) & (k_p <= kmax[..., 0])
+    excess_p = jnp.maximum(k_p / kmax[..., 0] - 1.0, 0.0) + (0.0 if deficit is None else _take(deficit, p))
+    v_p = jnp.where(_take(base, p) & jnp.isfinite(excess_p), excess_p, jnp.inf)
+
+    # 2. the branches that can still decide an unsettled candidate
+    best_raw = jnp.argmin(raw, axis=-1)
+    need = (~feasible_p[..., None] & ~is_p
+            & (possible | (bound_ok & (bound <= v_p[..., None])) | (jnp.arange(4) == best_raw[..., None])))  # fmt: skip
+    kappa = jnp.where(need, ph.max_curvature_where(curves, need), kappa)
+
+    metrics = m._replace(max_curvature=kappa)
+    feas = base & (kappa <= kmax) & others
+    ev = _Eval(jnp.where(feas, raw, jnp.inf), raw, feas, metrics, curves, None, deficit)
+    J, _, branch, met, _ = best_branch(ev)
+    return J, constraint_violation(ev, params), branch, met, None if cl is None else _take(cl, branch)
+
+
 def fitness_function(start, goal, params: ObjectiveParams, constraint=None, small: bool = False,
                      graded: bool = False, aux: bool = False, obstacles=None) -> Callable:  # fmt: skip
     """``eps (n_pop, 2) -> J (n_pop,)`` for one problem (what :func:`phjax.eda.minimize` takes).
@@ -274,15 +353,22 @@ def fitness_function(start, goal, params: ObjectiveParams, constraint=None, smal
     :class:`phjax.ph.CurveMetrics` as the fitness's auxiliary data (:class:`phjax.eda.Problem`),
     which the optimiser returns for its best, so the planner does not evaluate it again; with
     ``obstacles`` the aux is ``(branch, metrics, clearance)``, the chosen branch's clearance.
-    ``obstacles``: None or a :class:`PlanObstacles` (:func:`branch_objective`).
+    ``obstacles``: None or a :class:`PlanObstacles` (:func:`branch_objective`).  Unless ``small``
+    the values come from :func:`screened_objective` (the same bits, the root chain of the
+    certified curvature only where it decides).
     """
 
     def fitness(eps):
-        ev = branch_objective(start, goal, eps, params, constraint, small, obstacles)
-        J, _, branch, metrics, _ = best_branch(ev)
-        v = constraint_violation(ev, params) if graded else None
+        if small:  # a few curves: the full evaluation (gathering would cost more than it saves)
+            ev = branch_objective(start, goal, eps, params, constraint, small, obstacles)
+            J, _, branch, metrics, _ = best_branch(ev)
+            v = constraint_violation(ev, params)
+            clearance = None if ev.clearance is None else _take(ev.clearance, branch)
+        else:
+            J, v, branch, metrics, clearance = screened_objective(start, goal, eps, params, constraint, obstacles)
+        v = v if graded else None
         if aux:
-            extra = () if ev.clearance is None else (_take(ev.clearance, branch),)
+            extra = () if clearance is None else (clearance,)
             return J, v, (branch, metrics, *extra)
         return (J, v) if graded else J
 

@@ -51,9 +51,12 @@ __all__ = [
     "end_curvatures",
     "tangent_angle",
     "max_curvature",
+    "max_curvature_where",
     "bending_energy",
     "rotation_index",
     "metrics",
+    "screening_metrics",
+    "abs_curvature_lower_bound",
     "select",
     "take_branch",
     "subdivide",
@@ -171,13 +174,27 @@ def _csq(a):
     return _cmul(a, a)
 
 
-def _csqrt(z):
-    """Principal complex square root, Re >= 0, branch cut on the negative real axis."""
-    x, y = z[..., 0], z[..., 1]
+def _sqrt_parts(x, y):
+    """Principal square root of ``x + i y`` as ``(re, im)``: ``Re >= 0``, branch cut on the
+    negative real axis (``y = -0.0`` counts as above it).
+
+    One real ``sqrt``, ``t = sqrt((|z| + |x|) / 2)``, is the larger part; the other is
+    ``y / (2 t)``.  The textbook ``sqrt((|z| - x) / 2)`` for the smaller part cancels when
+    ``|y| << |x|``: its absolute error is ``sqrt(eps |z|)``, an angle error of ``sqrt(eps)``
+    (3e-4 rad in float32) for a nearly real argument, e.g. a tangent nearly along an axis or a
+    root of ``w`` next to the real axis (a near-cusp).
+    """
     r = jnp.hypot(x, y)
-    re = jnp.sqrt(jnp.maximum((r + x) * 0.5, 0.0))
-    im = jnp.sqrt(jnp.maximum((r - x) * 0.5, 0.0))
-    im = jnp.where(y < 0, -im, im)
+    t = jnp.sqrt((r + jnp.abs(x)) * 0.5)
+    small = 0.5 * y / jnp.where(t > 0, t, 1.0)
+    re = jnp.where(x >= 0, t, jnp.abs(small))
+    im = jnp.where(x >= 0, small, jnp.where(y < 0, -t, t))
+    return re, im
+
+
+def _csqrt(z):
+    """Principal complex square root of ``(..., 2)`` pairs (:func:`_sqrt_parts`)."""
+    re, im = _sqrt_parts(z[..., 0], z[..., 1])
     return jnp.stack([re, im], axis=-1)
 
 
@@ -611,11 +628,7 @@ def _w_roots_real_parts(uv):
     (cr, br, ar), (ci, bi, ai) = uv  # w = a t^2 + b t + c
     dr = br * br - bi * bi - 4.0 * (ar * cr - ai * ci)
     di = 2.0 * br * bi - 4.0 * (ar * ci + ai * cr)
-    # principal square root of the discriminant
-    r = jnp.hypot(dr, di)
-    sr = jnp.sqrt(jnp.maximum((r + dr) * 0.5, 0.0))
-    si = jnp.sqrt(jnp.maximum((r - dr) * 0.5, 0.0))
-    si = jnp.where(di < 0, -si, si)
+    sr, si = _sqrt_parts(dr, di)  # principal square root of the discriminant
     # choose the sign that avoids cancellation in -(b +- sqrt(disc))/2
     flip = (br * sr + bi * si) < 0
     qr = -0.5 * (br + jnp.where(flip, -sr, sr))
@@ -807,14 +820,80 @@ def _flat_map(fn, chunk: int):
     return run
 
 
-def _monotone_roots(fn, knots, iterations: int, unroll: int = 1, seeds=()):
+def _masked_flat_map(fn, block: int, fill: float):
+    """``(tree, mask) -> fn(*tree)`` where ``mask``, ``fill`` elsewhere, on flat ``(size,)``
+    leaves: the masked entries are gathered, in order, into blocks of ``block`` and only as many
+    blocks as they fill are evaluated (a ``while`` loop), so the cost follows the number of
+    masked entries, not ``size``.  Under ``vmap`` the mapped axes are folded into the flat batch
+    as in :func:`_flat_map`, so the count is pooled over the whole batch.  Every entry is
+    computed by the same elementwise code as unmasked: the values are those of ``fn`` on the
+    full batch, bit for bit."""
+
+    @custom_batching.custom_vmap
+    def run(tree, mask):
+        size = mask.shape[0]
+        blk = min(block, size)
+        # the k-th masked entry is the first index where the running count reaches k: a binary
+        # search per slot of a block (a scatter of all `size` entries, as nonzero does, is slow)
+        csum = jnp.cumsum(mask.astype(jnp.int32))
+        count = csum[-1]
+        proto = jax.eval_shape(lambda t: fn(*t), jax.tree.map(lambda a: jax.ShapeDtypeStruct((blk,), a.dtype), tree))
+        out = jax.tree.map(lambda p: jnp.full((size,), fill, p.dtype), proto)
+
+        def body(i, out):
+            rank = i * blk + jnp.arange(1, blk + 1, dtype=jnp.int32)
+            ids = jnp.where(rank <= count, jnp.searchsorted(csum, rank, side="left").astype(jnp.int32), size)
+            safe = jnp.minimum(ids, size - 1)
+            vals = fn(*jax.tree.map(lambda a: a[safe], tree))
+            return jax.tree.map(lambda o, v: o.at[ids].set(v, mode="drop"), out, vals)
+
+        return jax.lax.fori_loop(0, (count + blk - 1) // blk, body, out)
+
+    @run.def_vmap
+    def _fold(axis_size, in_batched, tree, mask):
+        tree, mask = jax.tree.map(
+            lambda a, b: a if b else jnp.broadcast_to(a, (axis_size,) + a.shape), (tree, mask), tuple(in_batched)
+        )
+        out = run(jax.tree.map(lambda a: a.reshape(-1), tree), mask.reshape(-1))
+        out = jax.tree.map(lambda o: o.reshape(axis_size, -1), out)
+        return out, jax.tree.map(lambda _: True, out)
+
+    return run
+
+
+def _laguerre_step(t, f, df, d2f, degree: int, lo, hi):
+    """One bracketed Laguerre step for an increasing ``f`` on ``[lo, hi]``: ``(t, lo, hi)`` after it.
+
+    Laguerre's step ``t - m f / (df + sqrt((m - 1)((m - 1) df^2 - m f d2f)))`` (``m`` the degree,
+    ``df, d2f`` the first two derivatives) lands on the root of ``(t - r)^m`` at once and, for a
+    polynomial whose roots are all real, never passes the nearest root: where Newton creeps towards
+    a root beside a cluster of others (a factor ``1 - 1/k`` per step), Laguerre converges in a few.
+    Complex roots can make the radicand negative: then the Newton step.  A step that leaves the
+    bracket (or has no positive denominator) bisects it, as :func:`_newton_step` does.
+    """
+    lo = jnp.where(f < 0, t, lo)
+    hi = jnp.where(f >= 0, t, hi)
+    m = float(degree)
+    rad = (m - 1.0) * ((m - 1.0) * df * df - m * f * d2f)
+    lag = rad >= 0
+    den = jnp.where(lag, df + jnp.sqrt(jnp.where(lag, rad, 0.0)), df)
+    num = jnp.where(lag, m * f, f)
+    ok = den > 0
+    tn = t - num / jnp.where(ok, den, 1.0)
+    ok = ok & (tn >= lo) & (tn <= hi)
+    return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
+
+
+def _monotone_roots(fn, knots, iterations: int, degree: int, unroll: int = 1, seeds=()):
     """The root of ``f`` in each interval between consecutive ``knots`` over which ``f`` is
     monotone (the knots are the sorted roots of ``f'`` with the end points 0 and 1), found by a
-    bracketed Newton iteration; an interval without a sign change gives its left knot.
+    bracketed Laguerre iteration (:func:`_laguerre_step`; ``degree`` that of ``f``); an interval
+    without a sign change gives its left knot.
 
-    ``fn(t) -> (f, f')`` on batch-shaped arrays; ``knots`` a list of batch-shaped arrays;
-    ``seeds`` optional starting points (the first inside an interval starts its iteration, else
-    the secant point of the bracket does).  Every interval is its own batch-shaped array (no
+    ``fn(t) -> (f, f', f'')`` on batch-shaped arrays; ``knots`` a list of batch-shaped arrays;
+    ``seeds`` optional roots ``(Re z, |Im z|)`` of ``w``: an interval with one within a quarter of
+    its width starts at its nearest point (the nearest seed's), else at the secant point of the
+    bracket.  Every interval is its own batch-shaped array (no
     stacked candidate axis: each operation runs over the whole batch, fully vectorised) and all
     of them advance in one loop.  Returns the list of roots (sorted, ``len(knots) - 1``).
     """
@@ -828,15 +907,23 @@ def _monotone_roots(fn, knots, iterations: int, unroll: int = 1, seeds=()):
         den = f_hi - f_lo
         t0 = lo - f_lo * (hi - lo) / jnp.where(den != 0, den, 1.0)
         t0 = jnp.clip(jnp.where(jnp.isfinite(t0), t0, 0.5 * (lo + hi)), lo, hi)
-        for seed in reversed(seeds):
-            t0 = jnp.where((seed >= lo) & (seed <= hi), seed, t0)
+        # a narrow peak beside the interval (a root of w within a quarter of its width) starts
+        # the iteration at the interval's nearest point: from the secant point Newton and
+        # Laguerre creep towards it through the peak's complex pair of roots of P
+        best = None
+        for re, im in seeds:
+            dist = jnp.hypot(jnp.maximum(jnp.maximum(lo - re, re - hi), 0.0), im)
+            near = dist <= 0.25 * (hi - lo)
+            closer = near if best is None else near & (dist < best)
+            t0 = jnp.where(closer, jnp.clip(re, lo, hi), t0)
+            best = jnp.where(closer, dist, jnp.inf if best is None else best)
         state.append((t0, lo, hi))
 
     def body(_, state):
         out = []
         for (t, lo, hi), sg in zip(state, orient):
-            f, df = fn(t)
-            out.append(_newton_step(t, sg * f, sg * df, lo, hi))
+            f, df, d2f = fn(t)
+            out.append(_laguerre_step(t, sg * f, sg * df, sg * d2f, degree, lo, hi))
         return out
 
     state = jax.lax.fori_loop(0, iterations, body, state, unroll=unroll)
@@ -845,13 +932,22 @@ def _monotone_roots(fn, knots, iterations: int, unroll: int = 1, seeds=()):
 
 def _poly_eval_fn(coeffs):
     dc = polynomial_derivative(coeffs)
-    return lambda t: (horner(coeffs, t), horner(dc, t))
+    d2c = polynomial_derivative(dc)
+    return lambda t: (horner(coeffs, t), horner(dc, t), horner(d2c, t))
 
 
-def _stationarity_fn(uv):
-    """``t -> (P, P')`` with ``P = n' sigma - 2 n sigma'`` formed at ``t`` from ``u, v`` and their
-    derivatives (power basis ``uv``, batch-shaped): near a root of ``w`` the expanded quintic's
-    cancellation would misplace a narrow peak's stationary point."""
+def _stationarity_fn(uv, order: int = 0):
+    """``t -> (P^(k), P^(k+1), P^(k+2))``, ``k = order``, with ``P = n' sigma - 2 n sigma'`` and
+    its derivatives formed at ``t`` from ``u, v`` and theirs (power basis ``uv``, batch-shaped):
+    near a root of ``w``, where ``n`` and ``sigma`` are small, the expanded polynomials'
+    cancellation would misplace a narrow peak's stationary points and the knots that isolate
+    them.  With ``n''' = 0`` and ``sigma''''' = 0`` (``D^k`` the k-th derivative)::
+
+        D P   = D^2 n sigma - D n D sigma - 2 n D^2 sigma
+        D^2 P = -3 D n D^2 sigma - 2 n D^3 sigma
+        D^3 P = -3 D^2 n D^2 sigma - 5 D n D^3 sigma - 2 n D^4 sigma
+        D^4 P = -8 D^2 n D^3 sigma - 7 D n D^4 sigma
+    """
     a2, b2 = uv[0][2], uv[1][2]
 
     def fn(t):
@@ -862,7 +958,16 @@ def _stationarity_fn(uv):
         s = u * u + v * v
         ds = 2.0 * (u * du + v * dv)
         d2s = 2.0 * (du * du + dv * dv) + 4.0 * (u * a2 + v * b2)
-        return dn * s - 2.0 * n * ds, d2n * s - dn * ds - 2.0 * n * d2s
+        d3s = 12.0 * (du * a2 + dv * b2)
+        d4s = 24.0 * (a2 * a2 + b2 * b2)
+        derivs = (
+            lambda: dn * s - 2.0 * n * ds,
+            lambda: d2n * s - dn * ds - 2.0 * n * d2s,
+            lambda: -3.0 * dn * d2s - 2.0 * n * d3s,
+            lambda: -3.0 * d2n * d2s - 5.0 * dn * d3s - 2.0 * n * d4s,
+            lambda: -8.0 * d2n * d3s - 7.0 * dn * d4s,
+        )
+        return tuple(d() for d in derivs[order : order + 3])
 
     return fn
 
@@ -900,15 +1005,15 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
     # two close roots of P share an interval (43 float64 near-cusp maxima under-reported, 7e-7)
     knot_steps = iterations
     unroll = knot_steps if small else 1
-    r2 = _monotone_roots(_poly_eval_fn(p2), [zero, r3a, r3b, one], knot_steps, unroll)
-    r1 = _monotone_roots(_poly_eval_fn(p1), [zero, *r2, one], knot_steps, unroll)
+    r2 = _monotone_roots(_stationarity_fn(uv, 2), [zero, r3a, r3b, one], knot_steps, 3, unroll)
+    r1 = _monotone_roots(_stationarity_fn(uv, 1), [zero, *r2, one], knot_steps, 4, unroll)
     unroll = iterations if small else 1
     k1 = [zero, *r1, one]
     # a narrow peak sits at the real part of a root of w (near-cusp: kappa ~ 2 |Im z| / (|A|^2
     # ((t - Re z)^2 + Im z^2)^2)): Newton started there converges at once, where from the secant
     # point it would creep along the steep quintic
-    seeds = [re for re, _ in preimage_roots(uv)]
-    r0 = _monotone_roots(_stationarity_fn(uv), k1, iterations, unroll, seeds)
+    seeds = preimage_roots(uv)
+    r0 = _monotone_roots(_stationarity_fn(uv), k1, iterations, 5, unroll, seeds)
     return r0, r1
 
 
@@ -929,15 +1034,36 @@ def max_abs_curvature_poly(uv, n, s, iterations: int, small: bool = False):
       iterations: Newton steps per root (static).
       small: unroll the Newton loops (a few curves per call).
     """
+    return jnp.maximum(abs_curvature_lower_bound(uv), _chain_bound(uv, n, s, iterations, small))
+
+
+def _chain_bound(uv, n, s, iterations: int, small: bool = False):
+    """The iterated candidates of :func:`max_abs_curvature_poly`: the roots of ``P`` and ``P'``."""
     r0, r1 = stationary_points(uv, n, s, iterations, small)
-    near = [jnp.clip(re, 0.0, 1.0) for re, _ in preimage_roots(uv)]  # a cusp's own parameter
-    ends = [jnp.zeros_like(n[0]), jnp.ones_like(n[0])]
+    return _max_bound_at(uv, r0 + r1)
+
+
+def _max_bound_at(uv, ts):
+    """The largest :func:`abs_curvature_bound` over the parameters ``ts`` (a list)."""
     big = _max_abs(uv)
     out = None
-    for t in ends + near + r0 + r1:
+    for t in ts:
         k = abs_curvature_bound(uv, t, big)
         out = k if out is None else jnp.maximum(out, k)
     return out
+
+
+def abs_curvature_lower_bound(uv):
+    r"""The candidates of :func:`max_abs_curvature_poly` that need no iteration: the largest
+    :func:`abs_curvature_bound` at the two end points and at the real parts of the roots of ``w``
+    (clipped to ``[0, 1]``, a near-cusp's own parameter).  It is one of the terms of which the
+    certified maximum is the largest, so it never exceeds it, bit for bit: a lower bound that
+    settles most feasibility questions without the root chain (``phjax.objective``'s screened
+    fitness), and ``+inf`` where ``w`` vanishes within rounding at one of these points.
+    """
+    near = [jnp.clip(re, 0.0, 1.0) for re, _ in preimage_roots(uv)]  # a cusp's own parameter
+    ends = [jnp.zeros_like(near[0]), jnp.ones_like(near[0])]
+    return _max_bound_at(uv, ends + near)
 
 
 def normalised_preimage(uv):
@@ -1090,8 +1216,7 @@ def bending_energy(c: PHQuintic, panels: int | None = None, nodes: int | None = 
     iterations, panels, nodes, tol = _settings(c.dtype, None, panels, nodes)
 
     def one(uv, valid):
-        # with the curvature bound: its +inf marks the cusps the roots of w alone can miss
-        return preimage_measures(uv, valid, iterations, panels, nodes, tol, rot=False)[1]
+        return preimage_measures(uv, valid, iterations, panels, nodes, tol, kmax=False, rot=False)[1]
 
     return _chunked(one, c)
 
@@ -1159,24 +1284,24 @@ def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=Fals
     with ``tol``, default :data:`CUSP_TOLERANCE` of the dtype).  The one place the measures'
     kernels are composed: :func:`metrics`, :func:`max_curvature`, :func:`bending_energy` and the
     re-planner's fitness call it.  ``small``: energy nodes summed at once (no loop) and, with
-    ``unroll``, the Newton loops unrolled."""
+    ``unroll``, the Newton loops unrolled.  ``kmax="lower"``: the curvature entry is
+    :func:`abs_curvature_lower_bound` instead of the certified maximum (no root chain)."""
     if tol is None:
         tol = CUSP_TOLERANCE[uv[0][0].dtype.itemsize >= 8]
     uvn, inv_m2 = normalised_preimage(uv)
     n, s = curvature_polynomials(uvn)
     bad = ~valid | near_cusp(uvn, tol)
     out = [None, None, None]
+    lower = abs_curvature_lower_bound(uvn) if (kmax or energy) else None
     if kmax:
-        k = max_abs_curvature_poly(uvn, n, s, iterations) * inv_m2  # rolled: as fast, compiles once
-        out[0] = jnp.where(bad, jnp.inf, k)
+        # rolled Newton loops: as fast, compiles once
+        k = lower if kmax == "lower" else jnp.maximum(lower, _chain_bound(uvn, n, s, iterations))
+        out[0] = jnp.where(bad, jnp.inf, k * inv_m2)
     if energy:
         e = bending_energy_poly(uvn, preimage_roots(uvn), panels, nodes, small=small) * inv_m2
-        out[1] = jnp.where(bad, jnp.inf, e)
-    if kmax and energy:
-        # the certified bound is +inf only where w vanishes within its own rounding somewhere on
-        # [0, 1]: a cusp to working precision, which a float32 root of w can place just outside
-        # the tolerance (its Im z carries ~100 eps of rounding); the energy is then +inf as well
-        out[1] = jnp.where(jnp.isinf(out[0]), jnp.inf, out[1])
+        # +inf also where w vanishes within its own rounding at an end or at a root's real part:
+        # a cusp to working precision just outside the tolerance
+        out[1] = jnp.where(bad | jnp.isinf(lower), jnp.inf, e)
     if rot:
         out[2] = jnp.where(valid, _rotation(uvn, n), jnp.inf)
     return tuple(out)
@@ -1203,6 +1328,48 @@ def metrics(
     iterations, panels, nodes, tol = _settings(c.dtype, iterations, panels, nodes)
     def one(uv, valid):
         return preimage_measures(uv, valid, iterations, panels, nodes, tol, small=small, unroll=unroll)
+
+    kmax, energy, rot = _chunked(one, c)
+    return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
+
+
+#: Curves per block of :func:`max_curvature_where`'s gathered evaluation.
+MASKED_BLOCK = 8192
+
+
+@_takes_curve
+@partial(jax.jit, static_argnames=("iterations",))
+def max_curvature_where(c: PHQuintic, mask, iterations: int | None = None) -> jax.Array:
+    """:func:`max_curvature` where ``mask`` (broadcast to the curves' batch shape), ``+inf``
+    elsewhere, at a cost that follows the number of masked curves: they are gathered into blocks
+    of :data:`MASKED_BLOCK` and only those blocks run the root chain (pooled over a ``vmap``).
+    The masked values equal :func:`max_curvature`'s bit for bit.  ``phjax.objective``'s screened
+    fitness asks it only for the branches that :func:`screening_metrics` cannot settle."""
+    iterations, panels, nodes, tol = _settings(c.dtype, iterations)
+    shape = c.batch_shape
+    size = math.prod(shape)
+    tree = (jax.tree.map(lambda a: a.reshape(size), power_coefficients(c)), c.valid.reshape(size))
+    mask = jnp.broadcast_to(jnp.asarray(mask, bool), shape).reshape(size)
+
+    def one(uv, valid):
+        return preimage_measures(uv, valid, iterations, panels, nodes, tol, energy=False, rot=False)[0]
+
+    return _masked_flat_map(one, MASKED_BLOCK, jnp.inf)(tree, mask).reshape(shape)
+
+
+@_takes_curve
+@partial(jax.jit, static_argnames=("panels", "nodes"))
+def screening_metrics(c: PHQuintic, panels: int | None = None, nodes: int | None = None) -> CurveMetrics:
+    """:func:`metrics` without the root chain: ``max_curvature`` is the iteration-free
+    :func:`abs_curvature_lower_bound` (end points and the real parts of the roots of ``w``;
+    ``+inf`` at a cusp or an invalid curve, as the certified maximum), never above the certified
+    maximum; length, energy and rotation index are :func:`metrics`' own, bit for bit.  With
+    :func:`max_curvature_where` for the curves it cannot settle, a feasibility test costs the
+    root chain only where the answer is in doubt."""
+    iterations, panels, nodes, tol = _settings(c.dtype, None, panels, nodes)
+
+    def one(uv, valid):
+        return preimage_measures(uv, valid, iterations, panels, nodes, tol, kmax="lower")
 
     kmax, energy, rot = _chunked(one, c)
     return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
@@ -1282,16 +1449,11 @@ def subdivide(c: PHQuintic, t0, side: str = "right") -> PHQuintic:
 def csqrt_parts(x, y):
     """Principal square root of ``x + i y`` as ``(re, im)`` on separate arrays (as :func:`_csqrt`).
 
-    Both parts come from one stacked ``sqrt``: XLA runs an expensive op with several consumers as
-    a kernel of its own, and stacked the two roots share one.  Its derivative is the analytic
-    ``d sqrt(z) = dz / (2 sqrt(z))`` (a custom JVP: differentiating through ``hypot`` gives the
-    same values with a far larger program, e.g. in the planner's end-curvature projection).
+    Its derivative is the analytic ``d sqrt(z) = dz / (2 sqrt(z))`` (a custom JVP: differentiating
+    through ``hypot`` gives the same values with a far larger program, e.g. in the planner's
+    end-curvature projection).
     """
-    r = jnp.hypot(x, y)
-    sg = jnp.asarray([1.0, -1.0], x.dtype).reshape((2,) + (1,) * x.ndim)
-    both = jnp.sqrt(jnp.maximum((r + sg * x) * 0.5, 0.0))
-    re, im = both[0], both[1]
-    return re, jnp.where(y < 0, -im, im)
+    return _sqrt_parts(x, y)
 
 
 @csqrt_parts.defjvp

@@ -182,7 +182,7 @@ def test_min_distance_against_dense_sampling(bracketed):
     obs = ob.Obstacle(center, jnp.full((3, 4), 3.0), velocity)
     appr = ob.closest_approach(c, obs, 50.0, 0.7)
     d, _ = ob.min_distance(*ob.offset_polynomial(c, center, velocity, 50.0, 0.7))
-    np.testing.assert_allclose(np.asarray(appr.distance), np.asarray(d), rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(appr.distance), np.asarray(d), rtol=4e-14)  # two evaluation paths
 
 
 def test_csqrt_parts_is_the_principal_root_and_its_derivative_is_dz_over_2_sqrt_z():
