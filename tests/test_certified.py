@@ -240,3 +240,117 @@ def test_fuzz_no_nan_and_never_below_the_samples(seed, log_scale, f32):
     km = np.asarray(m.max_curvature, F64).ravel()
     ok = np.isfinite(dense)
     assert np.all(km[ok] >= dense[ok] * (1 - (1e-9 if dtype == F64 else 1e-4)))
+
+
+# Curves the full fuzz campaign (benchmarks/fuzz.py, near_cusp / one_short / straight kinds) found
+# under-reported or with a finite maximum at a cusp before the root chain's Laguerre steps, its
+# seeds beside a narrow peak and the stable square root of the roots of w: preimages (w0, w1, w2).
+_CAMPAIGN_32 = [  # fmt: skip
+    [(-0.0018187375972047448, 0.00582152372226119), (-0.048561178147792816, 0.15876270830631256), (0.28328946232795715, 0.1831888109445572)],
+    [(-0.45979470014572144, -2.02972412109375), (0.7862939238548279, -1.054154396057129), (0.04721828177571297, -0.06288859993219376)],
+    [(0.06194961071014404, 0.3626330494880676), (-0.17304103076457977, 0.15823426842689514), (-0.005664255004376173, 0.005142213776707649)],
+    [(-1.789595603942871, -0.4723256826400757), (0.0554303340613842, -0.03636154532432556), (0.005529897287487984, 0.005737375933676958)],
+    [(-0.00018831141642294824, -0.00016030549886636436), (-0.04042239859700203, -0.03441120311617851), (-0.08585545420646667, 0.0353848822414875)],
+    [(-0.03138594701886177, -0.011272597126662731), (-0.7691029906272888, -0.27635809779167175), (-0.34337568283081055, -1.2336006164550781)],
+    [(0.001951877144165337, 0.005218423902988434), (-0.004112743306905031, -0.029553016647696495), (-0.0015023663872852921, 0.14546844363212585)],
+    [(-1.0784845352172852, 4.9418134689331055), (0.574858546257019, 3.5009071826934814), (-0.30640867352485657, -5.109170436859131)],
+    [(1.173491358757019, -0.21986114978790283), (0.110669806599617, -0.5850677490234375), (0.0018810221226885915, -0.009914819151163101)],
+    [(-0.3056768476963043, -0.03838837519288063), (-0.08044745773077011, -0.17267583310604095), (-0.002983761252835393, -0.006440893281251192)],
+    [(-0.11606558412313461, 0.10879912227392197), (0.017247570678591728, 0.09926225990056992), (0.0005090662161819637, 0.0029241021256893873)],
+    [(-0.3194611966609955, -0.8576889634132385), (0.4447924494743347, -0.4767535626888275), (-0.6192808747291565, 2.986990451812744)],
+    [(0.3459573984146118, 0.1347009241580963), (-0.022064808756113052, -0.020127106457948685), (-0.0008085894514806569, -0.0006898086867295206)],
+    [(-0.8949247598648071, 2.5272045135498047), (0.601743757724762, -1.3169134855270386), (-0.38436949253082275, 0.6606842279434204)],
+    [(-0.4181477129459381, 0.23000319302082062), (0.029652992263436317, -4.333753167884424e-05), (-0.0005814665928483009, -0.002381611615419388)],
+    [(22.55707359313965, -6.351066589355469), (16.274076461791992, 1.5541584491729736), (-8.919657707214355, -0.3796733021736145)],
+    [(1.1440068192314357e-05, 3.0063270969549194e-05), (0.00010726359323598444, 0.0003201908548362553), (-0.0031021584291011095, -0.00598163390532136)],
+    [(-0.20291447639465332, 0.6003932356834412), (0.060201495885849, 0.5136878490447998), (-0.017857104539871216, -0.3517385423183441)],
+    [(1.9460899829864502, -3.848310947418213), (1.8288229703903198, -0.13005156815052032), (0.034929823130369186, -0.0024358814116567373)],
+    [(42.96935272216797, -9.455904006958008), (22.104637145996094, 6.147458553314209), (0.6096779704093933, 0.16956831514835358)],
+    [(0.32290953397750854, 0.110101617872715), (31.847782135009766, 10.832910537719727), (49.13768768310547, -26.498952865600586)],
+    [(21.828277587890625, 0.01171875), (15.923354148864746, -0.008148107677698135), (-24.087181091308594, 0.005524271633476019)],
+    [(34.36668395996094, 0.0), (48.109859466552734, -0.026312880218029022), (-18.964153289794922, 0.009568319655954838)],
+    [(25.252233505249023, -0.005524271633476019), (63.5975341796875, -0.04504898563027382), (-30.82776641845703, 0.02139541320502758)],
+]
+_CAMPAIGN_64 = [  # fmt: skip
+    [(-0.02123498811541322, -0.05485987820325357), (0.0021237438007517574, 0.012055688449686242), (-1.0362314915312193e-05, -0.00262510128851993)],
+    [(-0.4032075870077806, -0.28466124425036), (1.8560734383749016, 0.7846271762036496), (-7.960177948332008, -2.04514438089004)],
+]
+
+
+def _cusp_distance(w):
+    """Distance of the nearer root of w (complex128 quadratic formula) from [0, 1]."""
+    w0, w1, w2 = w
+    a, b, c = w0 - 2 * w1 + w2, 2 * (w1 - w0), w0
+    disc = np.sqrt(b * b - 4 * a * c)
+    q = -0.5 * (b + np.where((np.conj(b) * disc).real >= 0, disc, -disc))
+    out = np.full(w0.shape, np.inf)
+    for z in (q / a, c / q):
+        out = np.minimum(out, np.hypot(np.maximum(np.maximum(-z.real, z.real - 1), 0), z.imag))
+    return out
+
+
+@pytest.mark.parametrize("dtype,rows,tol", [(F32, _CAMPAIGN_32, 1e-4), (F64, _CAMPAIGN_64, 1e-9)])
+def test_fuzz_campaign_failures_are_certified(dtype, rows, tol):
+    """Never below the reference beyond the tolerance, and +inf (curvature and energy) where the
+    reference puts a root of w within 16 eps of [0, 1]."""
+    w0, w1, w2 = (np.array([r[k] for r in rows], dtype) for k in range(3))
+    c = ph.PHQuintic(np.zeros_like(w0), w0, w1, w2, np.ones(len(rows), bool))
+    m = P.metrics(c)
+    km = np.asarray(m.max_curvature, F64)
+    w = _c128(c)
+    cusp = _cusp_distance(w) <= 16 * np.finfo(dtype).eps
+    assert cusp.sum() < len(rows) and (cusp.sum() > 0 or dtype == F64)
+    assert np.all(np.isinf(km[cusp])) and np.all(np.isinf(np.asarray(m.energy)[cusp]))
+    ref = reference_max_curvature(w)
+    fin = ~cusp & np.isfinite(ref)
+    assert np.all(km[fin] >= ref[fin] * (1 - tol))
+
+
+@pytest.mark.parametrize("dtype", [F32, F64])
+def test_root_of_w_beside_the_real_axis_is_accurate(dtype):
+    """The roots of w from a nearly real discriminant: |Im z| to a few eps of |z| (the textbook
+    complex square root cancels there and loses half the digits), so the cusp test is sharp."""
+    rng = np.random.default_rng(11)
+    re = rng.uniform(0.05, 0.95, 64)
+    im = 10.0 ** rng.uniform(-9, -3, 64) * rng.choice([-1, 1], 64)
+    z1, z2 = re + 1j * im, rng.uniform(-2, 3, 64) + 1j * rng.uniform(0.5, 1, 64)
+    a = rng.normal(size=64) + 1j * rng.normal(size=64)
+    w0, w1, w2 = a * z1 * z2, a * z1 * z2 - 0.5 * a * (z1 + z2), a * (1 - z1) * (1 - z2)
+    pair = lambda z: np.stack([z.real, z.imag], -1).astype(dtype)  # noqa: E731
+    c = ph.PHQuintic(np.zeros((64, 2), dtype), pair(w0), pair(w1), pair(w2), np.ones(64, bool))
+    exact = np.stack([z1, z2])
+    wd = _c128(c)  # the rounded preimage: its own exact roots, to compare like with like
+    a_, b_, c_ = wd[0] - 2 * wd[1] + wd[2], 2 * (wd[1] - wd[0]), wd[0]
+    ref = np.stack([np.roots([a_[k], b_[k], c_[k]]) for k in range(64)], -1)
+    got = ph._w_roots_real_parts(ph.power_coefficients(c))  # what near_cusp tests
+    eps = np.finfo(dtype).eps
+    for re_k, im_k in got:
+        z = np.asarray(re_k, F64) + 1j * np.asarray(im_k, F64)
+        err = np.min(np.abs(ref - z[None]), axis=0)
+        assert np.all(err <= 64 * eps * np.max(np.abs(ref), axis=0))
+    assert exact.shape == ref.shape
+
+
+def test_screened_curvature_lower_bound_never_exceeds_the_certified_maximum():
+    c = P.from_poses(*(jnp.asarray(x, F64) for x in random_problems(7)))
+    low = np.asarray(ph.screening_metrics(c).max_curvature)
+    full = P.metrics(c)
+    assert np.all(low <= np.asarray(full.max_curvature))
+    scr = ph.screening_metrics(c)
+    for f in ("length", "energy", "rotation_index"):
+        np.testing.assert_array_equal(np.asarray(getattr(scr, f)), np.asarray(getattr(full, f)))
+
+
+@pytest.mark.parametrize("dtype", [F32, F64])
+def test_max_curvature_where_equals_max_curvature_where_asked(dtype):
+    import jax
+
+    c = P.from_poses(*(jnp.asarray(x, dtype) for x in random_problems(8)))
+    mask = np.random.default_rng(0).random(c.batch_shape) < 0.2
+    got = np.asarray(ph.max_curvature_where(c, mask))
+    full = np.asarray(P.max_curvature(c))
+    np.testing.assert_array_equal(got[mask], full[mask])
+    assert np.all(np.isinf(got[~mask]))
+    # under vmap the mask is pooled over the mapped axis: the same values
+    vm = jax.vmap(ph.max_curvature_where)(c, mask)
+    np.testing.assert_array_equal(np.asarray(vm), got)

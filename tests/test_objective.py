@@ -193,3 +193,35 @@ def test_curvature_violation_against_the_reference_branches(kmax):
         np.testing.assert_allclose(float(v[i]), want, rtol=1e-7, atol=1e-12)
     if kmax == 0.004:  # a bound below every branch's curvature: all infeasible, all graded > 0
         assert not np.any(np.isfinite(np.asarray(J))) and np.all(np.asarray(v) > 0)
+
+
+@pytest.mark.parametrize("with_obstacles", [False, True])
+def test_screened_objective_equals_the_full_evaluation(with_obstacles):
+    """The planner's fitness (root chain only where it decides) gives the full evaluation's J,
+    violation, branch and measures bit for bit, over feasible and infeasible candidates."""
+    rng = np.random.default_rng(4)
+    n, m = 24, 15
+    S = np.c_[np.zeros((n, 2)), rng.uniform(-np.pi, np.pi, n)]
+    d = rng.uniform(200, 1000, n)
+    b = rng.uniform(-np.pi, np.pi, n)
+    G = np.c_[d * np.cos(b), d * np.sin(b), rng.uniform(-np.pi, np.pi, n)]
+    K = np.array([0.005, 0.01, 0.02, 0.05])[np.arange(n) % 4]
+    E = d[:, None, None] * rng.uniform(1 / 15, 2 / 3, (n, m, 2))
+    ob = O.PlanObstacles(jnp.asarray([[100.0, 150.0], [-200.0, 50.0]]), jnp.asarray([40.0, 60.0]),
+                         jnp.asarray(5.0)) if with_obstacles else None  # fmt: skip
+
+    def full(s, g, k, e):
+        p = O.ObjectiveParams(0.008, 40.0, k)
+        ev = O.branch_objective(s, g, e, p, None, False, ob)
+        J, _, br, met, _ = O.best_branch(ev)
+        return J, O.constraint_violation(ev, p), br, met
+
+    def screened(s, g, k, e):
+        return O.screened_objective(s, g, e, O.ObjectiveParams(0.008, 40.0, k), None, ob)[:4]
+
+    args = tuple(jnp.asarray(x) for x in (S, G, K, E))
+    a, b_ = jax.jit(jax.vmap(full))(*args), jax.jit(jax.vmap(screened))(*args)
+    feasible = np.isfinite(np.asarray(a[0]))
+    assert 0.1 < feasible.mean() < 0.9  # both kinds of candidate are exercised
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b_)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
