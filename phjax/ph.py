@@ -89,7 +89,7 @@ __all__ = [
 #: ``d0`` and ``w2 = (sign) * sqrt(d1)`` (principal root), see :func:`hermite`.
 BRANCHES: tuple[tuple[int, int], ...] = ((1, 1), (1, -1), (-1, 1), (-1, -1))
 
-#: Newton steps per stationary point of the curvature (:func:`max_curvature`), by
+#: Laguerre steps per stationary point of the curvature (:func:`max_curvature`), by
 #: ``dtype.itemsize >= 8`` (float64: True).
 CURVATURE_STEPS = {True: 12, False: 8}
 #: Near-cusp tolerance of :func:`near_cusp` on the distance of a root of ``w`` from ``[0, 1]``
@@ -758,7 +758,7 @@ def abs_curvature_bound(uv, t, big=None):
 
 
 def _settings(dtype, iterations=None, panels=None, nodes=None):
-    """``(Newton steps per stationary point, energy panels, nodes, cusp tolerance)`` for ``dtype``."""
+    """``(Laguerre steps per stationary point, energy panels, nodes, cusp tolerance)`` for ``dtype``."""
     big = jnp.dtype(dtype).itemsize >= 8
     base = (CURVATURE_STEPS[big], DEFAULT_ENERGY_PANELS if big else 1, DEFAULT_ENERGY_NODES if big else 12)
     iterations = base[0] if iterations is None else int(iterations)
@@ -980,14 +980,14 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
     between two consecutive real roots of ``P'`` (or an end point) ``P`` is monotone, so it has at
     most one root there, and it has one exactly when it changes sign.  The chain
     ``P''' (quadratic, closed form) -> P'' -> P' -> P`` therefore gives every real root of ``P`` in
-    ``[0, 1]``, each by a bracketed Newton iteration (bisection where a Newton step leaves its
+    ``[0, 1]``, each by a bracketed Laguerre iteration (bisection where a step leaves its
     bracket) on an interval that contains exactly one root: a root cannot be skipped, however
     narrow the peak.  Only comparisons, products and sums: it runs on every backend.
 
     Args:
       uv: power-basis coefficients of ``u, v`` (:func:`power_coefficients`), preferably
         normalised (:func:`normalised_preimage`); n, s: :func:`curvature_polynomials` of ``uv``.
-      iterations: Newton steps per root (static).
+      iterations: Laguerre steps per root (static).
 
     Returns:
       ``(roots of P, roots of P')``: lists of five and four batch-shaped arrays (a missing root is
@@ -1010,8 +1010,7 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
     unroll = iterations if small else 1
     k1 = [zero, *r1, one]
     # a narrow peak sits at the real part of a root of w (near-cusp: kappa ~ 2 |Im z| / (|A|^2
-    # ((t - Re z)^2 + Im z^2)^2)): Newton started there converges at once, where from the secant
-    # point it would creep along the steep quintic
+    # ((t - Re z)^2 + Im z^2)^2)): an interval beside it starts at its nearest point
     seeds = preimage_roots(uv)
     r0 = _monotone_roots(_stationarity_fn(uv), k1, iterations, 5, unroll, seeds)
     return r0, r1
@@ -1031,8 +1030,8 @@ def max_abs_curvature_poly(uv, n, s, iterations: int, small: bool = False):
 
     Args:
       uv, n, s: as for :func:`stationary_points` (normalised: :func:`normalised_preimage`).
-      iterations: Newton steps per root (static).
-      small: unroll the Newton loops (a few curves per call).
+      iterations: Laguerre steps per root (static).
+      small: unroll the Laguerre loops (a few curves per call).
     """
     return jnp.maximum(abs_curvature_lower_bound(uv), _chain_bound(uv, n, s, iterations, small))
 
@@ -1120,7 +1119,7 @@ def max_curvature(c: PHQuintic, iterations: int | None = None) -> jax.Array:
     ``P = n' sigma - 2 n sigma'``.  Every real root of ``P`` in ``[0, 1]`` is isolated by the roots
     of its derivatives (the third derivative's in closed form, then the second's, the first's and
     ``P``'s, each polynomial monotone between the roots of its derivative;
-    :func:`stationary_points`) and refined by a bracketed Newton iteration, and the maximum is
+    :func:`stationary_points`) and refined by a bracketed Laguerre iteration, and the maximum is
     taken over them and the two end points (:func:`max_abs_curvature_poly`).  No peak can be
     skipped, however narrow.  Computed on the normalised preimage (:func:`normalised_preimage`):
     scale-free in both dtypes.  ``+inf`` at a cusp and at a near-cusp whose peak the working
@@ -1128,7 +1127,7 @@ def max_curvature(c: PHQuintic, iterations: int | None = None) -> jax.Array:
     invalid curves.  Method and measurements: ``docs/geometry.md``.
 
     Args:
-      iterations: Newton steps per root (static); default by dtype (:data:`CURVATURE_STEPS`).
+      iterations: Laguerre steps per root (static); default by dtype (:data:`CURVATURE_STEPS`).
     """
     iterations, panels, nodes, tol = _settings(c.dtype, iterations)
 
@@ -1284,7 +1283,7 @@ def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=Fals
     with ``tol``, default :data:`CUSP_TOLERANCE` of the dtype).  The one place the measures'
     kernels are composed: :func:`metrics`, :func:`max_curvature`, :func:`bending_energy` and the
     re-planner's fitness call it.  ``small``: energy nodes summed at once (no loop) and, with
-    ``unroll``, the Newton loops unrolled.  ``kmax="lower"``: the curvature entry is
+    ``unroll``, the Laguerre loops unrolled.  ``kmax="lower"``: the curvature entry is
     :func:`abs_curvature_lower_bound` instead of the certified maximum (no root chain)."""
     if tol is None:
         tol = CUSP_TOLERANCE[uv[0][0].dtype.itemsize >= 8]
@@ -1294,7 +1293,7 @@ def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=Fals
     out = [None, None, None]
     lower = abs_curvature_lower_bound(uvn) if (kmax or energy) else None
     if kmax:
-        # rolled Newton loops: as fast, compiles once
+        # rolled Laguerre loops: as fast, compiles once
         k = lower if kmax == "lower" else jnp.maximum(lower, _chain_bound(uvn, n, s, iterations))
         out[0] = jnp.where(bad, jnp.inf, k * inv_m2)
     if energy:
@@ -1320,9 +1319,9 @@ def metrics(
     """Length, max |curvature|, bending energy and rotation index in one fused pass.
 
     Settings as for :func:`max_curvature` and :func:`bending_energy` (defaults by dtype).
-    ``small`` evaluates the same measures with the Newton loops unrolled and the Gauss nodes
+    ``small`` evaluates the same measures with the Laguerre loops unrolled and the Gauss nodes
     summed at once: faster for a few curves per call (at most :data:`SMALL_BATCH`), where each
-    loop iteration's fixed cost dominates; ``unroll=False`` keeps the Newton loops rolled (the
+    loop iteration's fixed cost dominates; ``unroll=False`` keeps the Laguerre loops rolled (the
     same steps, compiled once: for callers whose compile time matters).
     """
     iterations, panels, nodes, tol = _settings(c.dtype, iterations, panels, nodes)

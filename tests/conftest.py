@@ -42,6 +42,7 @@ HEAVY = {
     "tests/test_replan.py::test_fast_decoder_equals_reference_decoder",
     "tests/test_objective.py::test_improved_planner_reaches_a_vertex_optimum",
     "tests/test_objective.py::test_screened_objective_equals_the_full_evaluation[False]",
+    "tests/test_certified.py::test_max_curvature_where_equals_max_curvature_where_asked[float64]",
     "tests/test_planner.py::test_host_fast_path_equals_general_path",
     "tests/test_fleet.py::test_planned_fleet_is_separated",
     "tests/test_ph.py::test_vmap_folds_into_the_flat_chunked_batch",
