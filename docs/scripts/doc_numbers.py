@@ -12,7 +12,7 @@ output (``result.json``, ``replan.json``, ``fleet.json``, ``sweep.csv``, ``summa
     python docs/scripts/doc_numbers.py --output baselines DIR --write  # read a long run made before
 
 Exit 1 on a mismatch, listing it.  ``tests/test_doc_numbers.py`` runs the first form (default
-suite) and ``--run`` (slow set; ``baselines`` and the two ``replan-*`` checks take tens of minutes
+suite) and ``--run`` (slow set; ``baselines``, ``fuzz-full`` and the two ``replan-*`` checks take tens of minutes
 on a small CPU).  A change that moves a figure: ``--run NAME --write`` (or run the command with
 its output in DIR, then ``--output NAME DIR --write``), then quote the new figures on the page.
 Timings (:data:`TIMINGS`) are quoted from the recorded run and not compared by ``--run``.
@@ -219,8 +219,9 @@ def _fuzz(out):
     energy = {f"energy_{r['dtype']}_{k}": energy_row(r) for k, r in enumerate(j["energy"])}
     return {
         "curves": f"{n(total('curves'))} valid curves): {total('nan')} NaN, {total('under')} maxima under-reported",
-        "worst": f"(the worst float64 shortfall {e(worst['worst_under'])}, {worst['kind']} kind), "
-                 f"{total('finite_cusps')} cusps with a finite measure",
+        "worst": (f"(the worst float64 shortfall {e(worst['worst_under'])}, {worst['kind']} kind), "
+                  if worst["worst_under"] > 0 else "(not one float64 maximum below the reference), ")
+                 + f"{total('finite_cusps')} cusps with a finite measure",
         "straight": f"({n(straight['inf_near_cusp'])} of {n(straight['curves'])} branches; "
                     f"{n(straight['cusps'])} of them cusps",
         "near_cusp": f"({n(cusp['inf_near_cusp'])} of {n(cusp['curves'])}; {n(cusp['cusps'])} cusps)",
@@ -228,6 +229,26 @@ def _fuzz(out):
         "scale": f"float32 deviation from `d = 1` at most {e(d32)} ({f32.replace('max_', '')}), "
                  f"float64 {e(d64)}",
         **energy,
+    }
+
+
+def _fuzz_full(out):
+    """docs/geometry.md's figures of the full campaign (``benchmarks/fuzz.py`` at its defaults)."""
+    j = json.loads((out / "fuzz.json").read_text())
+    rows = j["measures"]
+    n = lambda v: f"{v:,}".replace(",", " ")  # noqa: E731
+    e = lambda v: re.sub(r"e([+-])0(\d)", r"e\1\2", f"{v:.1e}")  # noqa: E731
+    total = lambda key: sum(r[key] for r in rows)  # noqa: E731
+    band = {(r["dtype"], r["dist"]): r["max"] for r in j["energy"]}
+    return {
+        "totals": f"{n(total('curves'))} valid curves: {total('nan')} NaN, {total('under')} maxima under-reported "
+                  f"beyond the tolerance and {total('finite_cusps')} cusps with a finite measure",
+        "tol64": f"float64 at most {e(band[('float64', '[0.1, inf)')])} where every root of `w` is at least "
+                 f"`1e-1` from `[0, 1]`, {e(max(band[('float64', '[0.001, 0.01)')], band[('float64', '[0.01, 0.1)')]))}"
+                 f" down to `1e-3`",
+        "tol32": f"float32 {e(band[('float32', '[0.1, inf)')])} beyond `1e-1` and "
+                 f"{e(max(band[('float32', '[0.001, 0.01)')], band[('float32', '[0.01, 0.1)')]))} down to `1e-3`",
+        "near32": f"float32 up to {e(band[('float32', '[1e-05, 0.0001)')])} between `1e-5` and `1e-4`",
     }
 
 
@@ -424,6 +445,7 @@ CHECKS = {
     "sweep-obstacle": ("docs/sweep.md", "phjax sweep configs/sweep_obstacle.toml", _sweep_obstacle),
     "sweep-table1": ("docs/reproduction.md", "phjax --x64 sweep configs/sweep_table1.toml", _sweep_table1),
     "fuzz": ("docs/geometry.md", "python benchmarks/fuzz.py --n32 100000 --n64 20000 --energy 20000", _fuzz),
+    "fuzz-full": ("docs/geometry.md", "python benchmarks/fuzz.py", _fuzz_full),
     "fleet3d": ("docs/spatial.md", "phjax fleet configs/fleet3d.toml", _fleet3d),
     "sweep3d": ("docs/spatial.md", "phjax sweep configs/sweep3d.toml", _sweep_counts),
     "dubins": ("docs/spatial.md", "python benchmarks/spatial.py --skip-geometry --skip-plan --dubins 64", _dubins),
@@ -442,6 +464,7 @@ CHECKS = {
 #: file name replaced by the path in DIR
 FILE_OUTPUT = {
     "fuzz": ("--json", "fuzz.json"),
+    "fuzz-full": ("--json", "fuzz.json"),
     "dubins": ("--json", "spatial.json"),
     "evosax": ("--json", "evosax.json"),
     "baselines": ("--detail-json", "baselines.json"),
