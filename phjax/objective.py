@@ -161,6 +161,24 @@ class _Eval(NamedTuple):
     deficit: jax.Array | None = None  # (..., 4) clearance_deficit (with obstacles)
 
 
+def _side_conditions(curves, start, goal, obstacles, constraint, shape):
+    """``(ok, clearance, deficit)`` per branch: the clearance from the obstacles (``>= required``)
+    and the extra ``constraint`` mask, ANDed (``ok``, shape ``shape``); ``clearance`` and its
+    :func:`clearance_deficit` (scale ``d = |p_s p_f|``) are None without obstacles."""
+    ok = jnp.ones(shape, bool)
+    cl = deficit = None
+    if obstacles is not None:
+        obstacles = PlanObstacles(*obstacles)
+        cl = obstacle_clearance(curves, obstacles)
+        required = jnp.asarray(obstacles.clearance, start.dtype)
+        d = jnp.hypot(goal[..., 0] - start[..., 0], goal[..., 1] - start[..., 1])[..., None]
+        deficit = clearance_deficit(cl, required, d)
+        ok = ok & (cl >= required)
+    if constraint is not None:
+        ok = ok & jnp.broadcast_to(jnp.asarray(constraint(curves), bool), shape)
+    return ok, cl, deficit
+
+
 def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None, small: bool = False,
                      obstacles=None) -> _Eval:  # fmt: skip
     """Objective and feasibility of all four branches (unchecked, traceable).
@@ -188,18 +206,8 @@ def branch_objective(start, goal, eps, params: ObjectiveParams, constraint=None,
     weights = ObjectiveParams(*(jnp.asarray(w, eps.dtype)[..., None] for w in params))
     kmax = weights.kappa_max
     raw = path_cost(m.length, m.energy, weights)
-    feas = m.valid & (m.max_curvature <= kmax) & jnp.isfinite(raw)
-    cl = deficit = None
-    if obstacles is not None:
-        obstacles = PlanObstacles(*obstacles)
-        cl = obstacle_clearance(curves, obstacles)
-        required = jnp.asarray(obstacles.clearance, eps.dtype)
-        d = jnp.hypot(goal[..., 0] - start[..., 0], goal[..., 1] - start[..., 1])[..., None]
-        deficit = clearance_deficit(cl, required, d)
-        feas = feas & (cl >= required)
-    if constraint is not None:
-        extra = jnp.asarray(constraint(curves), bool)
-        feas = feas & jnp.broadcast_to(extra, feas.shape)
+    others, cl, deficit = _side_conditions(curves, start, goal, obstacles, constraint, raw.shape)
+    feas = m.valid & (m.max_curvature <= kmax) & jnp.isfinite(raw) & others
     J = jnp.where(feas, raw, jnp.inf)
     return _Eval(J, raw, feas, m, curves, cl, deficit)
 
@@ -301,17 +309,7 @@ def screened_objective(start, goal, eps, params: ObjectiveParams, constraint=Non
     weights = ObjectiveParams(*(jnp.asarray(w, eps.dtype)[..., None] for w in params))
     kmax = weights.kappa_max
     raw = path_cost(m.length, m.energy, weights)
-    others = jnp.ones(raw.shape, bool)
-    cl = deficit = None
-    if obstacles is not None:
-        obstacles = PlanObstacles(*obstacles)
-        cl = obstacle_clearance(curves, obstacles)
-        required = jnp.asarray(obstacles.clearance, eps.dtype)
-        d = jnp.hypot(goal[..., 0] - start[..., 0], goal[..., 1] - start[..., 1])[..., None]
-        deficit = clearance_deficit(cl, required, d)
-        others = others & (cl >= required)
-    if constraint is not None:
-        others = others & jnp.broadcast_to(jnp.asarray(constraint(curves), bool), raw.shape)
+    others, cl, deficit = _side_conditions(curves, start, goal, obstacles, constraint, raw.shape)
     lower = m.max_curvature * (1.0 - SCREEN_MARGIN * float(jnp.finfo(eps.dtype).eps))
     base = m.valid & jnp.isfinite(raw)
     possible = base & others & (lower <= kmax)
