@@ -106,8 +106,9 @@ DEFAULT_ENERGY_NODES = 20
 #: stays bounded (``docs/performance.md``).
 CHUNK = 32768
 #: Callers that evaluate at most this many curves per call (a single plan's population, a
-#: re-plan's exact checks) use :func:`_metrics_small`: unrolled loops, whose per-iteration fixed
-#: cost on a CPU exceeds the arithmetic at such sizes.  Larger (and vmapped) batches keep
+#: re-plan's exact checks) use :func:`_metrics_small`: the root chain's intervals packed into one
+#: array per loop step and the Gauss nodes summed at once, since the count of kernels a CPU
+#: launches per step costs more than their arithmetic at such sizes.  Larger (and vmapped) batches keep
 #: :func:`metrics`.
 SMALL_BATCH = 4096
 
@@ -884,7 +885,30 @@ def _laguerre_step(t, f, df, d2f, degree: int, lo, hi):
     return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
 
 
-def _monotone_roots(fn, knots, iterations: int, degree: int, unroll: int = 1, seeds=()):
+def _bracket_start(lo, hi, f_lo, f_hi, seeds):
+    """``(t0, has, orient)`` of the monotone intervals ``[lo, hi]`` (any matching shapes) with
+    ``f`` at their ends: whether ``f`` changes sign (or is zero at an end) there, the sign that
+    makes ``f`` increasing, and the iteration's start (see :func:`_monotone_roots`)."""
+    has = (f_lo <= 0) != (f_hi < 0)
+    orient = jnp.where(f_hi >= f_lo, 1.0, -1.0).astype(lo.dtype)
+    # start at the secant point of the bracket (regula falsi), or at a seed inside it
+    den = f_hi - f_lo
+    t0 = lo - f_lo * (hi - lo) / jnp.where(den != 0, den, 1.0)
+    t0 = jnp.clip(jnp.where(jnp.isfinite(t0), t0, 0.5 * (lo + hi)), lo, hi)
+    # a narrow peak beside the interval (a root of w within a quarter of its width) starts
+    # the iteration at the interval's nearest point: from the secant point Newton and
+    # Laguerre creep towards it through the peak's complex pair of roots of P
+    best = None
+    for re, im in seeds:
+        dist = jnp.hypot(jnp.maximum(jnp.maximum(lo - re, re - hi), 0.0), im)
+        near = dist <= 0.25 * (hi - lo)
+        closer = near if best is None else near & (dist < best)
+        t0 = jnp.where(closer, jnp.clip(re, lo, hi), t0)
+        best = jnp.where(closer, dist, jnp.inf if best is None else best)
+    return t0, has, orient
+
+
+def _monotone_roots(fn, knots, iterations: int, degree: int, seeds=()):
     """The root of ``f`` in each interval between consecutive ``knots`` over which ``f`` is
     monotone (the knots are the sorted roots of ``f'`` with the end points 0 and 1), found by a
     bracketed Laguerre iteration (:func:`_laguerre_step`; ``degree`` that of ``f``); an interval
@@ -900,24 +924,11 @@ def _monotone_roots(fn, knots, iterations: int, degree: int, unroll: int = 1, se
     f_k = [fn(k)[0] for k in knots]  # each knot once: it ends one interval and starts the next
     state, orient, has = [], [], []
     for j in range(len(knots) - 1):
-        lo, hi, f_lo, f_hi = knots[j], knots[j + 1], f_k[j], f_k[j + 1]
-        has.append((f_lo <= 0) != (f_hi < 0))  # a sign change (or a zero at an end) in [lo, hi]
-        orient.append(jnp.where(f_hi >= f_lo, 1.0, -1.0).astype(lo.dtype))
-        # start at the secant point of the bracket (regula falsi), or at a seed inside it
-        den = f_hi - f_lo
-        t0 = lo - f_lo * (hi - lo) / jnp.where(den != 0, den, 1.0)
-        t0 = jnp.clip(jnp.where(jnp.isfinite(t0), t0, 0.5 * (lo + hi)), lo, hi)
-        # a narrow peak beside the interval (a root of w within a quarter of its width) starts
-        # the iteration at the interval's nearest point: from the secant point Newton and
-        # Laguerre creep towards it through the peak's complex pair of roots of P
-        best = None
-        for re, im in seeds:
-            dist = jnp.hypot(jnp.maximum(jnp.maximum(lo - re, re - hi), 0.0), im)
-            near = dist <= 0.25 * (hi - lo)
-            closer = near if best is None else near & (dist < best)
-            t0 = jnp.where(closer, jnp.clip(re, lo, hi), t0)
-            best = jnp.where(closer, dist, jnp.inf if best is None else best)
+        lo, hi = knots[j], knots[j + 1]
+        t0, h, sg = _bracket_start(lo, hi, f_k[j], f_k[j + 1], seeds)
         state.append((t0, lo, hi))
+        orient.append(sg)
+        has.append(h)
 
     def body(_, state):
         out = []
@@ -926,8 +937,27 @@ def _monotone_roots(fn, knots, iterations: int, degree: int, unroll: int = 1, se
             out.append(_laguerre_step(t, sg * f, sg * df, sg * d2f, degree, lo, hi))
         return out
 
-    state = jax.lax.fori_loop(0, iterations, body, state, unroll=unroll)
+    state = jax.lax.fori_loop(0, iterations, body, state)
     return [jnp.where(h, t, k) for (t, _, _), h, k in zip(state, has, knots[:-1])]
+
+
+def _monotone_roots_packed(fn, knots, iterations: int, degree: int, seeds=()):
+    """:func:`_monotone_roots` with the intervals stacked on a leading axis and the iteration's
+    state ``(t, lo, hi)`` packed into one array: ``knots`` an array ``(k + 1,) + batch``, the
+    roots an array ``(k,) + batch``.  The same steps; for a few curves per call, where the
+    count of kernels each loop step launches (one here, one per interval and state array in
+    :func:`_monotone_roots`) costs more than their arithmetic."""
+    f_k = fn(knots)[0]
+    lo, hi = knots[:-1], knots[1:]
+    t0, has, orient = _bracket_start(lo, hi, f_k[:-1], f_k[1:], seeds)
+
+    def body(_, state):
+        t, lo, hi = state[0], state[1], state[2]
+        f, df, d2f = fn(t)
+        return jnp.stack(_laguerre_step(t, orient * f, orient * df, orient * d2f, degree, lo, hi))
+
+    state = jax.lax.fori_loop(0, iterations, body, jnp.stack([t0, lo, hi]))
+    return jnp.where(has, state[0], knots[:-1])
 
 
 def _poly_eval_fn(coeffs):
@@ -988,6 +1018,8 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
       uv: power-basis coefficients of ``u, v`` (:func:`power_coefficients`), preferably
         normalised (:func:`normalised_preimage`); n, s: :func:`curvature_polynomials` of ``uv``.
       iterations: Laguerre steps per root (static).
+      small: the intervals of each level stacked and the iteration's state packed in one array
+        (:func:`_monotone_roots_packed`), for a few curves per call; the same steps.
 
     Returns:
       ``(roots of P, roots of P')``: lists of five and four batch-shaped arrays (a missing root is
@@ -1001,18 +1033,22 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
     p3 = polynomial_derivative(p2)
     zero, one = jnp.zeros_like(n[0]), jnp.ones_like(n[0])
     r3a, r3b = _quadratic_roots01(p3)
-    # the knots get as many steps as the roots of P: with half as many, a knot a little off let
-    # two close roots of P share an interval (43 float64 near-cusp maxima under-reported, 7e-7)
+    # the knots get as many steps as the roots of P: with fewer, a knot a little off lets two
+    # close roots of P share an interval (float32 campaign curves of tests/test_certified.py
+    # under-reported by 1.5 % at 5 steps)
     knot_steps = iterations
-    unroll = knot_steps if small else 1
-    r2 = _monotone_roots(_stationarity_fn(uv, 2), [zero, r3a, r3b, one], knot_steps, 3, unroll)
-    r1 = _monotone_roots(_stationarity_fn(uv, 1), [zero, *r2, one], knot_steps, 4, unroll)
-    unroll = iterations if small else 1
-    k1 = [zero, *r1, one]
     # a narrow peak sits at the real part of a root of w (near-cusp: kappa ~ 2 |Im z| / (|A|^2
     # ((t - Re z)^2 + Im z^2)^2)): an interval beside it starts at its nearest point
     seeds = preimage_roots(uv)
-    r0 = _monotone_roots(_stationarity_fn(uv), k1, iterations, 5, unroll, seeds)
+    if small:
+        ends = lambda r: jnp.concatenate([zero[None], r, one[None]])  # noqa: E731
+        r2 = _monotone_roots_packed(_stationarity_fn(uv, 2), jnp.stack([zero, r3a, r3b, one]), knot_steps, 3)
+        r1 = _monotone_roots_packed(_stationarity_fn(uv, 1), ends(r2), knot_steps, 4)
+        r0 = _monotone_roots_packed(_stationarity_fn(uv), ends(r1), iterations, 5, seeds)
+        return list(r0), list(r1)
+    r2 = _monotone_roots(_stationarity_fn(uv, 2), [zero, r3a, r3b, one], knot_steps, 3)
+    r1 = _monotone_roots(_stationarity_fn(uv, 1), [zero, *r2, one], knot_steps, 4)
+    r0 = _monotone_roots(_stationarity_fn(uv), [zero, *r1, one], iterations, 5, seeds)
     return r0, r1
 
 
@@ -1031,7 +1067,7 @@ def max_abs_curvature_poly(uv, n, s, iterations: int, small: bool = False):
     Args:
       uv, n, s: as for :func:`stationary_points` (normalised: :func:`normalised_preimage`).
       iterations: Laguerre steps per root (static).
-      small: unroll the Laguerre loops (a few curves per call).
+      small: the packed layout (a few curves per call, see :func:`stationary_points`).
     """
     return jnp.maximum(abs_curvature_lower_bound(uv), _chain_bound(uv, n, s, iterations, small))
 
@@ -1077,9 +1113,27 @@ def normalised_preimage(uv):
     """
     big = _max_abs(uv)
     _, e = jnp.frexp(jnp.where(big > 0, big, 1.0))
-    scale = jnp.ldexp(jnp.ones_like(big), -e)
-    inv_m2 = jnp.ldexp(jnp.ones_like(big), -2 * e)
+    scale = pow2(-e, big.dtype)
+    inv_m2 = pow2(-2 * e, big.dtype)
     return tuple(tuple(x * scale for x in p) for p in uv), inv_m2
+
+
+def pow2(k, dtype):
+    """``2.0 ** k`` in ``dtype`` for integer ``k``, exactly (correctly rounded below the normal
+    range, ``inf`` above it), built from the exponent bits: ``jnp.ldexp`` goes through a
+    floating ``pow``, on CPU some hundred times dearer than the rest of a small batch's
+    measures."""
+    info = jnp.finfo(dtype)
+    ibits = jnp.int64 if info.bits == 64 else jnp.int32
+    k = jnp.asarray(k).astype(ibits)
+    bias, mant = info.maxexp - 1, info.nmant
+
+    def normal(j):  # 2^j for j clipped to the normal exponents
+        j = jnp.clip(j, info.minexp, info.maxexp - 1)
+        return jax.lax.bitcast_convert_type((j + bias) << mant, dtype)
+
+    half = k // 2
+    return normal(half) * normal(k - half)  # each half normal for |k| <= 2 maxexp
 
 
 def _max_abs(uv):
@@ -1275,15 +1329,15 @@ def rotation_index(c: PHQuintic) -> jax.Array:
     return _inf_if_invalid(c, _rotation(uvn, n))
 
 
-def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=False, unroll=True, kmax=True,
-                      energy=True, rot=True):
+def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=False, kmax=True, energy=True,
+                      rot=True):
     """``(max |kappa|, energy, rotation index)`` of the curves with power basis ``uv`` (entries not
     asked for are None), on the normalised preimage (:func:`normalised_preimage`) and scaled back;
     ``+inf`` where not ``valid`` and, for the curvature and the energy, at a cusp (:func:`near_cusp`
     with ``tol``, default :data:`CUSP_TOLERANCE` of the dtype).  The one place the measures'
     kernels are composed: :func:`metrics`, :func:`max_curvature`, :func:`bending_energy` and the
-    re-planner's fitness call it.  ``small``: energy nodes summed at once (no loop) and, with
-    ``unroll``, the Laguerre loops unrolled.  ``kmax="lower"``: the curvature entry is
+    re-planner's fitness call it.  ``small``: energy nodes summed at once (no loop) and the root
+    chain's intervals packed (:func:`stationary_points`).  ``kmax="lower"``: the curvature entry is
     :func:`abs_curvature_lower_bound` instead of the certified maximum (no root chain)."""
     if tol is None:
         tol = CUSP_TOLERANCE[uv[0][0].dtype.itemsize >= 8]
@@ -1293,8 +1347,7 @@ def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=Fals
     out = [None, None, None]
     lower = abs_curvature_lower_bound(uvn) if (kmax or energy) else None
     if kmax:
-        # rolled Laguerre loops: as fast, compiles once
-        k = lower if kmax == "lower" else jnp.maximum(lower, _chain_bound(uvn, n, s, iterations))
+        k = lower if kmax == "lower" else jnp.maximum(lower, _chain_bound(uvn, n, s, iterations, small))
         out[0] = jnp.where(bad, jnp.inf, k * inv_m2)
     if energy:
         e = bending_energy_poly(uvn, preimage_roots(uvn), panels, nodes, small=small) * inv_m2
@@ -1307,26 +1360,24 @@ def preimage_measures(uv, valid, iterations, panels, nodes, tol=None, small=Fals
 
 
 @_takes_curve
-@partial(jax.jit, static_argnames=("iterations", "panels", "nodes", "small", "unroll"))
+@partial(jax.jit, static_argnames=("iterations", "panels", "nodes", "small"))
 def metrics(
     c: PHQuintic,
     iterations: int | None = None,
     panels: int | None = None,
     nodes: int | None = None,
     small: bool = False,
-    unroll: bool = True,
 ) -> CurveMetrics:
     """Length, max |curvature|, bending energy and rotation index in one fused pass.
 
     Settings as for :func:`max_curvature` and :func:`bending_energy` (defaults by dtype).
-    ``small`` evaluates the same measures with the Laguerre loops unrolled and the Gauss nodes
-    summed at once: faster for a few curves per call (at most :data:`SMALL_BATCH`), where each
-    loop iteration's fixed cost dominates; ``unroll=False`` keeps the Laguerre loops rolled (the
-    same steps, compiled once: for callers whose compile time matters).
+    ``small`` evaluates the same measures with the root chain's intervals packed into one array
+    per Laguerre step and the Gauss nodes summed at once: faster for a few curves per call (at
+    most :data:`SMALL_BATCH`), where the count of kernels per loop step dominates.
     """
     iterations, panels, nodes, tol = _settings(c.dtype, iterations, panels, nodes)
     def one(uv, valid):
-        return preimage_measures(uv, valid, iterations, panels, nodes, tol, small=small, unroll=unroll)
+        return preimage_measures(uv, valid, iterations, panels, nodes, tol, small=small)
 
     kmax, energy, rot = _chunked(one, c)
     return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
@@ -1374,9 +1425,9 @@ def screening_metrics(c: PHQuintic, panels: int | None = None, nodes: int | None
     return CurveMetrics(arc_length(c), kmax, energy, rot, c.valid)
 
 
-def _metrics_small(c: PHQuintic, unroll: bool = True):
-    """``metrics(c, small=True, unroll=unroll)``."""
-    return metrics(c, small=True, unroll=unroll)
+def _metrics_small(c: PHQuintic):
+    """``metrics(c, small=True)``."""
+    return metrics(c, small=True)
 
 
 _SELECTORS = {

@@ -283,7 +283,7 @@ def _per_branch(start, goal, eps0, eps1) -> ph.PHQuintic:
 
 def _exact_measures(c: ph.PHQuintic):
     """Length, max |kappa| and energy of the final check (:func:`phjax.ph.metrics`, a few curves)."""
-    m = ph.metrics(c, small=True, unroll=False)
+    m = ph.metrics(c, small=True)
     return m.length, m.max_curvature, m.energy
 
 
@@ -468,8 +468,7 @@ def _fast_segment(start, goal, genes, kappa_join, time0, obstacle, statics, p: R
     k1 = jnp.where(jnp.isfinite(k1), k1, 0.0)  # as _decode: an undefined join curvature is 0
     a, b = ph.preimage_power_coefficients(w0x, w0y, w1x, w1y, w2x, w2y)
     n, sig = ph.curvature_polynomials((a, b))
-    kap, energy, _ = ph.preimage_measures((a, b), ok, FIT_NEWTON, 1, FIT_ENERGY_NODES, small=True, unroll=False,
-                                          rot=False)
+    kap, energy, _ = ph.preimage_measures((a, b), ok, FIT_NEWTON, 1, FIT_ENERGY_NODES, small=True, rot=False)
     rx, ry, arc = ph.displacement_polynomials((a, b), sig)
     length = sum(arc[1:])
     sx, sy = start[..., 0, None], start[..., 1, None]
@@ -878,7 +877,7 @@ def _flown_result(det: Detection, conflict: Conflict, chosen, detect_time, obsta
         cl_s = ob.clearance(segs_all, statics[0], statics[1])
         cl_s = jnp.where(segments.valid[:, None], cl_s, jnp.inf)
         cl = jnp.minimum(cl, jnp.min(cl_s))
-    kmax_seg = jnp.where(segments.valid, ph.metrics(segments, small=True, unroll=False).max_curvature, 0.0)
+    kmax_seg = jnp.where(segments.valid, ph.metrics(segments, small=True).max_curvature, 0.0)
     both = c1.feasible & c2.feasible
     status = jnp.where(conflict.overlap, OVERLAP,
                        jnp.where(~conflict.needed, CLEAR, jnp.where(both, AVOIDED, NO_AVOIDANCE)))  # fmt: skip

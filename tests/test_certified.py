@@ -291,13 +291,15 @@ def _cusp_distance(w):
     return out
 
 
+@pytest.mark.parametrize("small", [False, True], ids=["batched", "small"])
 @pytest.mark.parametrize("dtype,rows,tol", [(F32, _CAMPAIGN_32, 1e-4), (F64, _CAMPAIGN_64, 1e-9)])
-def test_fuzz_campaign_failures_are_certified(dtype, rows, tol):
+def test_fuzz_campaign_failures_are_certified(dtype, rows, tol, small):
     """Never below the reference beyond the tolerance, and +inf (curvature and energy) where the
-    reference puts a root of w within 16 eps of [0, 1]."""
+    reference puts a root of w within 16 eps of [0, 1]; in both layouts of the root chain (the
+    small one packs the intervals, as a single plan's population uses it)."""
     w0, w1, w2 = (np.array([r[k] for r in rows], dtype) for k in range(3))
     c = ph.PHQuintic(np.zeros_like(w0), w0, w1, w2, np.ones(len(rows), bool))
-    m = P.metrics(c)
+    m = P.metrics(c, small=small)
     km = np.asarray(m.max_curvature, F64)
     w = _c128(c)
     cusp = _cusp_distance(w) <= 16 * np.finfo(dtype).eps
@@ -356,3 +358,15 @@ def test_max_curvature_where_equals_max_curvature_where_asked(dtype):
     # under vmap the mask is pooled over the mapped axis: the same values
     vm = jax.vmap(ph.max_curvature_where)(c, mask)
     np.testing.assert_array_equal(np.asarray(vm), got)
+
+
+@pytest.mark.parametrize("dtype", [F32, F64])
+def test_pow2_is_exact_over_the_normal_range(dtype):
+    """ph.pow2 (the normalisation's power of two, from the exponent bits) equals np.ldexp over
+    the normal exponents and overflows to inf above them."""
+    info = np.finfo(dtype)
+    k = np.arange(info.minexp, info.maxexp, dtype=np.int32)
+    got = np.asarray(ph.pow2(jnp.asarray(k), dtype))
+    assert got.dtype == dtype
+    np.testing.assert_array_equal(got, np.ldexp(np.ones(k.shape, dtype), k))
+    assert np.isinf(np.asarray(ph.pow2(jnp.asarray([info.maxexp, 2 * info.maxexp], jnp.int32), dtype))).all()
