@@ -9,6 +9,8 @@ cost is dominated by the 120 dispatches of the compiled objective per plan.
 Second baseline, in the same run (skip with ``--no-sampled``): the same planner with the maximum
 curvature of before the certified search, a sampled search that can miss narrow peaks
 (``benchmarks/_sampled_max.py``), and the full fitness; the ratios say what certification costs.
+The two planners' compiled programs alternate in rounds in one process (a shared machine drifts
+by more than they differ).
 
 Reported: compile time, warm single-plan latency (median, p10 and p90 of ``--repeat`` calls with fresh keys,
 made before the timed calls: creating a key is a dispatch of its own, ~33 us),
@@ -93,6 +95,67 @@ def _time_planner(phjax, start, goal, S, G, K, args):
     return t_compile, times, t_bcompile, bts, rb
 
 
+def _compiled_plans(phjax, problems):
+    """The compiled programs ``phjax.plan`` runs for each ``(start, goal, kappa_max)`` problem,
+    with the arguments it passes them (compiled ahead of time, so two planners can alternate
+    in one process)."""
+    import jax
+
+    from phjax import planner
+
+    class Seen(Exception):
+        pass
+
+    def capture(*a, **kw):
+        raise Seen(a, kw)
+
+    out, inner = [], planner._plan_batch
+    for start, goal, kmax in problems:
+        planner._plan_batch = capture
+        try:
+            phjax.plan(start, goal, kmax, jax.random.key(0))
+        except Seen as e:
+            a, kw = e.args
+        finally:
+            planner._plan_batch = inner
+        out.append((inner.lower(*a, **kw).compile(), a))
+    return out
+
+
+def _interleaved_ab(phjax, start, goal, S, G, K, args, rounds=10):
+    """Certified vs sampled maximum in alternating rounds of the same compiled calls (a single
+    plan, ``args.repeat`` calls in all per planner, and ``args.batch_repeat`` batched calls):
+    ``(sampled single s, sampled batch s, certified single s, certified batch s)``, medians.
+    Interleaving cancels the drift of a shared machine that separate blocks of timings take
+    in (the two planners differ by less than that drift)."""
+    import jax
+    from _sampled_max import sampled_planner
+
+    problems = [(start, goal, 0.02), (S, G, K)]
+    cert = _compiled_plans(phjax, problems)
+    with sampled_planner():
+        samp = _compiled_plans(phjax, problems)
+    keys = [jax.block_until_ready(jax.random.key(i + 1)) for i in range(args.repeat)]
+    times = {0: [], 1: []}
+    btimes = {0: [], 1: []}
+    per = max(1, args.repeat // rounds)
+    for r in range(rounds):
+        for which, progs in ((0, samp), (1, cert)) if r % 2 == 0 else ((1, cert), (0, samp)):
+            (single, a), _ = progs
+            for k in keys[r * per:(r + 1) * per]:
+                t0 = time.perf_counter()
+                jax.block_until_ready(single(*a[:3], k, *a[4:]))
+                times[which].append(time.perf_counter() - t0)
+    for r in range(args.batch_repeat):
+        for which, progs in ((0, samp), (1, cert)) if r % 2 == 0 else ((1, cert), (0, samp)):
+            _, (batch, a) = progs
+            t0 = time.perf_counter()
+            jax.block_until_ready(batch(*a[:3], keys[r], *a[4:]))
+            btimes[which].append(time.perf_counter() - t0)
+    med = statistics.median
+    return med(times[0]), med(btimes[0]), med(times[1]), med(btimes[1])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--batch", type=int, default=10000)
@@ -137,11 +200,7 @@ def main(argv=None):
     t_batch = statistics.median(bts)
     sampled = None
     if not args.no_sampled:  # the same planner with the sampled maximum of before (benchmarks/_sampled_max.py)
-        from _sampled_max import sampled_planner
-
-        with sampled_planner():
-            _, s_times, _, s_bts, _ = _time_planner(phjax, start, goal, S, G, K, args)
-        sampled = statistics.median(s_times), statistics.median(s_bts)
+        sampled = _interleaved_ab(phjax, start, goal, S, G, K, args)
 
     fit1 = jax.jit(lambda s, g, e, k: O.candidate_fitness(s, g, e, O.ObjectiveParams(0.008, 40.0, k))[0])
     fit1(jnp.asarray(start), jnp.asarray(goal), jnp.asarray([100.0, 100.0], dt), dt(0.02)).block_until_ready()
@@ -164,9 +223,10 @@ def main(argv=None):
     print(f"baseline throughput              : {1 / t_base:10.1f} plans/s -> batched speed-up "
           f"{(n / t_batch) * t_base:8.1f}x")
     if sampled is not None:
-        print(f"sampled maximum (before)         : single {1e3 * sampled[0]:8.3f} ms, batched {n / sampled[1]:10.0f} "
-              f"plans/s -> certified/sampled: single {sampled[0] / t_single:.3f}x, batched "
-              f"{sampled[1] / t_batch:.3f}x throughput")
+        print(f"certified vs sampled maximum, interleaved compiled calls: single {1e3 * sampled[2]:.3f} vs "
+              f"{1e3 * sampled[0]:.3f} ms, batched {n / sampled[3]:.0f} vs {n / sampled[1]:.0f} plans/s -> "
+              f"certified/sampled speed: single {sampled[0] / sampled[2]:.3f}x, batched "
+              f"{sampled[1] / sampled[3]:.3f}x")
     if args.json:
         loop = f"per-candidate Python loop, median of {len(bt)} plans"
         rows = [
@@ -181,10 +241,10 @@ def main(argv=None):
         if sampled is not None:
             what = "the same planner with the sampled, uncertified maximum curvature"
             rows[0:0] = [
-                dict(what="certified curvature: warm single plan", value=1e3 * t_single, unit="ms",
-                     baseline=1e3 * sampled[0], baseline_what=what),
-                dict(what=f"certified curvature: {n} problems in one call", value=n / t_batch, unit="plans/s",
-                     baseline=n / sampled[1], baseline_what=what),
+                dict(what="certified curvature: single plan (compiled call, interleaved)", value=1e3 * sampled[2],
+                     unit="ms", baseline=1e3 * sampled[0], baseline_what=what),
+                dict(what=f"certified curvature: {n} problems in one call (interleaved)", value=n / sampled[3],
+                     unit="plans/s", baseline=n / sampled[1], baseline_what=what),
             ]
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)
