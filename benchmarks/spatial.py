@@ -58,19 +58,20 @@ def _np_bracketed_newton(fn, t0, lo, hi, iterations, unroll=1):
 @contextlib.contextmanager
 def numpy_geometry():
     """Run :mod:`phjax.spatial._geometry`'s metric functions on NumPy arrays."""
-    saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax)
+    saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax)
     fake_jax = types.SimpleNamespace(ensure_compile_time_eval=contextlib.nullcontext, Array=np.ndarray)
-    G.jnp, ph.bracketed_newton, G.arc_length, G.jax = (
+    G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax = (
         NumpyNamespace(),
         _np_bracketed_newton,
         G.arc_length.__wrapped__,
         fake_jax,
+        lambda x: np.argmax(x, axis=-1),
     )
     try:
         with np.errstate(all="ignore"):
             yield
     finally:
-        G.jnp, ph.bracketed_newton, G.arc_length, G.jax = saved
+        G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax = saved
 
 
 def random_curves(n, seed=0):
@@ -92,9 +93,8 @@ def geometry(n, repeat):
     t_jax = _best(lambda: S.metrics(c), repeat)
     cn = jax.tree.map(np.asarray, c)
     with numpy_geometry():
-        t0 = time.perf_counter()
+        t_np = _best(lambda: G.metrics_unchecked(cn), max(1, min(repeat, 3)))
         m_np = G.metrics_unchecked(cn)
-        t_np = time.perf_counter() - t0
     m = S.metrics(c)
     # relative differences; absolute for the climb angles (radians, often near 0)
     diff = {}

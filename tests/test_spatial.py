@@ -339,3 +339,21 @@ def test_fuzzed_poses_never_nan(a, b, psi0, g0, psi1, g1, e0, e1, phi0, phi2, sc
 
 
 _metrics_jit = jax.jit(S.metrics)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_peak_search_argmax_equals_jnp_argmax(dtype):
+    """The peak search's reduction gives jnp.argmax's indices: ties, -inf rows, +inf entries."""
+    from phjax.spatial import _geometry as G
+
+    rng = np.random.default_rng(3)
+    x = rng.integers(0, 4, size=(300, 3, 65)).astype(dtype)  # many ties
+    x[::7] = -np.inf  # rows without a finite entry
+    x[5, 1, 40] = np.inf
+    x[6, 2, :30] = -np.inf
+    x = jnp.asarray(x, dtype)
+    got = jax.jit(G._argmax)(x)
+    want = jnp.argmax(x, axis=-1)
+    assert got.dtype == want.dtype
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+    np.testing.assert_array_equal(np.asarray(jax.jit(G._argmax)(-x)), np.asarray(jnp.argmin(x, axis=-1)))

@@ -699,6 +699,23 @@ def _grid(samples, dtype):
         return np.asarray(jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype))
 
 
+def _argmax(x):
+    """``jnp.argmax(x, axis=-1)`` for NaN-free ``x`` (the first index of the maximum), as one
+    reduction of (value, int32 index) pairs whose comparator ignores NaN: ``jnp.argmax`` also
+    orders NaNs, which makes it 1.7x dearer on XLA's CPU backend, where the peak search of
+    :func:`_maximise` spent about half of its time in it."""
+    def pick(a, b):  # the larger value; the smaller index among equal values
+        (av, ai), (bv, bi) = a, b
+        i = jnp.where(av > bv, ai, jnp.where(bv > av, bi, jnp.minimum(ai, bi)))
+        return jnp.maximum(av, bv), i
+
+    axis = x.ndim - 1
+    idx = jax.lax.broadcasted_iota(jnp.int32, x.shape, axis)
+    init = (jnp.array(-jnp.inf, x.dtype), jnp.array(x.shape[-1], jnp.int32))
+    j = jax.lax.reduce((x, idx), init, pick, (axis,))[1]
+    return j.astype(jax.dtypes.canonicalize_dtype(jnp.int64))  # jnp.argmax's index dtype
+
+
 def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
     r"""``max_t sign_f P_f(t)/Q_f(t)^{k_f}`` on ``[0, 1]`` for a stack of ``F`` rational functions.
 
@@ -765,7 +782,7 @@ def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
     seeds = []
     idx = np.arange(samples + 1)
     for _ in range(min(peaks, samples + 1)):
-        j = jnp.argmax(score, axis=-1)
+        j = _argmax(score)
         score = jnp.where(idx == j[..., None], -jnp.inf, score)
         tj = j.astype(dtype) * h
         seeds.append((tj, jnp.clip(tj - h, 0.0, 1.0), jnp.clip(tj + h, 0.0, 1.0)))
@@ -819,9 +836,9 @@ def _speed_minima(sigma, samples):
     right = jnp.concatenate([sk[..., 1:], pad], axis=-1)
     score = jnp.where((sk <= left) & (sk <= right), sk, jnp.inf)
     idx = np.arange(samples + 1)
-    j1 = jnp.argmin(score, axis=-1)
+    j1 = _argmax(-score)
     score = jnp.where(idx == j1[..., None], jnp.inf, score)
-    j2 = jnp.where(jnp.isfinite(jnp.min(score, axis=-1)), jnp.argmin(score, axis=-1), j1)
+    j2 = jnp.where(jnp.isfinite(jnp.min(score, axis=-1)), _argmax(-score), j1)
     t0 = jnp.stack([j1, j2], axis=-1).astype(dtype) * h
     d1, d2 = _pder(se), _pder(_pder(se))
 
@@ -957,10 +974,16 @@ def _energy(polys, panels, nodes, samples):
     ya = jnp.arcsinh((a - tk) / width)
     dy = jnp.arcsinh((b - tk) / width) - ya
     y = ya[..., None] + dy[..., None] * u  # (..., 4, nodes)
-    t = tk[..., None] + width[..., None] * jnp.sinh(y)
+    # sinh and cosh from one exp (|y| <= asinh(1/sqrt(eps)): no overflow; the absolute error of
+    # sinh near 0, ~eps, moves a node by ~eps width): XLA's CPU sinh and cosh cost 6x an exp
+    ey = jnp.exp(y)
+    iey = 1.0 / ey
+    t = tk[..., None] + width[..., None] * (0.5 * (ey - iey))
     sv = _horner(_ex(se), t)
     f = jnp.where(sv > 0, _horner(_ex(polys.rho, 2), t) / jnp.where(sv > 0, sv * sv * sv, 1.0), jnp.inf)
-    part = jnp.sum(wu * f * (width[..., None] * jnp.cosh(y)), axis=-1) * dy
+    # the weighted node sum as a product with the weight vector: as a sum over the last axis,
+    # XLA's CPU backend evaluates the whole integrand inside the reduction, 3.6x slower
+    part = ((f * (0.5 * (ey + iey))) @ wu) * width * dy
     total = jnp.sum(jnp.where(dy != 0, part, 0.0), axis=-1)
     return jnp.where(jnp.isnan(total), jnp.inf, total)
 
