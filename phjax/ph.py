@@ -1075,6 +1075,8 @@ def max_abs_curvature_poly(uv, n, s, iterations: int, small: bool = False):
 def _chain_bound(uv, n, s, iterations: int, small: bool = False):
     """The iterated candidates of :func:`max_abs_curvature_poly`: the roots of ``P`` and ``P'``."""
     r0, r1 = stationary_points(uv, n, s, iterations, small)
+    if small:  # the packed layout: the nine candidates in one evaluation
+        return jnp.max(abs_curvature_bound(uv, jnp.stack(r0 + r1), _max_abs(uv)), axis=0)
     return _max_bound_at(uv, r0 + r1)
 
 
