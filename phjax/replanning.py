@@ -1085,20 +1085,34 @@ def flown_samples(res: ReplanResult, speed, dt: float = 0.1):
     """Time-stamped samples ``(t, x, y, heading, curvature)`` of the flown path, numpy ``(n, 5)``.
 
     Uses the exact constant-speed parametrisation of each segment (:func:`phjax.timing.state_at_time`).
+    The three segments are sampled in one compiled call, their times padded to a power of two
+    (one program for every result whose longest segment needs the same bucket of samples).
     """
-    rows = []
-    t_off = 0.0
+    valid = np.asarray(res.segments.valid)
+    durations = np.asarray(res.durations, np.float64)
+    taus = {}
     for k in range(3):
-        seg = jax.tree.map(lambda a, k=k: a[k], res.segments)
-        dur = float(res.durations[k])
-        if not bool(seg.valid) or dur <= 0:
+        dur = float(durations[k])
+        if not bool(valid[k]) or not dur > 0:
             continue
         n = max(int(np.ceil(dur / dt)), 1)
-        tau = np.linspace(0.0, dur, n + 1)[: -1 if k < 2 else None]
-        st = timing.state_at_time(seg, speed, jnp.asarray(tau, seg.dtype))
-        xy = np.asarray(st.xy)
-        rows.append(
-            np.column_stack([t_off + tau, xy[:, 0], xy[:, 1], np.asarray(st.heading), np.asarray(st.curvature)])
-        )
-        t_off += dur
+        taus[k] = np.linspace(0.0, dur, n + 1)[: -1 if k < 2 else None]
+    if not taus:
+        raise ValueError("flown_samples: the result has no segment of positive duration to sample")
+    width = max(64, 1 << (max(len(t) for t in taus.values()) - 1).bit_length())
+    grid = np.zeros((3, width))
+    for k, tau in taus.items():
+        grid[k, : len(tau)] = tau
+    dtype = res.segments.dtype
+    st = _segment_states(res.segments, np.asarray(speed, dtype), grid.astype(dtype))  # host casts: no programs
+    xy, heading, curvature = np.asarray(st.xy), np.asarray(st.heading), np.asarray(st.curvature)
+    rows, t_off = [], 0.0
+    for k, tau in taus.items():
+        m = len(tau)
+        rows.append(np.column_stack([t_off + tau, xy[k, :m, 0], xy[k, :m, 1], heading[k, :m], curvature[k, :m]]))
+        t_off += float(durations[k])
     return np.concatenate(rows, axis=0)
+
+
+#: The three segments' states at their own times, ``times (3, n)``, in one program.
+_segment_states = jax.jit(jax.vmap(timing.state_at_time, in_axes=(0, None, 0)))

@@ -28,6 +28,7 @@ class FlightState(NamedTuple):
     t: jax.Array
 
 
+@jax.jit
 def state_at_length(c: ph.PHQuintic, s) -> FlightState:
     """State at arc length ``s`` (clamped to ``[0, S]``); outer product over ``s`` like :func:`phjax.evaluate`."""
     t = ph.param_at_length(c, s)
@@ -46,6 +47,7 @@ def state_at_length(c: ph.PHQuintic, s) -> FlightState:
     return FlightState(xy.reshape(shape + (2,)), head.reshape(shape), kap.reshape(shape), s_arr, t)
 
 
+@jax.jit
 def state_at_time(c: ph.PHQuintic, speed, times) -> FlightState:
     """State at ``times`` for a UAV leaving ``r(0)`` at time 0 with constant ``speed``.
 

@@ -76,7 +76,7 @@ def scenario(cfg, kappa_max=None, heading=None):
     key_plan, key_replan = jax.random.split(jax.random.key(cfg["optimizer"]["seed"]))
     start, goal = jnp.asarray(sc["start"]), jnp.asarray(sc["goal"])
     nominal = planner.plan(start, goal, kmax, key_plan, variant=cfg["optimizer"]["variant"]).curve
-    t = jnp.linspace(0.0, 1.0, 4001)
+    t = np.asarray(jnp.linspace(0.0, 1.0, 4001))  # host values: indexing them launches nothing
     d = np.linalg.norm(np.asarray(ph.evaluate(nominal, t)) - np.asarray(oc["detect_point"]), axis=-1)
     i = int(np.argmin(d))
     lo, hi = float(t[max(i - 1, 0)]), float(t[min(i + 1, 4000)])
