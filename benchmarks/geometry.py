@@ -57,7 +57,8 @@ def numpy_kernels():
     """Run :mod:`phjax.ph`'s kernels (:func:`phjax.ph.preimage_measures`) on NumPy arrays."""
     saved = ph.jnp, ph.jax
     ph.jnp = NumpyNamespace()
-    ph.jax = types.SimpleNamespace(lax=types.SimpleNamespace(fori_loop=fori_loop), Array=np.ndarray)
+    lax = types.SimpleNamespace(fori_loop=fori_loop, bitcast_convert_type=lambda x, dtype: np.asarray(x).view(dtype))
+    ph.jax = types.SimpleNamespace(lax=lax, Array=np.ndarray)
     try:
         with np.errstate(all="ignore"):
             yield
