@@ -55,23 +55,32 @@ def _np_bracketed_newton(fn, t0, lo, hi, iterations, unroll=1):
     return t
 
 
+def _np_top2(x):
+    """:func:`phjax.spatial._geometry._top2` by its definition: two argmax passes, the first pick masked."""
+    j1 = np.argmax(x, axis=-1)
+    y = x.copy()
+    np.put_along_axis(y, j1[..., None], -np.inf, axis=-1)
+    return [j1, np.argmax(y, axis=-1)]
+
+
 @contextlib.contextmanager
 def numpy_geometry():
     """Run :mod:`phjax.spatial._geometry`'s metric functions on NumPy arrays."""
-    saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax)
+    saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax, G._top2)
     fake_jax = types.SimpleNamespace(ensure_compile_time_eval=contextlib.nullcontext, Array=np.ndarray)
-    G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax = (
+    G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax, G._top2 = (
         NumpyNamespace(),
         _np_bracketed_newton,
         G.arc_length.__wrapped__,
         fake_jax,
         lambda x: np.argmax(x, axis=-1),
+        _np_top2,
     )
     try:
         with np.errstate(all="ignore"):
             yield
     finally:
-        G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax = saved
+        G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax, G._top2 = saved
 
 
 def random_curves(n, seed=0):

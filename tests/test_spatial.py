@@ -357,3 +357,24 @@ def test_peak_search_argmax_equals_jnp_argmax(dtype):
     assert got.dtype == want.dtype
     np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
     np.testing.assert_array_equal(np.asarray(jax.jit(G._argmax)(-x)), np.asarray(jnp.argmin(x, axis=-1)))
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_peak_search_top2_equals_two_masked_argmax(dtype):
+    """The peak search's two-pick reduction equals argmax, mask, argmax: ties, -inf rows, +inf."""
+    from phjax.spatial import _geometry as G
+
+    rng = np.random.default_rng(4)
+    x = rng.integers(0, 4, size=(400, 2, 33)).astype(dtype)
+    x[::5] = -np.inf  # nothing to pick
+    x[1::7, :, 1:] = -np.inf  # one finite entry
+    x[3, 0, 20] = np.inf
+    x[4, 1, [3, 9]] = np.inf  # two of them
+    x = jnp.asarray(x, dtype)
+    j1, j2 = jax.jit(G._top2)(x)
+    w1 = jnp.argmax(x, axis=-1)
+    masked = jnp.where(jnp.arange(x.shape[-1]) == w1[..., None], -jnp.inf, x)
+    w2 = jnp.argmax(masked, axis=-1)
+    assert j1.dtype == w1.dtype
+    np.testing.assert_array_equal(np.asarray(j1), np.asarray(w1))
+    np.testing.assert_array_equal(np.asarray(j2), np.asarray(w2))

@@ -26,6 +26,7 @@ Outside ``jit`` the same inputs raise ``ValueError``.
 
 from __future__ import annotations
 
+import functools
 import math
 from functools import partial
 from typing import NamedTuple
@@ -716,6 +717,35 @@ def _argmax(x):
     return j.astype(jax.dtypes.canonicalize_dtype(jnp.int64))  # jnp.argmax's index dtype
 
 
+def _top2(x):
+    """The first two indices of repeated ``argmax`` over the last axis of NaN-free ``x``, each
+    pick masked to ``-inf`` before the next (``j2`` is ``0`` when nothing but ``-inf`` is left, as
+    ``argmax`` gives), in one reduction that carries the best two (value, index) pairs: the peak
+    search's reductions run as scalar code on XLA's CPU backend, so one pass for two picks
+    instead of two passes and a mask between."""
+    n = x.shape[-1]
+
+    def first(av, ai, bv, bi):  # a before b: larger, or equal with the smaller index
+        return (av > bv) | ((av == bv) & (ai < bi))
+
+    def merge(a, b):
+        (a1, ai1, a2, ai2), (b1, bi1, b2, bi2) = a, b
+        fa = first(a1, ai1, b1, bi1)
+        c1, ci1 = jnp.where(fa, a2, a1), jnp.where(fa, ai2, ai1)  # the runner-up candidates
+        c2, ci2 = jnp.where(fa, b1, b2), jnp.where(fa, bi1, bi2)
+        fc = first(c1, ci1, c2, ci2)
+        return (jnp.where(fa, a1, b1), jnp.where(fa, ai1, bi1), jnp.where(fc, c1, c2), jnp.where(fc, ci1, ci2))
+
+    axis = x.ndim - 1
+    idx = jax.lax.broadcasted_iota(jnp.int32, x.shape, axis)
+    none = jnp.full(x.shape, -jnp.inf, x.dtype)
+    init = (jnp.array(-jnp.inf, x.dtype), jnp.array(n, jnp.int32)) * 2
+    _, j1, v2, j2 = jax.lax.reduce((x, idx, none, jnp.full(x.shape, n, jnp.int32)), init, merge, (axis,))
+    j2 = jnp.where(v2 > -jnp.inf, j2, 0)
+    out = jax.dtypes.canonicalize_dtype(jnp.int64)
+    return [j1.astype(out), j2.astype(out)]
+
+
 def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
     r"""``max_t sign_f P_f(t)/Q_f(t)^{k_f}`` on ``[0, 1]`` for a stack of ``F`` rational functions.
 
@@ -781,9 +811,13 @@ def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
     score = jnp.where((fk >= left) & (fk >= right), fk, -jnp.inf)
     seeds = []
     idx = np.arange(samples + 1)
-    for _ in range(min(peaks, samples + 1)):
-        j = _argmax(score)
-        score = jnp.where(idx == j[..., None], -jnp.inf, score)
+    picks = []
+    while len(picks) < min(peaks, samples + 1):
+        if picks:
+            score = jnp.where(functools.reduce(jnp.logical_or, [idx == j[..., None] for j in picks[-2:]]), -jnp.inf,
+                              score)
+        picks.extend(_top2(score))
+    for j in picks[: min(peaks, samples + 1)]:
         tj = j.astype(dtype) * h
         seeds.append((tj, jnp.clip(tj - h, 0.0, 1.0), jnp.clip(tj + h, 0.0, 1.0)))
     seeds.extend(extra)
