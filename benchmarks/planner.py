@@ -136,24 +136,26 @@ def _interleaved_ab(phjax, start, goal, S, G, K, args, rounds=10):
     with sampled_planner():
         samp = _compiled_plans(phjax, problems)
     keys = [jax.block_until_ready(jax.random.key(i + 1)) for i in range(args.repeat)]
-    times = {0: [], 1: []}
-    btimes = {0: [], 1: []}
     per = max(1, args.repeat // rounds)
+    single = _alternate([s[0] for s in (samp, cert)], lambda r: keys[r * per:(r + 1) * per], rounds)
+    batch = _alternate([s[1] for s in (samp, cert)], lambda r: keys[r:r + 1], args.batch_repeat)
+    return single[0], batch[0], single[1], batch[1]
+
+
+def _alternate(programs, keys_of_round, rounds):
+    """Median seconds per call of two compiled plans ``(program, args)``, called with each of
+    ``keys_of_round(r)`` in ``rounds`` rounds whose order alternates (A B, B A, ...)."""
+    import jax
+
+    times = ([], [])
     for r in range(rounds):
-        for which, progs in ((0, samp), (1, cert)) if r % 2 == 0 else ((1, cert), (0, samp)):
-            (single, a), _ = progs
-            for k in keys[r * per:(r + 1) * per]:
+        for which in (0, 1) if r % 2 == 0 else (1, 0):
+            program, a = programs[which]
+            for k in keys_of_round(r):
                 t0 = time.perf_counter()
-                jax.block_until_ready(single(*a[:3], k, *a[4:]))
+                jax.block_until_ready(program(*a[:3], k, *a[4:]))
                 times[which].append(time.perf_counter() - t0)
-    for r in range(args.batch_repeat):
-        for which, progs in ((0, samp), (1, cert)) if r % 2 == 0 else ((1, cert), (0, samp)):
-            _, (batch, a) = progs
-            t0 = time.perf_counter()
-            jax.block_until_ready(batch(*a[:3], keys[r], *a[4:]))
-            btimes[which].append(time.perf_counter() - t0)
-    med = statistics.median
-    return med(times[0]), med(btimes[0]), med(times[1]), med(btimes[1])
+    return statistics.median(times[0]), statistics.median(times[1])
 
 
 def main(argv=None):

@@ -60,27 +60,27 @@ def _np_top2(x):
     j1 = np.argmax(x, axis=-1)
     y = x.copy()
     np.put_along_axis(y, j1[..., None], -np.inf, axis=-1)
-    return [j1, np.argmax(y, axis=-1)]
+    j2 = np.argmax(y, axis=-1)
+    return j1, j2, np.take_along_axis(y, j2[..., None], axis=-1)[..., 0] > -np.inf
 
 
 @contextlib.contextmanager
 def numpy_geometry():
     """Run :mod:`phjax.spatial._geometry`'s metric functions on NumPy arrays."""
-    saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax, G._top2)
+    saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._top2)
     fake_jax = types.SimpleNamespace(ensure_compile_time_eval=contextlib.nullcontext, Array=np.ndarray)
-    G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax, G._top2 = (
+    G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._top2 = (
         NumpyNamespace(),
         _np_bracketed_newton,
         G.arc_length.__wrapped__,
         fake_jax,
-        lambda x: np.argmax(x, axis=-1),
         _np_top2,
     )
     try:
         with np.errstate(all="ignore"):
             yield
     finally:
-        G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._argmax, G._top2 = saved
+        G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._top2 = saved
 
 
 def random_curves(n, seed=0):

@@ -1026,6 +1026,13 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
       replaced by a knot; the roots of ``P'`` are extra candidates, see
       :func:`max_abs_curvature_poly`).
     """
+    r0, r1 = _stationary_roots(uv, n, s, iterations, small)
+    return (list(r0), list(r1)) if small else (r0, r1)
+
+
+def _stationary_roots(uv, n, s, iterations: int, small: bool):
+    """The chain of :func:`stationary_points`; with ``small`` its roots stay stacked, arrays
+    ``(5,) + batch`` and ``(4,) + batch``."""
     dn, ds = polynomial_derivative(n), polynomial_derivative(s)
     p = tuple(x - 2.0 * y for x, y in zip(_poly_mul(dn, s), _poly_mul(n, ds)))  # degree 5
     p1 = polynomial_derivative(p)
@@ -1033,22 +1040,21 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
     p3 = polynomial_derivative(p2)
     zero, one = jnp.zeros_like(n[0]), jnp.ones_like(n[0])
     r3a, r3b = _quadratic_roots01(p3)
-    # the knots get as many steps as the roots of P: with fewer, a knot a little off lets two
-    # close roots of P share an interval (float32 campaign curves of tests/test_certified.py
-    # under-reported by 1.5 % at 5 steps)
-    knot_steps = iterations
+    # the knots (roots of P'' and P') get as many steps as the roots of P: with fewer, a knot a
+    # little off lets two close roots of P share an interval (float32 campaign curves of
+    # tests/test_certified.py under-reported by 1.5 % at 5 steps)
     # a narrow peak sits at the real part of a root of w (near-cusp: kappa ~ 2 |Im z| / (|A|^2
     # ((t - Re z)^2 + Im z^2)^2)): an interval beside it starts at its nearest point
     seeds = preimage_roots(uv)
-    if small:
-        ends = lambda r: jnp.concatenate([zero[None], r, one[None]])  # noqa: E731
-        r2 = _monotone_roots_packed(_stationarity_fn(uv, 2), jnp.stack([zero, r3a, r3b, one]), knot_steps, 3)
-        r1 = _monotone_roots_packed(_stationarity_fn(uv, 1), ends(r2), knot_steps, 4)
-        r0 = _monotone_roots_packed(_stationarity_fn(uv), ends(r1), iterations, 5, seeds)
-        return list(r0), list(r1)
-    r2 = _monotone_roots(_stationarity_fn(uv, 2), [zero, r3a, r3b, one], knot_steps, 3)
-    r1 = _monotone_roots(_stationarity_fn(uv, 1), [zero, *r2, one], knot_steps, 4)
-    r0 = _monotone_roots(_stationarity_fn(uv), [zero, *r1, one], iterations, 5, seeds)
+    if small:  # intervals stacked: knots and roots are arrays (k,) + batch
+        roots, r3 = _monotone_roots_packed, jnp.stack([r3a, r3b])
+        knots = lambda inner: jnp.concatenate([zero[None], inner, one[None]])  # noqa: E731
+    else:  # knots and roots are lists of batch-shaped arrays
+        roots, r3 = _monotone_roots, [r3a, r3b]
+        knots = lambda inner: [zero, *inner, one]  # noqa: E731
+    r2 = roots(_stationarity_fn(uv, 2), knots(r3), iterations, 3)
+    r1 = roots(_stationarity_fn(uv, 1), knots(r2), iterations, 4)
+    r0 = roots(_stationarity_fn(uv), knots(r1), iterations, 5, seeds)
     return r0, r1
 
 
@@ -1074,9 +1080,9 @@ def max_abs_curvature_poly(uv, n, s, iterations: int, small: bool = False):
 
 def _chain_bound(uv, n, s, iterations: int, small: bool = False):
     """The iterated candidates of :func:`max_abs_curvature_poly`: the roots of ``P`` and ``P'``."""
-    r0, r1 = stationary_points(uv, n, s, iterations, small)
+    r0, r1 = _stationary_roots(uv, n, s, iterations, small)
     if small:  # the packed layout: the nine candidates in one evaluation
-        return jnp.max(abs_curvature_bound(uv, jnp.stack(r0 + r1), _max_abs(uv)), axis=0)
+        return jnp.max(abs_curvature_bound(uv, jnp.concatenate([r0, r1]), _max_abs(uv)), axis=0)
     return _max_bound_at(uv, r0 + r1)
 
 

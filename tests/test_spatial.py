@@ -352,11 +352,12 @@ def test_peak_search_argmax_equals_jnp_argmax(dtype):
     x[5, 1, 40] = np.inf
     x[6, 2, :30] = -np.inf
     x = jnp.asarray(x, dtype)
-    got = jax.jit(G._argmax)(x)
+    argmax = jax.jit(lambda x: G._top2(x)[0])
+    got = argmax(x)
     want = jnp.argmax(x, axis=-1)
     assert got.dtype == want.dtype
     np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
-    np.testing.assert_array_equal(np.asarray(jax.jit(G._argmax)(-x)), np.asarray(jnp.argmin(x, axis=-1)))
+    np.testing.assert_array_equal(np.asarray(argmax(-x)), np.asarray(jnp.argmin(x, axis=-1)))
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
@@ -371,7 +372,8 @@ def test_peak_search_top2_equals_two_masked_argmax(dtype):
     x[3, 0, 20] = np.inf
     x[4, 1, [3, 9]] = np.inf  # two of them
     x = jnp.asarray(x, dtype)
-    j1, j2 = jax.jit(G._top2)(x)
+    j1, j2, found = jax.jit(G._top2)(x)
+    j2 = jnp.where(found, j2, 0)
     w1 = jnp.argmax(x, axis=-1)
     masked = jnp.where(jnp.arange(x.shape[-1]) == w1[..., None], -jnp.inf, x)
     w2 = jnp.argmax(masked, axis=-1)

@@ -26,7 +26,6 @@ Outside ``jit`` the same inputs raise ``ValueError``.
 
 from __future__ import annotations
 
-import functools
 import math
 from functools import partial
 from typing import NamedTuple
@@ -700,29 +699,14 @@ def _grid(samples, dtype):
         return np.asarray(jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype))
 
 
-def _argmax(x):
-    """``jnp.argmax(x, axis=-1)`` for NaN-free ``x`` (the first index of the maximum), as one
-    reduction of (value, int32 index) pairs whose comparator ignores NaN: ``jnp.argmax`` also
-    orders NaNs, which makes it 1.7x dearer on XLA's CPU backend, where the peak search of
-    :func:`_maximise` spent about half of its time in it."""
-    def pick(a, b):  # the larger value; the smaller index among equal values
-        (av, ai), (bv, bi) = a, b
-        i = jnp.where(av > bv, ai, jnp.where(bv > av, bi, jnp.minimum(ai, bi)))
-        return jnp.maximum(av, bv), i
-
-    axis = x.ndim - 1
-    idx = jax.lax.broadcasted_iota(jnp.int32, x.shape, axis)
-    init = (jnp.array(-jnp.inf, x.dtype), jnp.array(x.shape[-1], jnp.int32))
-    j = jax.lax.reduce((x, idx), init, pick, (axis,))[1]
-    return j.astype(jax.dtypes.canonicalize_dtype(jnp.int64))  # jnp.argmax's index dtype
-
-
 def _top2(x):
-    """The first two indices of repeated ``argmax`` over the last axis of NaN-free ``x``, each
-    pick masked to ``-inf`` before the next (``j2`` is ``0`` when nothing but ``-inf`` is left, as
-    ``argmax`` gives), in one reduction that carries the best two (value, index) pairs: the peak
-    search's reductions run as scalar code on XLA's CPU backend, so one pass for two picks
-    instead of two passes and a mask between."""
+    """Two rounds of ``argmax`` over the last axis of NaN-free ``x``, the first pick masked to
+    ``-inf`` before the second, in one reduction that carries the best two (value, index)
+    pairs: ``(j1, j2, found)``, ``j1`` the first index of the maximum (``jnp.argmax``'s), ``j2``
+    the first index of the maximum of the rest, ``found`` whether that is above ``-inf`` (where
+    it is not, ``argmax`` of the masked row would give ``0``).  The peak search's reductions run
+    as scalar code on XLA's CPU backend, so one pass for two picks instead of two passes and a
+    mask between; the comparator ignores NaN (``jnp.argmax`` also orders them, 1.7x dearer)."""
     n = x.shape[-1]
 
     def first(av, ai, bv, bi):  # a before b: larger, or equal with the smaller index
@@ -741,9 +725,8 @@ def _top2(x):
     none = jnp.full(x.shape, -jnp.inf, x.dtype)
     init = (jnp.array(-jnp.inf, x.dtype), jnp.array(n, jnp.int32)) * 2
     _, j1, v2, j2 = jax.lax.reduce((x, idx, none, jnp.full(x.shape, n, jnp.int32)), init, merge, (axis,))
-    j2 = jnp.where(v2 > -jnp.inf, j2, 0)
-    out = jax.dtypes.canonicalize_dtype(jnp.int64)
-    return [j1.astype(out), j2.astype(out)]
+    out = jax.dtypes.canonicalize_dtype(jnp.int64)  # jnp.argmax's index dtype
+    return j1.astype(out), j2.astype(out), v2 > -jnp.inf
 
 
 def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
@@ -811,13 +794,14 @@ def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
     score = jnp.where((fk >= left) & (fk >= right), fk, -jnp.inf)
     seeds = []
     idx = np.arange(samples + 1)
+    n_peaks = min(peaks, samples + 1)
     picks = []
-    while len(picks) < min(peaks, samples + 1):
+    while len(picks) < n_peaks:  # the largest sampled local maxima, two per pass
         if picks:
-            score = jnp.where(functools.reduce(jnp.logical_or, [idx == j[..., None] for j in picks[-2:]]), -jnp.inf,
-                              score)
-        picks.extend(_top2(score))
-    for j in picks[: min(peaks, samples + 1)]:
+            score = jnp.where((idx == picks[-2][..., None]) | (idx == picks[-1][..., None]), -jnp.inf, score)
+        j1, j2, found = _top2(score)
+        picks += [j1, jnp.where(found, j2, 0)]  # 0 once nothing is left, as argmax gives
+    for j in picks[:n_peaks]:
         tj = j.astype(dtype) * h
         seeds.append((tj, jnp.clip(tj - h, 0.0, 1.0), jnp.clip(tj + h, 0.0, 1.0)))
     seeds.extend(extra)
@@ -869,10 +853,8 @@ def _speed_minima(sigma, samples):
     left = jnp.concatenate([pad, sk[..., :-1]], axis=-1)
     right = jnp.concatenate([sk[..., 1:], pad], axis=-1)
     score = jnp.where((sk <= left) & (sk <= right), sk, jnp.inf)
-    idx = np.arange(samples + 1)
-    j1 = _argmax(-score)
-    score = jnp.where(idx == j1[..., None], jnp.inf, score)
-    j2 = jnp.where(jnp.isfinite(jnp.min(score, axis=-1)), _argmax(-score), j1)
+    j1, j2, found = _top2(-score)  # the two smallest sampled local minima
+    j2 = jnp.where(found, j2, j1)
     t0 = jnp.stack([j1, j2], axis=-1).astype(dtype) * h
     d1, d2 = _pder(se), _pder(_pder(se))
 
