@@ -488,9 +488,6 @@ class FleetResult(NamedTuple):
         return _results.dataframe(_results.columns(fields, 1, {"start": pose, "goal": pose}), "uav")
 
 
-_state_at_time = jax.jit(timing.state_at_time)
-
-
 @jax.jit
 def _per_uav_states(curves, speed, times):
     """States at per-UAV times ``(M, K)`` (row ``i`` for UAV ``i``)."""
@@ -503,7 +500,7 @@ def fleet_states(result: FleetResult, times) -> timing.FlightState:
     Times past a UAV's arrival hold its goal state.  Compiled once per ``times`` shape.
     """
     times = jnp.asarray(times, result.curves.dtype)
-    return _state_at_time(result.curves, result.evaluation.speed, times)
+    return timing.state_at_time(result.curves, result.evaluation.speed, times)  # jitted
 
 
 @entry_point(static_argnames=("mode", "algorithm", "n_samples", "n_check"))
