@@ -442,9 +442,10 @@ def constraint_violation(ev, params: ObjectiveParams):
 curvature_violation = constraint_violation
 
 
-def end_curvature_branches(start, goal, eps):
+def end_curvature_branches(start, goal, eps, branch=None):
     """Signed ``(kappa(0), kappa(1))`` of the four branches for ``eps (..., 2)``, each ``(..., 4)``
-    (order :data:`phjax.ph.BRANCHES`), NaN where the curve is invalid.
+    (order :data:`phjax.ph.BRANCHES`), NaN where the curve is invalid; with ``branch`` (an index
+    into :data:`phjax.ph.BRANCHES`, traced or not) that branch's alone, each ``(..., 1)``.
 
     Closed forms of the preimage at the ends (:func:`phjax.ph.hermite_branch_parts`,
     :func:`phjax.ph.end_curvature_parts`): a few complex square roots per branch, no curve
@@ -454,7 +455,7 @@ def end_curvature_branches(start, goal, eps):
     eps = jnp.asarray(eps)
     st = jnp.asarray(start, eps.dtype)
     gl = jnp.asarray(goal, eps.dtype)
-    w0x, w0y, w1x, w1y, w2x, w2y, ok = ph.hermite_branch_parts(st, gl, eps[..., 1])(eps[..., 0, None])
+    w0x, w0y, w1x, w1y, w2x, w2y, ok = ph.hermite_branch_parts(st, gl, eps[..., 1], branch=branch)(eps[..., 0, None])
     k0 = ph.end_curvature_parts(w0x, w0y, w1x, w1y, ok)
     k1 = -ph.end_curvature_parts(w2x, w2y, w1x, w1y, ok)
     return k0, k1
@@ -505,17 +506,17 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
     :math:`|\kappa(1)| = \kappa_{max}`, the minimum-norm step for one bound, the 2 x 2 step for
     both, clipped to the box); a vertex row goes to the point where both bind.  Neither counts as
     an evaluation of the objective (no curve sampling, as for the vaccine); a step that is not
-    finite leaves the point where it is.  The rows run in one loop: one copy of the Newton step
-    (and its Jacobian) for the compiler.
+    finite leaves the point where it is.  The rows move together (a ``vmap`` of one Newton
+    loop, on the anchor branch alone): one copy of the Newton step and its Jacobian for the
+    compiler, and one loop's kernels per generation at run time.
 
     Returns:
       :class:`phjax.eda.Projection` for one problem (``start``, ``goal`` of shape ``(3,)``).
     """
     kmax = jnp.asarray(params.kappa_max)
 
-    def ends(e, b):  # (kappa(0), kappa(1)) of branch b at e (2,)
-        k0, k1 = end_curvature_branches(start, goal, e)
-        return jnp.stack([k0[b], k1[b]])
+    def ends(e, b):  # (kappa(0), kappa(1)) of branch b at e (2,): that branch alone
+        return jnp.concatenate(end_curvature_branches(start, goal, e, branch=b))
 
     def anchor(xb, aux):  # the branch the best uses: from the fitness's aux, or evaluated
         if aux is not None:
@@ -545,12 +546,11 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
         return jax.lax.fori_loop(0, steps, step, x)
 
     def project(b, x, vertex):
-        def row(r, xs):  # one row at a time (a vmap over rows rounds differently in float64)
-            xr = xs[r]
-            active = vertex[r] | (jnp.abs(ends(xr, b)) > kmax.astype(xr.dtype))
-            return xs.at[r].set(newton(xr, b, active))
+        def row(xr, vr):  # the rows move together (vmapped): one Newton loop for all of them
+            active = vr | (jnp.abs(ends(xr, b)) > kmax.astype(xr.dtype))
+            return newton(xr, b, active)
 
-        return jax.lax.fori_loop(0, x.shape[0], row, x)
+        return jax.vmap(row)(x, vertex)
 
     return eda.Projection(project, anchor)
 

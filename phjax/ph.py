@@ -1522,7 +1522,7 @@ def _csqrt_parts_jvp(primals, tangents):
     return (re, im), ((dx * re + dy * im) / den, (dy * re - dx * im) / den)
 
 
-def hermite_branch_parts(start, goal, eps1, extra: int = 0):
+def hermite_branch_parts(start, goal, eps1, extra: int = 0, branch=None):
     r"""The Hermite interpolants of :func:`from_poses` as a function of ``eps0``, per branch, on
     separate real and imaginary parts: ``eps0 -> (w0x, w0y, w1x, w1y, w2x, w2y, ok)``.
 
@@ -1535,6 +1535,8 @@ def hermite_branch_parts(start, goal, eps1, extra: int = 0):
       start, goal: ``(..., 3)`` poses; eps1: ``(...)``.
       extra: number of axes between the batch and the branch axis of ``eps0``, whose shape is
         ``batch + (K,) * extra + (4,)``.
+      branch: None (all four branches), or an integer index into :data:`BRANCHES` (traced or
+        not): that branch alone, on a branch axis of length 1.
 
     Returns:
       The function of ``eps0``; ``ok`` is False where the curve is invalid (non-finite data,
@@ -1547,6 +1549,8 @@ def hermite_branch_parts(start, goal, eps1, extra: int = 0):
     dtype = e1.dtype
     s2 = jnp.asarray([b[0] for b in BRANCHES], dtype)
     s1 = jnp.asarray([b[1] for b in BRANCHES], dtype)
+    if branch is not None:
+        s2, s1 = s2[branch, None], s1[branch, None]
     cs, sn = jnp.cos(ts), jnp.sin(ts)
     d1x, d1y = 5.0 * e1 * jnp.cos(tf), 5.0 * e1 * jnp.sin(tf)
     w2x, w2y = csqrt_parts(d1x, d1y)

@@ -139,6 +139,33 @@ def test_end_curvature_projection_lands_on_the_violated_bounds():
     assert moved >= 2
 
 
+def test_end_curvatures_of_one_branch_equal_the_four_branch_form():
+    """end_curvature_branches(..., branch=b) is column b of the four-branch closed form."""
+    eps = jnp.array([[40.0, 110.0], [150.0, 40.0], [97.3, 98.2]])
+    k0, k1 = O.end_curvature_branches(START, GOAL, eps)
+    for b in range(4):
+        o0, o1 = O.end_curvature_branches(START, GOAL, eps, branch=jnp.asarray(b))
+        assert o0.shape == o1.shape == (3, 1)
+        np.testing.assert_allclose(np.asarray(o0[:, 0]), np.asarray(k0[:, b]), rtol=1e-13)
+        np.testing.assert_allclose(np.asarray(o1[:, 0]), np.asarray(k1[:, b]), rtol=1e-13)
+
+
+def test_end_curvature_projection_moves_rows_independently():
+    """Rows projected together (one vmapped Newton loop) land where each lands alone, a vertex
+    row included."""
+    p = O.ObjectiveParams(0.008, 40.0, 0.02)
+    lo, hi = O.eps_bounds(START, GOAL)
+    pj = O.end_curvature_projection(START, GOAL, p, lo, hi)
+    b = pj.anchor_of(jnp.array([150.0, 110.0]))
+    rows = jnp.array([[40.0, 110.0], [150.0, 40.0], [40.0, 40.0], [150.0, 110.0]])
+    vertex = jnp.array([False, False, False, True])
+    project = jax.jit(pj.project)
+    together = np.asarray(project(b, rows, vertex))
+    alone = np.stack([np.asarray(project(b, rows[i : i + 1], vertex[i : i + 1]))[0] for i in range(4)])
+    np.testing.assert_allclose(together, alone, rtol=1e-12)
+    assert not np.allclose(together, np.asarray(rows))  # the violating rows moved
+
+
 def test_improved_planner_reaches_a_vertex_optimum():
     """A problem whose optimum is the vertex where both end curvatures bind (seed-1 problem 25 of
     benchmarks/baselines.py): with the projection every key lands on it; without the system
