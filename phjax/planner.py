@@ -147,8 +147,9 @@ def plan_one(start, goal, key, objective: obj.ObjectiveParams, params, settings:
 
 @entry_point(static_argnames=("settings", "batch", "split_key"))
 def _plan_batch(start, goal, weights, key, params, obstacles=None, *, settings: PlanSettings, batch, split_key):
-    """Broadcast to ``batch``, derive the keys, vmap :func:`plan_one`, reshape back: one compiled
-    call, so a warm :func:`plan` pays a single dispatch (the boundary checks run on the host).
+    """Broadcast to ``batch``, derive the keys, vmap :func:`plan_one` (one problem: call it),
+    reshape back: one compiled call, so a warm :func:`plan` pays a single dispatch (the boundary
+    checks run on the host).
 
     ``weights`` is ``(kappa_max, lam1, lam2)`` or, from host values, one array ``(..., 3)`` of
     them; ``params`` the :class:`phjax.EDAParams` fields or, for plain numbers, one array of
@@ -183,7 +184,12 @@ def _plan_batch(start, goal, weights, key, params, obstacles=None, *, settings: 
     def one(s, g, k, o, circles):
         return plan_one(s, g, k, o, params, settings, small=small, obstacles=circles)
 
-    out = jax.vmap(one)(flat(start, (3,)), flat(goal, (3,)), keys, objective, obstacles)
+    args = (flat(start, (3,)), flat(goal, (3,)), keys, objective, obstacles)
+    if size == 1:  # one problem: traced without a batch axis (vmap's batching of every loop
+        # and branch is most of a single plan's tracing time)
+        out = jax.tree.map(lambda a: a[None], one(*jax.tree.map(lambda a: a[0], args)))
+    else:
+        out = jax.vmap(one)(*args)
     return jax.tree.map(lambda a: a.reshape(batch + a.shape[1:]), out)
 
 
