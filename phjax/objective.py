@@ -566,12 +566,16 @@ def all_branches(start, goal, eps, params: ObjectiveParams):
     return branch_objective(start, goal, eps, params)
 
 
-@entry_point
+_best_branch = jax.jit(best_branch)
+
+
 def chosen_branches(start, goal, eps, params: ObjectiveParams):
-    """:func:`best_branch` of :func:`branch_objective` as one compiled call (an entry point whose
-    program is kept with the compilation cache): ``(J, feasible, branch, metrics, curve)`` of
-    candidates ``eps (..., 2)``, e.g. a generation of a plan for its figures."""
-    return best_branch(branch_objective(start, goal, eps, params))
+    """:func:`best_branch` of :func:`all_branches`: ``(J, feasible, branch, metrics, curve)`` of
+    candidates ``eps (..., 2)``, e.g. a generation of a plan for its figures.  It runs
+    :func:`all_branches`' compiled program (one per shape of ``eps``), so ``phjax plan`` evaluates
+    a generation and the paper's printed ``eps`` (padded to a generation's shape) with one
+    program, and the reduction over the branches as a small one of its own."""
+    return _best_branch(all_branches(start, goal, eps, params))
 
 
 #: :func:`candidate_fitness` compiled once per shape: a whole population ``(n_pop, 2)`` (or any

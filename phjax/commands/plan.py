@@ -310,10 +310,15 @@ def run(args) -> int:
         # the paper's printed eps, evaluated on the printed problem (all four branches)
         from phjax.objective import ObjectiveParams, all_branches
 
-        op = ObjectiveParams(objective["lam1"], objective["lam2"], prob["kappa_max"])
+        # as the figures evaluate the last generation (phjax.objective.chosen_branches): the same
+        # dtypes, and the printed eps repeated to a generation's shape, so one program serves both
+        dtype = res.history_x.dtype
+        op = ObjectiveParams(*(jnp.asarray(v, dtype) for v in (objective["lam1"], objective["lam2"],
+                                                                prob["kappa_max"])))  # fmt: skip
+        eps = jnp.broadcast_to(jnp.asarray(cfg["paper"]["eps"], dtype), res.history_x.shape[1:])
         with compile_notice("the objective for the paper's printed eps", prefix="  phjax plan"):
-            ev = all_branches(jnp.asarray(prob["start"]), jnp.asarray(prob["goal"]),
-                              jnp.asarray(cfg["paper"]["eps"]), op)
+            ev = all_branches(jnp.asarray(prob["start"], dtype), jnp.asarray(prob["goal"], dtype), eps, op)
+        ev = jax.tree.map(lambda a: np.asarray(a)[0], ev)  # on the host: no programs
         report["paper_eps_on_printed_problem"] = {
             "length": np.asarray(ev.metrics.length).tolist(),
             "max_curvature": np.asarray(ev.metrics.max_curvature).tolist(),
