@@ -1081,14 +1081,16 @@ def max_abs_curvature_poly(uv, n, s, iterations: int, small: bool = False):
 def _chain_bound(uv, n, s, iterations: int, small: bool = False):
     """The iterated candidates of :func:`max_abs_curvature_poly`: the roots of ``P`` and ``P'``."""
     r0, r1 = _stationary_roots(uv, n, s, iterations, small)
-    if small:  # the packed layout: the nine candidates in one evaluation
-        return jnp.max(abs_curvature_bound(uv, jnp.concatenate([r0, r1]), _max_abs(uv)), axis=0)
-    return _max_bound_at(uv, r0 + r1)
+    # the packed layout's nine candidates are one array: one evaluation
+    return _max_bound_at(uv, jnp.concatenate([r0, r1]) if small else r0 + r1)
 
 
 def _max_bound_at(uv, ts):
-    """The largest :func:`abs_curvature_bound` over the parameters ``ts`` (a list)."""
+    """The largest :func:`abs_curvature_bound` over the parameters ``ts``: a list of
+    batch-shaped arrays, or one array ``(k,) + batch`` (evaluated at once)."""
     big = _max_abs(uv)
+    if not isinstance(ts, list):
+        return jnp.max(abs_curvature_bound(uv, ts, big), axis=0)
     out = None
     for t in ts:
         k = abs_curvature_bound(uv, t, big)
