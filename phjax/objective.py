@@ -524,11 +524,11 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
         ev = branch_objective(start, goal, xb, params, small=True)
         return jnp.where(jnp.any(ev.feasible), jnp.argmin(ev.J), jnp.argmin(ev.raw))
 
-    def newton(x, b, active):
+    def newton(x, b, k_x, active):  # k_x: ends(x, b)
         # aim just inside the bound: the certified maximum curvature (phjax.ph.max_curvature) is
         # an upper bound that exceeds kappa_max by a few ulps at a point exactly on it
         k = kmax.astype(x.dtype) * (1.0 - PROJECTION_MARGIN[x.dtype.itemsize >= 8])
-        target = jnp.sign(ends(x, b)) * k
+        target = jnp.sign(k_x) * k
 
         def step(_, e):  # one Newton step; a loop, not unrolled: one copy of the Jacobian to compile
             r = jnp.where(active, ends(e, b) - target, 0.0)
@@ -547,8 +547,8 @@ def end_curvature_projection(start, goal, params: ObjectiveParams, lower, upper,
 
     def project(b, x, vertex):
         def row(xr, vr):  # the rows move together (vmapped): one Newton loop for all of them
-            active = vr | (jnp.abs(ends(xr, b)) > kmax.astype(xr.dtype))
-            return newton(xr, b, active)
+            k_x = ends(xr, b)
+            return newton(xr, b, k_x, vr | (jnp.abs(k_x) > kmax.astype(xr.dtype)))
 
         return jax.vmap(row)(x, vertex)
 
