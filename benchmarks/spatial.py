@@ -55,32 +55,41 @@ def _np_bracketed_newton(fn, t0, lo, hi, iterations, unroll=1):
     return t
 
 
-def _np_top2(x):
-    """:func:`phjax.spatial._geometry._top2` by its definition: two argmax passes, the first pick masked."""
-    j1 = np.argmax(x, axis=-1)
-    y = x.copy()
-    np.put_along_axis(y, j1[..., None], -np.inf, axis=-1)
-    j2 = np.argmax(y, axis=-1)
-    return j1, j2, np.take_along_axis(y, j2[..., None], axis=-1)[..., 0] > -np.inf
+def _np_sample_peaks(f, count):
+    """:func:`phjax.spatial._geometry._sample_peaks` by its definition: the sampled local maxima,
+    then ``count`` rounds of ``argmax`` with each pick masked (on the sample axis moved last and
+    made contiguous, NumPy's fastest layout for ``argmax``)."""
+    g = np.ascontiguousarray(np.moveaxis(f, 0, -1))
+    local = np.ones(g.shape, bool)
+    local[..., 1:] &= g[..., 1:] >= g[..., :-1]
+    local[..., :-1] &= g[..., :-1] >= g[..., 1:]
+    g = np.where(local, g, -np.inf)
+    idx, vals = [], []
+    for _ in range(count):
+        j = np.argmax(g, axis=-1)
+        idx.append(j)
+        vals.append(np.take_along_axis(g, j[..., None], axis=-1)[..., 0])
+        np.put_along_axis(g, j[..., None], -np.inf, axis=-1)
+    return idx, vals
 
 
 @contextlib.contextmanager
 def numpy_geometry():
     """Run :mod:`phjax.spatial._geometry`'s metric functions on NumPy arrays."""
-    saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._top2)
+    saved = (G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._sample_peaks)
     fake_jax = types.SimpleNamespace(ensure_compile_time_eval=contextlib.nullcontext, Array=np.ndarray)
-    G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._top2 = (
+    G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._sample_peaks = (
         NumpyNamespace(),
         _np_bracketed_newton,
         G.arc_length.__wrapped__,
         fake_jax,
-        _np_top2,
+        _np_sample_peaks,
     )
     try:
         with np.errstate(all="ignore"):
             yield
     finally:
-        G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._top2 = saved
+        G.jnp, ph.bracketed_newton, G.arc_length, G.jax, G._sample_peaks = saved
 
 
 def random_curves(n, seed=0):

@@ -342,41 +342,45 @@ _metrics_jit = jax.jit(S.metrics)
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_peak_search_argmax_equals_jnp_argmax(dtype):
-    """The peak search's reduction gives jnp.argmax's indices: ties, -inf rows, +inf entries."""
-    from phjax.spatial import _geometry as G
-
-    rng = np.random.default_rng(3)
-    x = rng.integers(0, 4, size=(300, 3, 65)).astype(dtype)  # many ties
-    x[::7] = -np.inf  # rows without a finite entry
-    x[5, 1, 40] = np.inf
-    x[6, 2, :30] = -np.inf
-    x = jnp.asarray(x, dtype)
-    argmax = jax.jit(lambda x: G._top2(x)[0])
-    got = argmax(x)
-    want = jnp.argmax(x, axis=-1)
-    assert got.dtype == want.dtype
-    np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
-    np.testing.assert_array_equal(np.asarray(argmax(-x)), np.asarray(jnp.argmin(x, axis=-1)))
-
-
-@pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_peak_search_top2_equals_two_masked_argmax(dtype):
-    """The peak search's two-pick reduction equals argmax, mask, argmax: ties, -inf rows, +inf."""
+@pytest.mark.parametrize(("n", "count"), [(65, 4), (33, 3), (7, 2), (2, 4)])
+def test_peak_search_equals_masked_argmax_of_local_maxima(dtype, n, count):
+    """The peak search's one-pass insertion equals its definition: the sampled local maxima
+    (ends against -inf), then ``count`` rounds of argmax with each pick masked (index 0 once
+    nothing is left); ties, -inf rows, +inf entries, lengths that are not whole unrolled steps."""
     from phjax.spatial import _geometry as G
 
     rng = np.random.default_rng(4)
-    x = rng.integers(0, 4, size=(400, 2, 33)).astype(dtype)
-    x[::5] = -np.inf  # nothing to pick
-    x[1::7, :, 1:] = -np.inf  # one finite entry
-    x[3, 0, 20] = np.inf
-    x[4, 1, [3, 9]] = np.inf  # two of them
-    x = jnp.asarray(x, dtype)
-    j1, j2, found = jax.jit(G._top2)(x)
-    j2 = jnp.where(found, j2, 0)
-    w1 = jnp.argmax(x, axis=-1)
-    masked = jnp.where(jnp.arange(x.shape[-1]) == w1[..., None], -jnp.inf, x)
-    w2 = jnp.argmax(masked, axis=-1)
-    assert j1.dtype == w1.dtype
-    np.testing.assert_array_equal(np.asarray(j1), np.asarray(w1))
-    np.testing.assert_array_equal(np.asarray(j2), np.asarray(w2))
+    x = rng.integers(0, 4, size=(n, 300, 2)).astype(dtype)  # many ties and plateaus
+    x[:, ::5] = -np.inf  # nothing to pick
+    x[1:, 1::7] = -np.inf  # one finite entry, at the start
+    x[n // 2, 3, 0] = np.inf
+    x[[0, n - 1], 4, 1] = np.inf  # two of them, at the ends
+    idx, vals = jax.jit(lambda x: G._sample_peaks(x, count))(jnp.asarray(x))
+    local = np.ones(x.shape, bool)
+    local[1:] &= x[1:] >= x[:-1]
+    local[:-1] &= x[:-1] >= x[1:]
+    score = np.where(local, x, -np.inf)
+    for j, v in zip(idx, vals):
+        want = np.argmax(score, axis=0)
+        got_v = np.take_along_axis(score, want[None], 0)[0]
+        np.testing.assert_array_equal(np.asarray(j), np.where(got_v > -np.inf, want, 0))
+        np.testing.assert_array_equal(np.asarray(v), got_v)
+        assert v.dtype == dtype
+        np.put_along_axis(score, want[None], -np.inf, axis=0)
+    np.testing.assert_array_equal(np.asarray(vals[0]), x.max(axis=0))  # the largest sample
+
+
+def test_maxima_of_a_large_batch_bound_dense_samples():
+    """In a batch of 5 000 (where XLA splits and fuses the Newton refinement differently from a
+    small one) no maximum falls below dense samples: the refinement's converged iterate is not
+    thrown away when rounding puts its last step just outside the bracket (curve 4616 reported
+    its max |torsion| 1.2e-4 low without :data:`phjax.ph._NEWTON_SLACK`)."""
+    c = S.from_poses(*random_problems(3, 5000))
+    m = _metrics_jit(c)
+    sl = slice(4400, 4800)
+    part = jax.tree.map(lambda x: x[sl], c)
+    t = np.linspace(0.0, 1.0, 10_001)
+    kappa = np.asarray(S.curvature(part, t)).max(-1)
+    tau = np.abs(np.asarray(S.torsion(part, t))).max(-1)
+    assert np.all(np.asarray(m.max_curvature)[sl] >= kappa * (1 - 1e-12))
+    assert np.all(np.asarray(m.max_torsion)[sl] >= tau * (1 - 1e-8))

@@ -67,6 +67,8 @@ __all__ = [
 
 # (samples, peaks, Newton steps, Gauss panels, Gauss nodes) by precision
 _SETTINGS = {8: (64, 4, 10, 1, 20), 4: (32, 3, 6, 1, 10)}
+#: Samples per step of the peak search's loop (:func:`_sample_peaks`): one fused kernel each.
+_PEAK_UNROLL = 13
 
 
 class SpatialPHQuintic(NamedTuple):
@@ -699,57 +701,75 @@ def _grid(samples, dtype):
         return np.asarray(jnp.linspace(0.0, 1.0, samples + 1, dtype=dtype))
 
 
-def _top2(x):
-    """Two rounds of ``argmax`` over the last axis of NaN-free ``x``, the first pick masked to
-    ``-inf`` before the second, in one reduction that carries the best two (value, index)
-    pairs: ``(j1, j2, found)``, ``j1`` the first index of the maximum (``jnp.argmax``'s), ``j2``
-    the first index of the maximum of the rest, ``found`` whether that is above ``-inf`` (where
-    it is not, ``argmax`` of the masked row would give ``0``).  The peak search's reductions run
-    as scalar code on XLA's CPU backend, so one pass for two picks instead of two passes and a
-    mask between; the comparator ignores NaN (``jnp.argmax`` also orders them, 1.7x dearer)."""
-    n = x.shape[-1]
+def _sample_peaks(f, count: int):
+    """The ``count`` largest sampled local maxima of NaN-free ``f`` ``(n, ...)``, samples on the
+    leading axis (``-inf`` marks a sample to skip; the ends compare with ``-inf`` outside):
+    ``(indices, values)``, two lists of ``count`` arrays of the batch shape, in decreasing value
+    and, among equal values, increasing index (iterated ``argmax`` with the earlier picks masked
+    to ``-inf``); where fewer than ``count`` exist the rest are index 0, value ``-inf``.  The
+    first value is ``max f`` (the largest sample is a local maximum).  One pass over the samples,
+    each inserted into the sorted list, in a loop of :data:`_PEAK_UNROLL` samples per step (``f``
+    padded with ``-inf``): on XLA's CPU backend a step is one elementwise kernel over the batch,
+    vectorised, where a reduction over the sample axis runs as scalar code, and a fully unrolled
+    chain is fused into each of its consumers, which repeats it."""
+    unroll = _PEAK_UNROLL
+    n = -(-f.shape[0] // unroll) * unroll  # padded with -inf samples to whole unrolled steps
+    f = jnp.concatenate([f, jnp.full((n - f.shape[0],) + f.shape[1:], -jnp.inf, f.dtype)])
+    take = lambda j: jax.lax.dynamic_index_in_dim(f, j, keepdims=False)  # noqa: E731
 
-    def first(av, ai, bv, bi):  # a before b: larger, or equal with the smaller index
-        return (av > bv) | ((av == bv) & (ai < bi))
+    def body(k, carry):
+        vals, idx = carry
+        v = take(k)
+        local = ((k == 0) | (v >= take(jnp.maximum(k - 1, 0)))) & (v >= take(jnp.minimum(k + 1, n - 1)))
+        v = jnp.where(local, v, -jnp.inf)
+        return _insert(vals, idx, [v > x for x in vals], v, k)
 
-    def merge(a, b):
-        (a1, ai1, a2, ai2), (b1, bi1, b2, bi2) = a, b
-        fa = first(a1, ai1, b1, bi1)
-        c1, ci1 = jnp.where(fa, a2, a1), jnp.where(fa, ai2, ai1)  # the runner-up candidates
-        c2, ci2 = jnp.where(fa, b1, b2), jnp.where(fa, bi1, bi2)
-        fc = first(c1, ci1, c2, ci2)
-        return (jnp.where(fa, a1, b1), jnp.where(fa, ai1, bi1), jnp.where(fc, c1, c2), jnp.where(fc, ci1, ci2))
+    init = ([jnp.full(f.shape[1:], -jnp.inf, f.dtype)] * count, [jnp.zeros(f.shape[1:], jnp.int32)] * count)
+    vals, idx = jax.lax.fori_loop(0, n, body, init, unroll=unroll)
+    return idx, vals
 
-    axis = x.ndim - 1
-    idx = jax.lax.broadcasted_iota(jnp.int32, x.shape, axis)
-    none = jnp.full(x.shape, -jnp.inf, x.dtype)
-    init = (jnp.array(-jnp.inf, x.dtype), jnp.array(n, jnp.int32)) * 2
-    _, j1, v2, j2 = jax.lax.reduce((x, idx, none, jnp.full(x.shape, n, jnp.int32)), init, merge, (axis,))
-    out = jax.dtypes.canonicalize_dtype(jnp.int64)  # jnp.argmax's index dtype
-    return j1.astype(out), j2.astype(out), v2 > -jnp.inf
+
+def _insert(vals, idx, above, v, k):
+    """Insert ``(v, k)`` into the decreasing list ``(vals, idx)``, dropping its last entry;
+    ``above[i] = v > vals[i]`` (so ``above[i]`` implies ``above[i + 1]``)."""
+    out_v, out_i = [], []
+    for i in range(len(vals)):
+        if i == 0:
+            out_v.append(jnp.where(above[0], v, vals[0]))
+            out_i.append(jnp.where(above[0], k, idx[0]))
+        else:  # shifted down where v went above slot i - 1, v itself where it lands at slot i
+            out_v.append(jnp.where(above[i - 1], vals[i - 1], jnp.where(above[i], v, vals[i])))
+            out_i.append(jnp.where(above[i - 1], idx[i - 1], jnp.where(above[i], k, idx[i])))
+    return out_v, out_i
 
 
 def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
     r"""``max_t sign_f P_f(t)/Q_f(t)^{k_f}`` on ``[0, 1]`` for a stack of ``F`` rational functions.
 
-    ``P (..., F, nP)``, ``Q (..., F, nQ)``: ascending power coefficients, ``Q >= 0``, or ``Q`` a
-    pair ``(S, R)`` of such arrays for ``Q = S^2 R``, evaluated from its factors; ``k``,
-    ``sign``, ``skip_zero``: ``(F,)`` constants.  ``samples + 1`` uniform samples (end points
-    included); the ``peaks`` largest sampled local maxima, and any ``extra`` ``(t0, lo, hi)`` seeds
-    (``(..., F)`` each), are refined together by a bracketed Newton iteration on the stationarity
-    polynomial ``S = P' Q - k P Q'`` inside their sample interval.  The result is attained on the
-    curve and is at least every sample and every refined seed.  A sample with ``Q = 0`` gives
-    ``+inf`` (a cusp) unless ``skip_zero``, where it is skipped.  All ``F`` functions share one
-    loop (one copy of the iteration in the compiled program)."""
+    ``P``, ``Q``: tuples of ascending power coefficients, each ``(F, ...)`` (the function first,
+    the batch last: :func:`_stack`), ``Q >= 0``, or ``Q`` a pair ``(S, R)`` of such tuples for
+    ``Q = S^2 R``, evaluated from its factors; ``k``, ``sign``, ``skip_zero``: ``(F,)``
+    constants.  ``samples + 1`` uniform samples (end points included); the ``peaks`` largest
+    sampled local maxima, and any ``extra`` ``(t0, lo, hi)`` seeds (``(F, ...)`` each), are
+    refined together by a bracketed Newton iteration on the stationarity polynomial
+    ``S = P' Q - k P Q'`` inside their sample interval.  The result, ``(F, ...)``, is attained
+    on the curve and is at least every sample and every refined seed.  A sample with ``Q = 0``
+    gives ``+inf`` (a cusp) unless ``skip_zero``, where it is skipped.  All ``F`` functions share
+    one loop (one copy of the iteration in the compiled program).  Every stage runs on arrays
+    whose last axis is the batch's, which XLA's CPU backend vectorises (a short last axis of
+    functions or seeds it does not)."""
     from phjax.ph import bracketed_newton
 
-    dtype = P.dtype
+    dtype = P[0].dtype
     h = 1.0 / samples
     powers = sorted(set(int(x) for x in k))
     if any(x != int(x) or x < 1 for x in k):
         raise ValueError(f"k must hold positive integers, got {k}")
-    k_int = np.asarray(k, int)[:, None]
-    k = jnp.asarray(k, dtype)[:, None]
+    col = (-1,) + (1,) * (P[0].ndim - 1)  # (F, 1, ...): the constants against (F, ...)
+    k_int = np.asarray(k, int).reshape(col)
+    k = jnp.asarray(k, dtype).reshape(col)
+    sign = jnp.asarray(sign, dtype).reshape(col)
+    factored = isinstance(Q[0], tuple)
 
     def power(q):  # q^k by multiplication: XLA's and NumPy's pow cost several times a product
         out, qn, n = None, None, 0
@@ -759,74 +779,47 @@ def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
             out = qn if out is None else jnp.where(k_int == m, qn, out)
         return out
 
-    sign = jnp.asarray(sign, dtype)[:, None]
-    Pe = P[..., None, :]  # (..., F, 1, n): t on the next-to-last axis
-    factored = isinstance(Q, tuple)
-    Qe = tuple(x[..., None, :] for x in Q) if factored else Q[..., None, :]
-
-    def horner(p, t):
-        acc = p[..., -1]
-        for j in range(p.shape[-1] - 2, -1, -1):
-            acc = acc * t + p[..., j]
-        return acc
-
-    def der(p):
-        return p[..., 1:] * jnp.arange(1, p.shape[-1], dtype=dtype)
-
     def den(t):
         if not factored:
-            return horner(Qe, t)
-        s = horner(Qe[0], t)
-        return s * s * horner(Qe[1], t)
+            return _horner(Q, t)
+        s = _horner(Q[0], t)
+        return s * s * _horner(Q[1], t)
 
     def value(t):
         q = den(t)
         ok = q > 0
-        return jnp.where(ok, sign * horner(Pe, t) / power(jnp.where(ok, q, 1.0)), jnp.nan)
+        return jnp.where(ok, sign * _horner(P, t) / power(jnp.where(ok, q, 1.0)), jnp.nan)
 
-    fk = value(_grid(samples, dtype))  # (..., F, samples + 1)
-    cusp = jnp.any(jnp.isnan(fk) & ~np.asarray(skip_zero)[:, None], axis=-1)
-    fk = jnp.where(jnp.isnan(fk), -jnp.inf, fk)
-    best = jnp.max(fk, axis=-1)
-    pad = jnp.full(fk.shape[:-1] + (1,), -jnp.inf, dtype)
-    left = jnp.concatenate([pad, fk[..., :-1]], axis=-1)
-    right = jnp.concatenate([fk[..., 1:], pad], axis=-1)
-    score = jnp.where((fk >= left) & (fk >= right), fk, -jnp.inf)
+    fk = value(_grid(samples, dtype).reshape((-1,) + (1,) * P[0].ndim))  # (samples + 1, F, ...)
+    cusp = jnp.any(jnp.isnan(fk) & ~np.asarray(skip_zero).reshape(col), axis=0)
+    picks, top = _sample_peaks(jnp.where(jnp.isnan(fk), -jnp.inf, fk), min(peaks, samples + 1))
     seeds = []
-    idx = np.arange(samples + 1)
-    n_peaks = min(peaks, samples + 1)
-    picks = []
-    while len(picks) < n_peaks:  # the largest sampled local maxima, two per pass
-        if picks:
-            score = jnp.where((idx == picks[-2][..., None]) | (idx == picks[-1][..., None]), -jnp.inf, score)
-        j1, j2, found = _top2(score)
-        picks += [j1, jnp.where(found, j2, 0)]  # 0 once nothing is left, as argmax gives
-    for j in picks[:n_peaks]:
+    for j in picks:
         tj = j.astype(dtype) * h
         seeds.append((tj, jnp.clip(tj - h, 0.0, 1.0), jnp.clip(tj + h, 0.0, 1.0)))
     seeds.extend(extra)
-    t0, lo, hi = (jnp.stack(x, axis=-1) for x in zip(*seeds))
-    dP = der(Pe)
-    d2P = der(dP)
+    t0, lo, hi = (jnp.stack(x) for x in zip(*seeds))  # (seeds, F, ...)
+    dP = _pder(P)
+    d2P = _pder(dP)
     if factored:  # Q = s^2 r: Q' = s (2 s' r + s r'), Q'' = 2 (s'^2 + s s'') r + 4 s s' r' + s^2 r''
-        dS, dR = der(Qe[0]), der(Qe[1])
-        d2S, d2R = der(dS), der(dR)
+        dS, dR = _pder(Q[0]), _pder(Q[1])
+        d2S, d2R = _pder(dS), _pder(dR)
 
         def den2(t):
-            s, s1, s2 = horner(Qe[0], t), horner(dS, t), horner(d2S, t)
-            r, r1, r2 = horner(Qe[1], t), horner(dR, t), horner(d2R, t)
+            s, s1, s2 = _horner(Q[0], t), _horner(dS, t), _horner(d2S, t)
+            r, r1, r2 = _horner(Q[1], t), _horner(dR, t), _horner(d2R, t)
             q1 = s * (2.0 * s1 * r + s * r1)
             q2 = 2.0 * (s1 * s1 + s * s2) * r + 4.0 * s * s1 * r1 + s * s * r2
             return s * s * r, q1, q2
     else:
-        dQ = der(Qe)
-        d2Q = der(dQ)
+        dQ = _pder(Q)
+        d2Q = _pder(dQ)
 
         def den2(t):
-            return horner(Qe, t), horner(dQ, t), horner(d2Q, t)
+            return _horner(Q, t), _horner(dQ, t), _horner(d2Q, t)
 
     def fn(t):  # -sign S increases through a maximum of sign P/Q^k
-        p, p1, p2 = horner(Pe, t), horner(dP, t), horner(d2P, t)
+        p, p1, p2 = _horner(P, t), _horner(dP, t), _horner(d2P, t)
         q, q1, q2 = den2(t)
         st = p1 * q - k * p * q1
         dst = p2 * q + (1.0 - k) * p1 * q1 - k * p * q2
@@ -834,7 +827,7 @@ def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
 
     t = bracketed_newton(fn, t0, lo, hi, iterations)
     ft = value(t)
-    out = jnp.maximum(best, jnp.max(jnp.where(jnp.isnan(ft), -jnp.inf, ft), axis=-1))
+    out = jnp.maximum(top[0], jnp.max(jnp.where(jnp.isnan(ft), -jnp.inf, ft), axis=0))
     return jnp.where(cusp, jnp.inf, out)
 
 
@@ -848,13 +841,9 @@ def _speed_minima(sigma, samples):
     dtype = sigma[0].dtype
     h = 1.0 / samples
     se = _ex(sigma)
-    sk = _horner(se, _grid(samples, dtype))
-    pad = jnp.full(sk.shape[:-1] + (1,), jnp.inf, dtype)
-    left = jnp.concatenate([pad, sk[..., :-1]], axis=-1)
-    right = jnp.concatenate([sk[..., 1:], pad], axis=-1)
-    score = jnp.where((sk <= left) & (sk <= right), sk, jnp.inf)
-    j1, j2, found = _top2(-score)  # the two smallest sampled local minima
-    j2 = jnp.where(found, j2, j1)
+    sk = _horner(sigma, _grid(samples, dtype).reshape((-1,) + (1,) * sigma[0].ndim))  # (samples + 1, ...)
+    (j1, j2), (_, v2) = _sample_peaks(-sk, 2)  # the two smallest sampled local minima
+    j2 = jnp.where(v2 > -jnp.inf, j2, j1)
     t0 = jnp.stack([j1, j2], axis=-1).astype(dtype) * h
     d1, d2 = _pder(se), _pder(_pder(se))
 
@@ -867,7 +856,10 @@ def _speed_minima(sigma, samples):
 
 
 def _stack(polys, width):
-    return jnp.stack([jnp.stack(p + (jnp.zeros_like(p[0]),) * (width - len(p)), axis=-1) for p in polys], axis=-2)
+    """The coefficient tuples of :func:`_maximise`: coefficient ``j`` of every polynomial in
+    ``polys`` stacked on a new leading axis (zero past a polynomial's degree), ``width`` of them."""
+    zero = jnp.zeros_like(polys[0][0])
+    return tuple(jnp.stack([p[j] if j < len(p) else zero for p in polys]) for j in range(width))
 
 
 def _torsion_stack(polys):
@@ -888,7 +880,7 @@ def _extrema_poly(polys, samples, peaks, iterations):
     h = 1.0 / samples
     extra = []
     for t in (t1, t2):
-        t = jnp.broadcast_to(t, t.shape[:-1] + (3,))
+        t = jnp.broadcast_to(t[..., 0], (3,) + t.shape[:-1])
         extra.append((t, jnp.clip(t - h, 0.0, 1.0), jnp.clip(t + h, 0.0, 1.0)))
     # two groups, so that the low-degree functions (over sigma) do not pay for the torsion's degree
     P = _stack([polys.rho, polys.zp, polys.zp], 5)
@@ -896,13 +888,13 @@ def _extrema_poly(polys, samples, peaks, iterations):
     m = _maximise(
         P, Q, [4.0, 1.0, 1.0], [1.0, 1.0, -1.0], [False, True, True], samples, peaks, iterations, tuple(extra)
     )
-    kmax = jnp.sqrt(m[..., 0])
-    hi = jnp.arcsin(jnp.clip(m[..., 1], -1.0, 1.0))
-    lo = jnp.arcsin(jnp.clip(-m[..., 2], -1.0, 1.0))
+    kmax = jnp.sqrt(m[0])
+    hi = jnp.arcsin(jnp.clip(m[1], -1.0, 1.0))
+    lo = jnp.arcsin(jnp.clip(-m[2], -1.0, 1.0))
     tmax = None
     if polys.N is not None:
         m = _maximise(*_torsion_stack(polys), [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iterations)
-        tmax = jnp.maximum(jnp.maximum(m[..., 0], m[..., 1]), 0.0)
+        tmax = jnp.maximum(jnp.maximum(m[0], m[1]), 0.0)
     return kmax, tmax, lo, hi
 
 
@@ -910,7 +902,7 @@ def max_abs_torsion_unchecked(c: SpatialPHQuintic, samples: int | None = None) -
     """:func:`max_abs_torsion`, traceable, without the other extrema (a smaller program)."""
     samples, peaks, iters, _, _ = _settings(c.dtype, samples)
     m = _maximise(*_torsion_stack(_polys(c)), [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iters)
-    return jnp.where(c.valid, jnp.maximum(jnp.maximum(m[..., 0], m[..., 1]), 0.0), jnp.inf)
+    return jnp.where(c.valid, jnp.maximum(jnp.maximum(m[0], m[1]), 0.0), jnp.inf)
 
 
 _GUARANTEE = """
