@@ -715,22 +715,20 @@ def bracketed_newton(fn, t0, lo, hi, iterations: int, unroll: int = 1):
 def _newton_step(t, f, df, lo, hi):
     """One step of :func:`bracketed_newton` for an increasing ``f``: ``(t, lo, hi)`` after it.
 
-    A step that lands within :data:`_NEWTON_SLACK` ulps of ``max(|lo|, |hi|)`` outside the
-    bracket is the converged iterate put there by rounding, and stays (clipped into the
-    bracket) instead of bisecting a wide bracket: XLA contracts products and sums into FMAs per
-    fusion and may evaluate ``f`` in more than one fusion, so the ``f`` that moved the bracket
-    and the ``f`` of the step can differ in sign at a root (which gave a bisection that the
-    remaining steps did not undo: maxima under-reported by 1e-4 relative)."""
-    lo = jnp.where(f < 0, t, lo)
-    hi = jnp.where(f >= 0, t, hi)
-    tn = t - f / jnp.where(df > 0, df, 1.0)
-    slack = _NEWTON_SLACK * jnp.finfo(t.dtype).eps * jnp.maximum(jnp.abs(lo), jnp.abs(hi))
-    ok = (df > 0) & (tn >= lo - slack) & (tn <= hi + slack)
-    return jnp.where(ok, jnp.clip(tn, lo, hi), 0.5 * (lo + hi)), lo, hi
-
-
-#: Rounding slack of :func:`_newton_step`'s bracket test, in ulps of the bracket's magnitude.
-_NEWTON_SLACK = 4.0
+    One quotient ``q = f / f'`` moves the bracket (its sign is ``f``'s) and gives the step; where
+    ``f' <= 0`` it divides by the smallest normal number instead, which puts the step far
+    outside the bracket (a bisection) unless ``f = 0``.  With the bracket moved to ``t`` by the
+    sign of the same ``q``, a rounded step never leaves it by rounding alone.  XLA does not
+    duplicate a divide into several fusions, so ``f`` is evaluated once per step (it was three
+    times: the bracket's two ends and the step, each its own fusion) and every use sees the
+    same value: with separate copies, contracted into FMAs differently, the signs could disagree
+    at a root, and the step then left the bracket and bisected it."""
+    q = f / jnp.where(df > 0, df, jnp.finfo(t.dtype).tiny)  # df <= 0: a step far outside
+    lo = jnp.where(q < 0, t, lo)
+    hi = jnp.where(q >= 0, t, hi)
+    tn = t - q
+    ok = (tn >= lo) & (tn <= hi)
+    return jnp.where(ok, tn, 0.5 * (lo + hi)), lo, hi
 
 
 #: Rounding-error constants of :func:`abs_curvature_bound`, in units of the machine epsilon times

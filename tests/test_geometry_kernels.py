@@ -133,6 +133,18 @@ def test_bracketed_newton_finds_the_root():
     np.testing.assert_allclose(np.asarray(t), np.cbrt(np.asarray(target)), rtol=1e-13)
 
 
+def test_newton_step_bracket_and_safeguards():
+    """One step: the bracket moves by the sign of ``f``; ``f' <= 0`` (or NaN) bisects unless
+    ``f = 0``; a step outside the bracket bisects."""
+    t, lo, hi = jnp.full(6, 0.5), jnp.full(6, 0.0), jnp.full(6, 1.0)
+    f = jnp.array([-0.1, 0.1, -0.1, 0.0, 0.3, 1e-16])
+    df = jnp.array([1.0, 1.0, -1.0, 0.0, 0.1, -jnp.nan])
+    tn, lo2, hi2 = ph._newton_step(t, f, df, lo, hi)
+    np.testing.assert_array_equal(np.asarray(lo2), [0.5, 0.0, 0.5, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(np.asarray(hi2), [1.0, 0.5, 1.0, 0.5, 0.5, 0.5])
+    np.testing.assert_allclose(np.asarray(tn), [0.6, 0.4, 0.75, 0.5, 0.25, 0.25], rtol=1e-15)
+
+
 def test_hermite_parts_match_hermite_and_end_curvatures():
     c = _curves()
     z = np.asarray(jnp.stack([c.w0, c.w1, c.w2]))

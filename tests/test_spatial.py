@@ -373,8 +373,8 @@ def test_peak_search_equals_masked_argmax_of_local_maxima(dtype, n, count):
 def test_maxima_of_a_large_batch_bound_dense_samples():
     """In a batch of 5 000 (where XLA splits and fuses the Newton refinement differently from a
     small one) no maximum falls below dense samples: the refinement's converged iterate is not
-    thrown away when rounding puts its last step just outside the bracket (curve 4616 reported
-    its max |torsion| 1.2e-4 low without :data:`phjax.ph._NEWTON_SLACK`)."""
+    thrown away (curve 4616 reported its max |torsion| 1.2e-4 low when each Newton step evaluated
+    ``f`` in three fusions whose signs disagreed at the root: ``phjax.ph._newton_step``)."""
     c = S.from_poses(*random_problems(3, 5000))
     m = _metrics_jit(c)
     sl = slice(4400, 4800)
