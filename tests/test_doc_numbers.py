@@ -35,6 +35,19 @@ def test_timings_are_left_out_of_the_rerun_comparison():
     assert doc_numbers.comparable("fleet-swap8", figures) == figures
 
 
+def test_a_rerun_with_other_timings_matches(monkeypatch, capsys):
+    """``--run`` on another machine: new timings, same figures; the page still quotes the
+    recorded timings, so nothing is reported (and nothing written)."""
+    recorded = json.loads(doc_numbers.RECORD.read_text())["replan-montecarlo"]
+    fresh = {**recorded, "ratio_avoided": "| avoided | 9.99 |"}
+    monkeypatch.setattr(doc_numbers, "run", lambda name: dict(fresh))
+    monkeypatch.setattr(doc_numbers.RECORD.__class__, "write_text", lambda *a, **k: pytest.fail("wrote"))
+    assert doc_numbers.main(["--run", "replan-montecarlo"]) == 0
+    assert "all figures match" in capsys.readouterr().out
+    fresh["needed"] = "99.9 % needed avoidance (999)"  # a figure that is not a timing
+    assert doc_numbers.main(["--run", "replan-montecarlo"]) == 1
+
+
 def test_a_file_the_page_names_is_written_to_the_run_directory(monkeypatch):
     seen = {}
 

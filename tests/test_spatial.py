@@ -345,8 +345,9 @@ _metrics_jit = jax.jit(S.metrics)
 @pytest.mark.parametrize(("n", "count"), [(65, 4), (33, 3), (7, 2), (2, 4)])
 def test_peak_search_equals_masked_argmax_of_local_maxima(dtype, n, count):
     """The peak search's one-pass insertion equals its definition: the sampled local maxima
-    (ends against -inf), then ``count`` rounds of argmax with each pick masked (index 0 once
-    nothing is left); ties, -inf rows, +inf entries, lengths that are not whole unrolled steps."""
+    (ends against -inf, NaN as -inf), then ``count`` rounds of argmax with each pick masked
+    (index 0 once nothing is left); ties, -inf rows, +inf and NaN entries, lengths that are not
+    whole unrolled steps; and the NaN flag."""
     from phjax.spatial import _geometry as G
 
     rng = np.random.default_rng(4)
@@ -355,7 +356,10 @@ def test_peak_search_equals_masked_argmax_of_local_maxima(dtype, n, count):
     x[1:, 1::7] = -np.inf  # one finite entry, at the start
     x[n // 2, 3, 0] = np.inf
     x[[0, n - 1], 4, 1] = np.inf  # two of them, at the ends
-    idx, vals = jax.jit(lambda x: G._sample_peaks(x, count))(jnp.asarray(x))
+    x[n - 1, 6, 0] = x[n // 2, 7, 1] = x[0, 8, 0] = np.nan  # skipped, and reported
+    idx, vals, nan = jax.jit(lambda x: G._sample_peaks(x, count))(jnp.asarray(x))
+    np.testing.assert_array_equal(np.asarray(nan), np.isnan(x).any(axis=0))
+    x = np.where(np.isnan(x), -np.inf, x)
     local = np.ones(x.shape, bool)
     local[1:] &= x[1:] >= x[:-1]
     local[:-1] &= x[:-1] >= x[1:]

@@ -544,9 +544,12 @@ def main(argv=None) -> int:
         for name in args.run or list(CHECKS):
             got = run(name)
             print(f"{name}: {got}")
-            if comparable(name, got) != comparable(name, record.get(name) or {}):
+            old = record.get(name) or {}
+            if comparable(name, got) != comparable(name, old):
                 problems.append(f"{name}: the command prints {got}, the record has {record.get(name)}")
-            record[name] = got
+            # the page quotes the recorded timings until --write records the new run's
+            keep = {} if args.write else {k: old[k] for k in TIMINGS.get(name, ()) if k in old}
+            record[name] = {**got, **keep}
     if args.write:
         RECORD.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
         problems = []

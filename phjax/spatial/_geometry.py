@@ -702,31 +702,39 @@ def _grid(samples, dtype):
 
 
 def _sample_peaks(f, count: int):
-    """The ``count`` largest sampled local maxima of NaN-free ``f`` ``(n, ...)``, samples on the
-    leading axis (``-inf`` marks a sample to skip; the ends compare with ``-inf`` outside):
-    ``(indices, values)``, two lists of ``count`` arrays of the batch shape, in decreasing value
-    and, among equal values, increasing index (iterated ``argmax`` with the earlier picks masked
-    to ``-inf``); where fewer than ``count`` exist the rest are index 0, value ``-inf``.  The
-    first value is ``max f`` (the largest sample is a local maximum).  One pass over the samples,
-    each inserted into the sorted list, in a loop of :data:`_PEAK_UNROLL` samples per step (``f``
-    padded with ``-inf``): on XLA's CPU backend a step is one elementwise kernel over the batch,
-    vectorised, where a reduction over the sample axis runs as scalar code, and a fully unrolled
-    chain is fused into each of its consumers, which repeats it."""
-    unroll = _PEAK_UNROLL
-    n = -(-f.shape[0] // unroll) * unroll  # padded with -inf samples to whole unrolled steps
-    f = jnp.concatenate([f, jnp.full((n - f.shape[0],) + f.shape[1:], -jnp.inf, f.dtype)])
-    take = lambda j: jax.lax.dynamic_index_in_dim(f, j, keepdims=False)  # noqa: E731
+    """The ``count`` largest sampled local maxima of ``f`` ``(n, ...)``, samples on the leading
+    axis (NaN and ``-inf`` mark a sample to skip; the ends compare with ``-inf`` outside):
+    ``(indices, values, nan)``, two lists of ``count`` arrays of the batch shape, in decreasing
+    value and, among equal values, increasing index (iterated ``argmax`` with the earlier picks
+    masked to ``-inf``), where fewer than ``count`` exist the rest index 0, value ``-inf``; and
+    whether any sample is NaN.  The first value is ``max f`` (the largest sample is a local
+    maximum).  One pass over the samples, each inserted into the sorted list, in a loop of
+    :data:`_PEAK_UNROLL` samples per step (past the last sample: ``-inf``): on XLA's CPU backend
+    a step is one elementwise kernel over the batch, vectorised, where a reduction over the
+    sample axis runs as scalar code, and a fully unrolled chain is fused into each of its
+    consumers, which repeats it."""
+    n = f.shape[0]
+    steps = -(-n // _PEAK_UNROLL) * _PEAK_UNROLL
+
+    def take(j):  # sample j, NaN as -inf
+        x = jax.lax.dynamic_index_in_dim(f, jnp.clip(j, 0, n - 1), keepdims=False)
+        return jnp.where(jnp.isnan(x), -jnp.inf, x)
 
     def body(k, carry):
-        vals, idx = carry
-        v = take(k)
-        local = ((k == 0) | (v >= take(jnp.maximum(k - 1, 0)))) & (v >= take(jnp.minimum(k + 1, n - 1)))
+        vals, idx, nan = carry
+        raw = jax.lax.dynamic_index_in_dim(f, jnp.minimum(k, n - 1), keepdims=False)
+        inside = k < n
+        v = jnp.where(jnp.isnan(raw) | ~inside, -jnp.inf, raw)
+        local = ((k == 0) | (v >= take(k - 1))) & ((k >= n - 1) | (v >= take(k + 1)))
         v = jnp.where(local, v, -jnp.inf)
-        return _insert(vals, idx, [v > x for x in vals], v, k)
+        vals, idx = _insert(vals, idx, [v > x for x in vals], v, k)
+        return vals, idx, nan | (jnp.isnan(raw) & inside)
 
-    init = ([jnp.full(f.shape[1:], -jnp.inf, f.dtype)] * count, [jnp.zeros(f.shape[1:], jnp.int32)] * count)
-    vals, idx = jax.lax.fori_loop(0, n, body, init, unroll=unroll)
-    return idx, vals
+    shape = f.shape[1:]
+    init = ([jnp.full(shape, -jnp.inf, f.dtype)] * count, [jnp.zeros(shape, jnp.int32)] * count,
+            jnp.zeros(shape, bool))  # fmt: skip
+    vals, idx, nan = jax.lax.fori_loop(0, steps, body, init, unroll=_PEAK_UNROLL)
+    return idx, vals, nan
 
 
 def _insert(vals, idx, above, v, k):
@@ -791,8 +799,8 @@ def _maximise(P, Q, k, sign, skip_zero, samples, peaks, iterations, extra=()):
         return jnp.where(ok, sign * _horner(P, t) / power(jnp.where(ok, q, 1.0)), jnp.nan)
 
     fk = value(_grid(samples, dtype).reshape((-1,) + (1,) * P[0].ndim))  # (samples + 1, F, ...)
-    cusp = jnp.any(jnp.isnan(fk) & ~np.asarray(skip_zero).reshape(col), axis=0)
-    picks, top = _sample_peaks(jnp.where(jnp.isnan(fk), -jnp.inf, fk), min(peaks, samples + 1))
+    picks, top, nan = _sample_peaks(fk, min(peaks, samples + 1))
+    cusp = nan & ~np.asarray(skip_zero).reshape(col)
     seeds = []
     for j in picks:
         tj = j.astype(dtype) * h
@@ -842,7 +850,7 @@ def _speed_minima(sigma, samples):
     h = 1.0 / samples
     se = _ex(sigma)
     sk = _horner(sigma, _grid(samples, dtype).reshape((-1,) + (1,) * sigma[0].ndim))  # (samples + 1, ...)
-    (j1, j2), (_, v2) = _sample_peaks(-sk, 2)  # the two smallest sampled local minima
+    (j1, j2), (_, v2), _ = _sample_peaks(-sk, 2)  # the two smallest sampled local minima
     j2 = jnp.where(v2 > -jnp.inf, j2, j1)
     t0 = jnp.stack([j1, j2], axis=-1).astype(dtype) * h
     d1, d2 = _pder(se), _pder(_pder(se))
