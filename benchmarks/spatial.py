@@ -109,13 +109,16 @@ def _best(fn, repeat):
 
 def geometry(n, repeat):
     c = random_curves(n)
-    jax.block_until_ready(S.metrics(c))
-    t_jax = _best(lambda: S.metrics(c), repeat)
+    m = jax.block_until_ready(S.metrics(c))  # compiled before the NumPy namespace is swapped in
     cn = jax.tree.map(np.asarray, c)
     with numpy_geometry():
-        t_np = _best(lambda: G.metrics_unchecked(cn), max(1, min(repeat, 3)))
         m_np = G.metrics_unchecked(cn)
-    m = S.metrics(c)
+        # alternating calls, the best of each: both see the same moments of a noisy machine
+        t_jax, t_np = [], []
+        for _ in range(repeat):
+            t_jax.append(_best(lambda: S.metrics(c), 1))
+            t_np.append(_best(lambda: G.metrics_unchecked(cn), 1))
+        t_jax, t_np = min(t_jax), min(t_np)
     # relative differences; absolute for the climb angles (radians, often near 0)
     diff = {}
     for name, a, b in zip(m._fields[:6], m_np[:6], m[:6]):
