@@ -67,8 +67,10 @@ __all__ = [
 
 # (samples, peaks, Newton steps, Gauss panels, Gauss nodes) by precision
 _SETTINGS = {8: (64, 4, 10, 1, 20), 4: (32, 3, 6, 1, 10)}
-#: Samples per step of the peak search's loop (:func:`_sample_peaks`): one fused kernel each.
-_PEAK_UNROLL = 13
+#: Samples per step of the peak search's loop (:func:`_sample_peaks`): its kernels per step
+#: each repeat the step's chain, so more samples per step run faster and compile longer
+#: (``metrics`` float64, 2e4 curves: 13 per step ~8 % faster than 4, 1.3 s longer to compile).
+_PEAK_UNROLL = 4
 
 
 class SpatialPHQuintic(NamedTuple):
@@ -710,7 +712,7 @@ def _sample_peaks(f, count: int):
     whether any sample is NaN.  The first value is ``max f`` (the largest sample is a local
     maximum).  One pass over the samples, each inserted into the sorted list, in a loop of
     :data:`_PEAK_UNROLL` samples per step (past the last sample: ``-inf``): on XLA's CPU backend
-    a step is one elementwise kernel over the batch, vectorised, where a reduction over the
+    a step's kernels are elementwise over the batch, vectorised, where a reduction over the
     sample axis runs as scalar code, and a fully unrolled chain is fused into each of its
     consumers, which repeats it."""
     n = f.shape[0]
