@@ -901,18 +901,20 @@ def _extrema_poly(polys, samples, peaks, iterations):
     kmax = jnp.sqrt(m[0])
     hi = jnp.arcsin(jnp.clip(m[1], -1.0, 1.0))
     lo = jnp.arcsin(jnp.clip(-m[2], -1.0, 1.0))
-    tmax = None
-    if polys.N is not None:
-        m = _maximise(*_torsion_stack(polys), [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iterations)
-        tmax = jnp.maximum(jnp.maximum(m[0], m[1]), 0.0)
+    tmax = None if polys.N is None else _max_abs_tau(polys, samples, peaks, iterations)
     return kmax, tmax, lo, hi
+
+
+def _max_abs_tau(polys, samples, peaks, iterations):
+    """``max |tau|`` from one :func:`_maximise` of ``+-tau`` (:func:`_torsion_stack`)."""
+    m = _maximise(*_torsion_stack(polys), [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iterations)
+    return jnp.maximum(jnp.maximum(m[0], m[1]), 0.0)
 
 
 def max_abs_torsion_unchecked(c: SpatialPHQuintic, samples: int | None = None) -> jax.Array:
     """:func:`max_abs_torsion`, traceable, without the other extrema (a smaller program)."""
     samples, peaks, iters, _, _ = _settings(c.dtype, samples)
-    m = _maximise(*_torsion_stack(_polys(c)), [1.0, 1.0], [1.0, -1.0], [True, True], samples, peaks, iters)
-    return jnp.where(c.valid, jnp.maximum(jnp.maximum(m[0], m[1]), 0.0), jnp.inf)
+    return jnp.where(c.valid, _max_abs_tau(_polys(c), samples, peaks, iters), jnp.inf)
 
 
 _GUARANTEE = """
