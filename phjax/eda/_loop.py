@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from phjax.eda._base import Algorithm, Ask, take_rows
-from phjax.eda._problem import Problem, check_problem
+from phjax.eda._problem import Problem, check_problem, evaluate_with_aux
 from phjax.eda.improved import ImprovedEDA
 from phjax.eda.paper import PaperEDA
 
@@ -100,6 +100,9 @@ def minimize(key, problem: Problem, algorithm: Algorithm | None = None, params=N
         raise ValueError(f"algorithm must be an eda algorithm (eda.make(...)), got {algorithm!r}")
     problem = check_problem(problem)
     algorithm.check_params(params)
+    # one jit of the fitness: _empty_state's shapes and the loop body's call at the same shapes
+    # share one trace of it (JAX's trace cache), the costliest part of tracing a run
+    problem = problem.replace(fitness=jax.jit(problem.fitness))
     n_gen = algorithm.n_gen
     keys = jax.random.split(key, n_gen + 1)  # initialisation, then one key per generation
     generation = _generation(algorithm, problem, algorithm.params_of(params, problem.dtype), keys[0], predraw)
@@ -155,13 +158,15 @@ def _generation(algorithm: Algorithm, problem: Problem, params, init_key, predra
 
 def _empty_state(algorithm: Algorithm, problem: Problem, params):
     """A state of the right structure (zeros) that the initialisation replaces: the loop's
-    carry before generation 0."""
+    carry before generation 0.  The fitness is called at the generation's size ``n_ask``, as in
+    the loop, so that a jitted fitness is traced once for both."""
     p = algorithm.params_of(params, problem.dtype)
-    x = jax.ShapeDtypeStruct((algorithm.n_pop, problem.dim), problem.dtype)
+    x = jax.ShapeDtypeStruct((algorithm.n_ask, problem.dim), problem.dtype)
+    n_pop = algorithm.n_pop
 
     def first(x):
-        return algorithm.tell_init(*algorithm.evaluate(Ask(x, jnp.zeros((x.shape[0], 1), bool)), problem)[:4],
-                                   problem, p)  # fmt: skip
+        f, v, aux, _ = evaluate_with_aux(problem.fitness, x)
+        return algorithm.tell_init(x[:n_pop], f[:n_pop], v[:n_pop], take_rows(aux, slice(0, n_pop)), problem, p)
 
     return jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(first, x))
 
