@@ -11,6 +11,16 @@ phjax's source (a hash of every module), the jax and jaxlib versions, the backen
 process loads the program (milliseconds) and compiles it from the compilation cache, with no
 tracing; the results are bit for bit those of the plain ``jit`` (the same program).
 
+An entry point whose programs are *latency-bound* (``latency_bound``: one problem, a few
+curves per step, where a call's time is the launch of its kernels, not their arithmetic)
+compiles them with :data:`LATENCY_OPTIONS`: XLA's elemental CPU code generator instead of its
+fusion emitters, which compiles such a program in about half the time and memory and runs it
+as fast; a large batch, whose kernels are vectorised by the fusion emitters, keeps the default
+(``docs/runtime.md``).  XLA's elemental code generator is sensitive to the form of a program
+(the exported program and the plain ``jit``'s can differ in their last bits), so a latency-bound
+call always runs its exported program, kept in memory where it has no file: with the cache on
+or off, the same bits.
+
 A static argument that cannot be named stably across processes (a user's function or lambda,
 an object whose ``repr`` carries an address) keeps the call on the plain ``jit``, as does a
 call under an outer transformation (tracers among the arguments).  A program file that cannot
@@ -29,10 +39,25 @@ import threading
 
 import jax
 
-__all__ = ["EntryPoint", "entry_point", "programs_dir", "PROGRAMS_SUBDIR"]
+__all__ = ["EntryPoint", "entry_point", "programs_dir", "latency_options", "LATENCY_OPTIONS", "PROGRAMS_SUBDIR"]
 
 PROGRAMS_SUBDIR = "programs"
 _LOCK = threading.Lock()
+
+#: XLA compiler options of latency-bound programs (see the module docstring): the elemental
+#: code generator.  Used where this jaxlib knows the option (:func:`latency_options`).
+LATENCY_OPTIONS = (("xla_cpu_use_fusion_emitters", False),)
+
+
+@functools.cache
+def latency_options() -> tuple:
+    """:data:`LATENCY_OPTIONS`, or ``()`` where this jaxlib does not know them (a trivial program
+    compiled with them once per process tells)."""
+    try:
+        jax.jit(lambda x: x + 1, compiler_options=dict(LATENCY_OPTIONS)).lower(0.0).compile()
+    except Exception:  # noqa: BLE001 - an unknown option: compile with the defaults
+        return ()
+    return LATENCY_OPTIONS
 
 
 class _Unstable(Exception):
@@ -111,12 +136,14 @@ def _aval_key(x):
 class EntryPoint:
     """``jax.jit(fun, static_argnames=...)`` with its lowered programs kept on disk while the
     compilation cache is on (see the module docstring).  ``trace`` and ``lower`` are the plain
-    ``jit``'s."""
+    ``jit``'s, with the call's compiler options."""
 
-    def __init__(self, fun, static_argnames=()):
+    def __init__(self, fun, static_argnames=(), latency_bound=None):
         self._fun = fun
         self._static = tuple(static_argnames)
         self._jit = jax.jit(fun, static_argnames=self._static)
+        self._latency_bound = latency_bound
+        self._jits = {(): self._jit}
         self._calls: dict = {}
         params = list(inspect.signature(fun).parameters.values())
         # static arguments that may come by position, by their position (as jit maps them)
@@ -128,48 +155,78 @@ class EntryPoint:
         functools.update_wrapper(self, fun)
 
     def trace(self, *args, **kwargs):
-        return self._jit.trace(*args, **kwargs)
+        return self._jit_of(kwargs)[0].trace(*args, **kwargs)
 
     def lower(self, *args, **kwargs):
-        return self._jit.lower(*args, **kwargs)
+        return self._jit_of(kwargs)[0].lower(*args, **kwargs)
 
     def __call__(self, *args, **kwargs):
-        folder = programs_dir()
-        if folder is None:
-            return self._jit(*args, **kwargs)
         if self._static_pos and len(args) > self._static_pos[0][0]:
             return self._jit(*args, **kwargs)  # a static argument by position: keep jit's rules
+        jit, options = self._jit_of(kwargs)
         static = {k: kwargs.pop(k) for k in self._static if k in kwargs}
+        folder = programs_dir()
+        if folder is None and not options:
+            return jit(*args, **kwargs, **static)
         leaves, tree = jax.tree.flatten((args, kwargs))
         if any(isinstance(x, jax.core.Tracer) for x in leaves):
-            return self._jit(*args, **kwargs, **static)
+            return jit(*args, **kwargs, **static)
         try:
             memo = (tuple(sorted(static.items())), tree, tuple(_aval_key(x) for x in leaves), folder)
             call = self._calls.get(memo)
         except TypeError:  # an unhashable static argument: jit raises its own error
-            return self._jit(*args, **kwargs, **static)
+            return jit(*args, **kwargs, **static)
         if call is None:
-            call = self._program(folder, static, args, kwargs, memo)
+            call = self._program(folder, static, args, kwargs, memo, jit, options)
             self._calls[memo] = call
         return call(*args, **kwargs)
 
-    def _program(self, folder, static, args, kwargs, memo):
-        """The compiled call for one key: the program from disk, else traced, exported, kept."""
+    def _jit_of(self, kwargs):
+        """``(jit, options)`` of a call with these keyword arguments: its static ones pick the
+        compiler options (:meth:`_options`)."""
+        options = self._options({k: kwargs[k] for k in self._static if k in kwargs})
+        jit = self._jits.get(options)
+        if jit is None:
+            jit = self._jits[options] = jax.jit(self._fun, static_argnames=self._static,
+                                                compiler_options=dict(options))  # fmt: skip
+        return jit, options
+
+    def _options(self, static) -> tuple:
+        """The compiler options of a call with these static arguments (see the module docstring)."""
+        if self._latency_bound is None:
+            return ()
+        try:
+            bound = self._latency_bound(**static)
+        except TypeError:  # a missing or unhashable static argument: jit raises its own error
+            return ()
+        return latency_options() if bound else ()
+
+    def _program(self, folder, static, args, kwargs, memo, jit, options):
+        """The compiled call for one key: the program from disk, else traced, exported, kept.
+        Without a name for it (the cache off, or an unstable static argument) a latency-bound
+        call's program is exported and kept in memory, any other call takes the plain ``jit``."""
+        path = None if folder is None else self._path(folder, static, memo)
+        exported = None if path is None else _load(path)
+        if exported is None:
+            if path is None and not options:
+                return functools.partial(jit, **static)
+            fixed = functools.partial(self._fun, **static)
+            exported = jax.export.export(jax.jit(fixed))(*args, **kwargs)
+            if path is not None:
+                _save(path, exported)
+        return jax.jit(exported.call, compiler_options=dict(options))
+
+    def _path(self, folder, static, memo):
+        """Where the program of one key is kept, or None (a static argument with no stable name)."""
         try:
             text = "|".join([
                 self.name, _source_hash(), jax.__version__, _jaxlib_version(), jax.default_backend(),
                 str(bool(jax.config.jax_enable_x64)), _stable(static), str(memo[1]), repr(memo[2]),
             ])  # fmt: skip
         except _Unstable:
-            return functools.partial(self._jit, **static)
+            return None
         digest = hashlib.sha256(text.encode()).hexdigest()[:32]
-        path = os.path.join(folder, f"{self._fun.__name__}-{digest}.pkl")
-        exported = _load(path)
-        if exported is None:
-            fixed = functools.partial(self._fun, **static)
-            exported = jax.export.export(jax.jit(fixed))(*args, **kwargs)
-            _save(path, exported)
-        return jax.jit(exported.call)
+        return os.path.join(folder, f"{self._fun.__name__}-{digest}.pkl")
 
 
 def _jaxlib_version() -> str:
@@ -209,8 +266,11 @@ def _save(path, exported) -> None:
             pass
 
 
-def entry_point(fun=None, *, static_argnames=()):
-    """Decorator: ``fun`` as an :class:`EntryPoint` (use like ``partial(jax.jit, static_argnames=...)``)."""
+def entry_point(fun=None, *, static_argnames=(), latency_bound=None):
+    """Decorator: ``fun`` as an :class:`EntryPoint` (use like ``partial(jax.jit, static_argnames=...)``).
+
+    ``latency_bound``: None, or ``(**static arguments) -> bool``: whether the call's program is
+    latency-bound (compiled with :func:`latency_options`)."""
     if fun is None:
-        return functools.partial(entry_point, static_argnames=static_argnames)
-    return EntryPoint(fun, static_argnames)
+        return functools.partial(entry_point, static_argnames=static_argnames, latency_bound=latency_bound)
+    return EntryPoint(fun, static_argnames, latency_bound)

@@ -145,7 +145,12 @@ def plan_one(start, goal, key, objective: obj.ObjectiveParams, params, settings:
     )  # fmt: skip
 
 
-@entry_point(static_argnames=("settings", "batch", "split_key"))
+def _one_problem(settings, batch, split_key) -> bool:
+    """A single plan's program is latency-bound (:func:`phjax._entry.entry_point`)."""
+    return math.prod(batch) == 1
+
+
+@entry_point(static_argnames=("settings", "batch", "split_key"), latency_bound=_one_problem)
 def _plan_batch(start, goal, weights, key, params, obstacles=None, *, settings: PlanSettings, batch, split_key):
     """Broadcast to ``batch``, derive the keys, vmap :func:`plan_one` (one problem: call it),
     reshape back: one compiled call, so a warm :func:`plan` pays a single dispatch (the boundary

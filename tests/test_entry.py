@@ -107,3 +107,55 @@ def test_stable_names(value, stable):
     else:
         with pytest.raises(_entry._Unstable):
             _entry._stable(value)
+
+
+def _bound(cfg):  # a latency rule of the static arguments: n_pop == 2 is "one problem"
+    return cfg[0].n_pop == 2
+
+
+@pytest.mark.parametrize("cached", [False, True])
+def test_latency_bound_calls_compile_with_the_latency_options(cached, tmp_path, monkeypatch):
+    """The options reach XLA on both paths (plain jit and the kept program), and only for the
+    calls the rule names: an option XLA does not know fails that call's compilation alone."""
+    before = runtime.compilation_cache_dir()
+    if cached:
+        runtime.enable_compilation_cache(tmp_path)
+    else:
+        runtime.disable_compilation_cache()
+    try:
+        x = jnp.ones(3)
+        y = jnp.asarray(1.0, x.dtype)
+        monkeypatch.setattr(_entry, "latency_options", lambda: (("xla_cpu_no_such_option", True),))
+        ep = _entry.EntryPoint(_fun, ("cfg",), latency_bound=_bound)
+        np.testing.assert_allclose(np.asarray(ep(x, y, cfg=_Cfg(2))), np.sin(1.0) ** 2 + 1.0, rtol=1e-6)
+        with pytest.raises(Exception, match="xla_cpu_no_such_option"):
+            ep(x, y, cfg=_Cfg(1))
+        monkeypatch.undo()
+        ep = _entry.EntryPoint(_fun, ("cfg",), latency_bound=_bound)
+        plain = jax.jit(_fun, static_argnames="cfg")(x, y, cfg=_Cfg(1))
+        np.testing.assert_array_equal(np.asarray(ep(x, y, cfg=_Cfg(1))), np.asarray(plain))
+        assert _entry.latency_options() in ep._jits
+    finally:
+        if before is None:
+            runtime.disable_compilation_cache()
+        else:
+            runtime.enable_compilation_cache(before)
+
+
+def test_latency_options_unknown_to_jaxlib_are_dropped(monkeypatch):
+    monkeypatch.setattr(_entry, "LATENCY_OPTIONS", (("xla_cpu_no_such_option", True),))
+    _entry.latency_options.cache_clear()
+    try:
+        assert _entry.latency_options() == ()
+    finally:
+        monkeypatch.undo()
+        _entry.latency_options.cache_clear()
+    assert _entry.latency_options() == _entry.LATENCY_OPTIONS
+
+
+def test_single_plan_and_replan_are_latency_bound():
+    from phjax import planner, replanning
+
+    assert planner._one_problem(None, (), True) and planner._one_problem(None, (1, 1), False)
+    assert not planner._one_problem(None, (2,), True)
+    assert replanning._latency_bound(n_pop=10, n_gen=10, stall=None, turn_order="behind", variant="improved")
