@@ -169,8 +169,8 @@ class EntryPoint:
         if folder is None and not options:
             return jit(*args, **kwargs, **static)
         leaves, tree = jax.tree.flatten((args, kwargs))
-        if any(isinstance(x, jax.core.Tracer) for x in leaves):
-            return jit(*args, **kwargs, **static)
+        if any(isinstance(x, jax.core.Tracer) for x in leaves):  # inlined in the outer program,
+            return self._jit(*args, **kwargs, **static)  # which has its own options
         try:
             memo = (tuple(sorted(static.items())), tree, tuple(_aval_key(x) for x in leaves), folder)
             call = self._calls.get(memo)

@@ -135,6 +135,11 @@ def test_latency_bound_calls_compile_with_the_latency_options(cached, tmp_path, 
         plain = jax.jit(_fun, static_argnames="cfg")(x, y, cfg=_Cfg(1))
         np.testing.assert_array_equal(np.asarray(ep(x, y, cfg=_Cfg(1))), np.asarray(plain))
         assert _entry.latency_options() in ep._jits
+        # under an outer transformation the call is inlined (jit refuses options on a nested jit)
+        inner = jax.jit(lambda x: ep(x, y, cfg=_Cfg(1)))(x)
+        np.testing.assert_allclose(np.asarray(inner), np.asarray(plain), rtol=1e-6)
+        np.testing.assert_allclose(np.asarray(jax.vmap(lambda x: ep(x, y, cfg=_Cfg(1)))(x[:, None]))[:, 0],
+                                   np.asarray(plain), rtol=1e-6)  # fmt: skip
     finally:
         if before is None:
             runtime.disable_compilation_cache()
