@@ -211,7 +211,10 @@ class EntryPoint:
             if path is None and not options:
                 return functools.partial(jit, **static)
             fixed = functools.partial(self._fun, **static)
-            exported = jax.export.export(jax.jit(fixed))(*args, **kwargs)
+            try:
+                exported = jax.export.export(jax.jit(fixed))(*args, **kwargs)
+            except Exception:  # noqa: BLE001 - not exportable (a user's callback): the plain jit
+                return functools.partial(jit, **static)
             if path is not None:
                 _save(path, exported)
         return jax.jit(exported.call, compiler_options=dict(options))

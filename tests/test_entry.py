@@ -164,3 +164,27 @@ def test_single_plan_and_replan_are_latency_bound():
     assert planner._one_problem(None, (), True) and planner._one_problem(None, (1, 1), False)
     assert not planner._one_problem(None, (2,), True)
     assert replanning._latency_bound(n_pop=10, n_gen=10, stall=None, turn_order="behind", variant="improved")
+
+
+def _host_double(v):  # a callback: its custom call cannot be exported
+    return jax.pure_callback(lambda a: np.asarray(a) * 2, jax.ShapeDtypeStruct(v.shape, v.dtype), v)
+
+
+@pytest.mark.parametrize("cached", [False, True])
+def test_latency_bound_call_that_cannot_be_exported_takes_the_plain_jit(cached, tmp_path):
+    before = runtime.compilation_cache_dir()
+    if cached:
+        runtime.enable_compilation_cache(tmp_path)
+    else:
+        runtime.disable_compilation_cache()
+    try:
+        x = jnp.ones(3)
+        y = jnp.asarray(1.0, x.dtype)
+        ep = _entry.EntryPoint(_fun, ("cfg",), latency_bound=_bound)
+        out = ep(x, y, cfg=_Cfg(1, _host_double))
+        np.testing.assert_allclose(np.asarray(out), 2 * (np.sin(1.0) + 1.0), rtol=1e-6)
+    finally:
+        if before is None:
+            runtime.disable_compilation_cache()
+        else:
+            runtime.enable_compilation_cache(before)
