@@ -113,38 +113,41 @@ def _bound(cfg):  # a latency rule of the static arguments: n_pop == 2 is "one p
     return cfg[0].n_pop == 2
 
 
-@pytest.mark.parametrize("cached", [False, True])
-def test_latency_bound_calls_compile_with_the_latency_options(cached, tmp_path, monkeypatch):
-    """The options reach XLA on both paths (plain jit and the kept program), and only for the
-    calls the rule names: an option XLA does not know fails that call's compilation alone."""
+@pytest.fixture(params=[False, True], ids=["no-cache", "cache"])
+def cache_on_or_off(request, tmp_path):
+    """Each test twice: with the compilation cache off and on (a fresh directory)."""
     before = runtime.compilation_cache_dir()
-    if cached:
+    if request.param:
         runtime.enable_compilation_cache(tmp_path)
     else:
         runtime.disable_compilation_cache()
-    try:
-        x = jnp.ones(3)
-        y = jnp.asarray(1.0, x.dtype)
-        monkeypatch.setattr(_entry, "latency_options", lambda: (("xla_cpu_no_such_option", True),))
-        ep = _entry.EntryPoint(_fun, ("cfg",), latency_bound=_bound)
-        np.testing.assert_allclose(np.asarray(ep(x, y, cfg=_Cfg(2))), np.sin(1.0) ** 2 + 1.0, rtol=1e-6)
-        with pytest.raises(Exception, match="xla_cpu_no_such_option"):
-            ep(x, y, cfg=_Cfg(1))
-        monkeypatch.undo()
-        ep = _entry.EntryPoint(_fun, ("cfg",), latency_bound=_bound)
-        plain = jax.jit(_fun, static_argnames="cfg")(x, y, cfg=_Cfg(1))
-        np.testing.assert_array_equal(np.asarray(ep(x, y, cfg=_Cfg(1))), np.asarray(plain))
-        assert _entry.latency_options() in ep._jits
-        # under an outer transformation the call is inlined (jit refuses options on a nested jit)
-        inner = jax.jit(lambda x: ep(x, y, cfg=_Cfg(1)))(x)
-        np.testing.assert_allclose(np.asarray(inner), np.asarray(plain), rtol=1e-6)
-        np.testing.assert_allclose(np.asarray(jax.vmap(lambda x: ep(x, y, cfg=_Cfg(1)))(x[:, None]))[:, 0],
-                                   np.asarray(plain), rtol=1e-6)  # fmt: skip
-    finally:
-        if before is None:
-            runtime.disable_compilation_cache()
-        else:
-            runtime.enable_compilation_cache(before)
+    yield request.param
+    if before is None:
+        runtime.disable_compilation_cache()
+    else:
+        runtime.enable_compilation_cache(before)
+
+
+def test_latency_bound_calls_compile_with_the_latency_options(cache_on_or_off, monkeypatch):
+    """The options reach XLA on both paths (plain jit and the kept program), and only for the
+    calls the rule names: an option XLA does not know fails that call's compilation alone."""
+    x = jnp.ones(3)
+    y = jnp.asarray(1.0, x.dtype)
+    monkeypatch.setattr(_entry, "latency_options", lambda: (("xla_cpu_no_such_option", True),))
+    ep = _entry.EntryPoint(_fun, ("cfg",), latency_bound=_bound)
+    np.testing.assert_allclose(np.asarray(ep(x, y, cfg=_Cfg(2))), np.sin(1.0) ** 2 + 1.0, rtol=1e-6)
+    with pytest.raises(Exception, match="xla_cpu_no_such_option"):
+        ep(x, y, cfg=_Cfg(1))
+    monkeypatch.undo()
+    ep = _entry.EntryPoint(_fun, ("cfg",), latency_bound=_bound)
+    plain = jax.jit(_fun, static_argnames="cfg")(x, y, cfg=_Cfg(1))
+    np.testing.assert_array_equal(np.asarray(ep(x, y, cfg=_Cfg(1))), np.asarray(plain))
+    assert _entry.latency_options() in ep._jits
+    # under an outer transformation the call is inlined (jit refuses options on a nested jit)
+    inner = jax.jit(lambda x: ep(x, y, cfg=_Cfg(1)))(x)
+    np.testing.assert_allclose(np.asarray(inner), np.asarray(plain), rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(jax.vmap(lambda x: ep(x, y, cfg=_Cfg(1)))(x[:, None]))[:, 0],
+                               np.asarray(plain), rtol=1e-6)  # fmt: skip
 
 
 def test_latency_options_unknown_to_jaxlib_are_dropped(monkeypatch):
@@ -170,21 +173,9 @@ def _host_double(v):  # a callback: its custom call cannot be exported
     return jax.pure_callback(lambda a: np.asarray(a) * 2, jax.ShapeDtypeStruct(v.shape, v.dtype), v)
 
 
-@pytest.mark.parametrize("cached", [False, True])
-def test_latency_bound_call_that_cannot_be_exported_takes_the_plain_jit(cached, tmp_path):
-    before = runtime.compilation_cache_dir()
-    if cached:
-        runtime.enable_compilation_cache(tmp_path)
-    else:
-        runtime.disable_compilation_cache()
-    try:
-        x = jnp.ones(3)
-        y = jnp.asarray(1.0, x.dtype)
-        ep = _entry.EntryPoint(_fun, ("cfg",), latency_bound=_bound)
-        out = ep(x, y, cfg=_Cfg(1, _host_double))
-        np.testing.assert_allclose(np.asarray(out), 2 * (np.sin(1.0) + 1.0), rtol=1e-6)
-    finally:
-        if before is None:
-            runtime.disable_compilation_cache()
-        else:
-            runtime.enable_compilation_cache(before)
+def test_latency_bound_call_that_cannot_be_exported_takes_the_plain_jit(cache_on_or_off):
+    x = jnp.ones(3)
+    y = jnp.asarray(1.0, x.dtype)
+    ep = _entry.EntryPoint(_fun, ("cfg",), latency_bound=_bound)
+    out = ep(x, y, cfg=_Cfg(1, _host_double))
+    np.testing.assert_allclose(np.asarray(out), 2 * (np.sin(1.0) + 1.0), rtol=1e-6)
