@@ -33,13 +33,15 @@ import dataclasses
 import functools
 import hashlib
 import inspect
+import math
 import os
 import pickle
 import threading
 
 import jax
 
-__all__ = ["EntryPoint", "entry_point", "programs_dir", "latency_options", "LATENCY_OPTIONS", "PROGRAMS_SUBDIR"]
+__all__ = ["EntryPoint", "entry_point", "programs_dir", "latency_options", "one_problem", "LATENCY_OPTIONS",
+           "PROGRAMS_SUBDIR"]
 
 PROGRAMS_SUBDIR = "programs"
 _LOCK = threading.Lock()
@@ -47,6 +49,12 @@ _LOCK = threading.Lock()
 #: XLA compiler options of latency-bound programs (see the module docstring): the elemental
 #: code generator.  Used where this jaxlib knows the option (:func:`latency_options`).
 LATENCY_OPTIONS = (("xla_cpu_use_fusion_emitters", False),)
+
+
+def one_problem(batch, **_) -> bool:
+    """The ``latency_bound`` rule of the planners' entry points: the call plans one problem
+    (static ``batch`` of size 1)."""
+    return math.prod(batch) == 1
 
 
 @functools.cache
@@ -155,16 +163,16 @@ class EntryPoint:
         functools.update_wrapper(self, fun)
 
     def trace(self, *args, **kwargs):
-        return self._jit_of(kwargs)[0].trace(*args, **kwargs)
+        return self._jit_of({k: kwargs[k] for k in self._static if k in kwargs})[0].trace(*args, **kwargs)
 
     def lower(self, *args, **kwargs):
-        return self._jit_of(kwargs)[0].lower(*args, **kwargs)
+        return self._jit_of({k: kwargs[k] for k in self._static if k in kwargs})[0].lower(*args, **kwargs)
 
     def __call__(self, *args, **kwargs):
         if self._static_pos and len(args) > self._static_pos[0][0]:
             return self._jit(*args, **kwargs)  # a static argument by position: keep jit's rules
-        jit, options = self._jit_of(kwargs)
         static = {k: kwargs.pop(k) for k in self._static if k in kwargs}
+        jit, options = self._jit_of(static)
         folder = programs_dir()
         if folder is None and not options:
             return jit(*args, **kwargs, **static)
@@ -181,10 +189,10 @@ class EntryPoint:
             self._calls[memo] = call
         return call(*args, **kwargs)
 
-    def _jit_of(self, kwargs):
-        """``(jit, options)`` of a call with these keyword arguments: its static ones pick the
-        compiler options (:meth:`_options`)."""
-        options = self._options({k: kwargs[k] for k in self._static if k in kwargs})
+    def _jit_of(self, static):
+        """``(jit, options)`` of a call with these static arguments: they pick the compiler
+        options (:meth:`_options`)."""
+        options = self._options(static)
         jit = self._jits.get(options)
         if jit is None:
             jit = self._jits[options] = jax.jit(self._fun, static_argnames=self._static,
@@ -193,8 +201,10 @@ class EntryPoint:
 
     def _options(self, static) -> tuple:
         """The compiler options of a call with these static arguments (see the module docstring)."""
-        if self._latency_bound is None:
+        if not self._latency_bound:
             return ()
+        if self._latency_bound is True:
+            return latency_options()
         try:
             bound = self._latency_bound(**static)
         except TypeError:  # a missing or unhashable static argument: jit raises its own error
@@ -272,8 +282,9 @@ def _save(path, exported) -> None:
 def entry_point(fun=None, *, static_argnames=(), latency_bound=None):
     """Decorator: ``fun`` as an :class:`EntryPoint` (use like ``partial(jax.jit, static_argnames=...)``).
 
-    ``latency_bound``: None, or ``(**static arguments) -> bool``: whether the call's program is
-    latency-bound (compiled with :func:`latency_options`)."""
+    ``latency_bound``: None, True (every call) or ``(**static arguments) -> bool``
+    (:func:`one_problem`): whether the call's program is latency-bound (compiled with
+    :func:`latency_options`)."""
     if fun is None:
         return functools.partial(entry_point, static_argnames=static_argnames, latency_bound=latency_bound)
     return EntryPoint(fun, static_argnames, latency_bound)

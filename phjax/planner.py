@@ -22,7 +22,7 @@ from phjax import _validate as V
 from phjax import eda, ph
 from phjax import objective as obj
 from phjax import obstacles as _obstacles
-from phjax._entry import entry_point
+from phjax._entry import entry_point, one_problem
 
 __all__ = ["PlanResult", "PlanSettings", "plan", "plan_one", "check_obstacles"]
 
@@ -145,12 +145,7 @@ def plan_one(start, goal, key, objective: obj.ObjectiveParams, params, settings:
     )  # fmt: skip
 
 
-def _one_problem(settings, batch, split_key) -> bool:
-    """A single plan's program is latency-bound (:func:`phjax._entry.entry_point`)."""
-    return math.prod(batch) == 1
-
-
-@entry_point(static_argnames=("settings", "batch", "split_key"), latency_bound=_one_problem)
+@entry_point(static_argnames=("settings", "batch", "split_key"), latency_bound=one_problem)
 def _plan_batch(start, goal, weights, key, params, obstacles=None, *, settings: PlanSettings, batch, split_key):
     """Broadcast to ``batch``, derive the keys, vmap :func:`plan_one` (one problem: call it),
     reshape back: one compiled call, so a warm :func:`plan` pays a single dispatch (the boundary

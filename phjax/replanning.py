@@ -796,13 +796,9 @@ def choose(segs, alphas):
     return jnp.where(jnp.any(feas), jnp.argmin(_turn_scores(segs, alphas)), jnp.argmin(fallback))
 
 
-def _latency_bound(**static) -> bool:
-    """One encounter's program is latency-bound (:func:`phjax._entry.entry_point`); a batch of
-    encounters is :mod:`phjax.montecarlo`'s, a vmap of this one's function."""
-    return True
-
-
-@entry_point(static_argnames=("n_pop", "n_gen", "stall", "turn_order", "variant"), latency_bound=_latency_bound)
+# one encounter's program is latency-bound (phjax._entry); a batch of encounters is
+# phjax.montecarlo's, a vmap of this one's function
+@entry_point(static_argnames=("n_pop", "n_gen", "stall", "turn_order", "variant"), latency_bound=True)
 def replan_at(
     nominal: ph.PHQuintic,
     t_detect,

@@ -164,9 +164,12 @@ def test_latency_options_unknown_to_jaxlib_are_dropped(monkeypatch):
 def test_single_plan_and_replan_are_latency_bound():
     from phjax import planner, replanning
 
-    assert planner._one_problem(None, (), True) and planner._one_problem(None, (1, 1), False)
-    assert not planner._one_problem(None, (2,), True)
-    assert replanning._latency_bound(n_pop=10, n_gen=10, stall=None, turn_order="behind", variant="improved")
+    lat, plan = _entry.latency_options(), planner._plan_batch._options
+    assert plan(dict(settings=None, batch=(), split_key=True)) == lat
+    assert plan(dict(settings=None, batch=(1, 1), split_key=False)) == lat
+    assert plan(dict(settings=None, batch=(2,), split_key=True)) == ()
+    assert replanning.replan_at._options(dict(n_pop=10, n_gen=10, stall=None, turn_order="behind",
+                                              variant="improved")) == lat  # fmt: skip
 
 
 def _host_double(v):  # a callback: its custom call cannot be exported

@@ -146,10 +146,9 @@ def _generation(algorithm: Algorithm, problem: Problem, params, init_key, predra
             return algorithm.ask(rnd, s, problem, params)
 
         x, f, v, aux, graded = algorithm.evaluate(jax.lax.cond(i == 0, ask_init, ask_step), problem)
-        first = (x[:n_pop], f[:n_pop], v[:n_pop], take_rows(aux, slice(0, n_pop)))
         return jax.lax.cond(
             i == 0,
-            lambda: algorithm.tell_init(*first, problem, params),
+            lambda: algorithm.tell_init(*_initial_rows(n_pop, x, f, v, aux), problem, params),
             lambda: algorithm.tell(s, x, f, v, aux, graded, problem, params),
         )
 
@@ -166,9 +165,14 @@ def _empty_state(algorithm: Algorithm, problem: Problem, params):
 
     def first(x):
         f, v, aux, _ = evaluate_with_aux(problem.fitness, x)
-        return algorithm.tell_init(x[:n_pop], f[:n_pop], v[:n_pop], take_rows(aux, slice(0, n_pop)), problem, p)
+        return algorithm.tell_init(*_initial_rows(n_pop, x, f, v, aux), problem, p)
 
     return jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(first, x))
+
+
+def _initial_rows(n_pop: int, x, f, v, aux):
+    """The initial population among a generation-sized evaluation (the rest is padding)."""
+    return x[:n_pop], f[:n_pop], v[:n_pop], take_rows(aux, slice(0, n_pop))
 
 
 def _run_until_stall(generation, state, rnd, n_gen: int):

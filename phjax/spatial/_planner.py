@@ -27,7 +27,7 @@ import numpy as np
 from phjax import _validate as V
 from phjax import eda
 from phjax import objective as obj
-from phjax._entry import entry_point
+from phjax._entry import entry_point, one_problem
 from phjax.spatial import _geometry as G
 
 __all__ = ["SpatialPlanResult", "SpatialConstraints", "SpatialSettings", "plan", "plan_one", "spatial_problem",
@@ -172,12 +172,7 @@ def plan_one(start, goal, key, objective: obj.ObjectiveParams, cons: SpatialCons
     )  # fmt: skip
 
 
-def _one_problem(settings, batch, split_key) -> bool:
-    """A single plan's program is latency-bound (:func:`phjax._entry.entry_point`)."""
-    return math.prod(batch) == 1
-
-
-@entry_point(static_argnames=("settings", "batch", "split_key"), latency_bound=_one_problem)
+@entry_point(static_argnames=("settings", "batch", "split_key"), latency_bound=one_problem)
 def _plan_batch(start, goal, weights, key, params, *, settings: SpatialSettings, batch, split_key):
     """Broadcast to ``batch``, derive the keys, vmap :func:`plan_one`, reshape back: one compiled
     call.  ``weights``: ``(..., 7)`` = ``lam1, lam2, kappa_max, gamma_min, gamma_max, torsion_max``
