@@ -880,11 +880,12 @@ def _laguerre_step(t, f, df, d2f, degree: int, lo, hi):
     polynomial whose roots are all real, never passes the nearest root: where Newton creeps towards
     a root beside a cluster of others (a factor ``1 - 1/k`` per step), Laguerre converges in a few.
     Complex roots can make the radicand negative: then the Newton step.  A step that leaves the
-    bracket (or has no positive denominator) bisects it, as :func:`_newton_step` does.
+    bracket (or has no positive denominator) bisects it, as :func:`_newton_step` does.  ``degree``
+    is an int or a traced integer (the small layout's level loop, :func:`_chain_levels_packed`).
     """
     lo = jnp.where(f < 0, t, lo)
     hi = jnp.where(f >= 0, t, hi)
-    m = float(degree)
+    m = float(degree) if isinstance(degree, int) else degree.astype(t.dtype)
     rad = (m - 1.0) * ((m - 1.0) * df * df - m * f * d2f)
     lag = rad >= 0
     den = jnp.where(lag, df + jnp.sqrt(jnp.where(lag, rad, 0.0)), df)
@@ -976,12 +977,12 @@ def _poly_eval_fn(coeffs):
     return lambda t: (horner(coeffs, t), horner(dc, t), horner(d2c, t))
 
 
-def _stationarity_fn(uv, order: int = 0):
-    """``t -> (P^(k), P^(k+1), P^(k+2))``, ``k = order``, with ``P = n' sigma - 2 n sigma'`` and
-    its derivatives formed at ``t`` from ``u, v`` and theirs (power basis ``uv``, batch-shaped):
-    near a root of ``w``, where ``n`` and ``sigma`` are small, the expanded polynomials'
-    cancellation would misplace a narrow peak's stationary points and the knots that isolate
-    them.  With ``n''' = 0`` and ``sigma''''' = 0`` (``D^k`` the k-th derivative)::
+def _stationarity_terms(uv):
+    """``t -> (P, P', P'', P''', P'''')`` with ``P = n' sigma - 2 n sigma'`` and its derivatives
+    formed at ``t`` from ``u, v`` and theirs (power basis ``uv``, batch-shaped): near a root of
+    ``w``, where ``n`` and ``sigma`` are small, the expanded polynomials' cancellation would
+    misplace a narrow peak's stationary points and the knots that isolate them.  With
+    ``n''' = 0`` and ``sigma''''' = 0`` (``D^k`` the k-th derivative)::
 
         D P   = D^2 n sigma - D n D sigma - 2 n D^2 sigma
         D^2 P = -3 D n D^2 sigma - 2 n D^3 sigma
@@ -990,7 +991,7 @@ def _stationarity_fn(uv, order: int = 0):
     """
     a2, b2 = uv[0][2], uv[1][2]
 
-    def fn(t):
+    def terms(t):
         u, v, du, dv = preimage_at(uv, t)
         n = u * dv - du * v
         dn = 2.0 * (u * b2 - a2 * v)
@@ -1000,14 +1001,27 @@ def _stationarity_fn(uv, order: int = 0):
         d2s = 2.0 * (du * du + dv * dv) + 4.0 * (u * a2 + v * b2)
         d3s = 12.0 * (du * a2 + dv * b2)
         d4s = 24.0 * (a2 * a2 + b2 * b2)
-        derivs = (
-            lambda: dn * s - 2.0 * n * ds,
-            lambda: d2n * s - dn * ds - 2.0 * n * d2s,
-            lambda: -3.0 * dn * d2s - 2.0 * n * d3s,
-            lambda: -3.0 * d2n * d2s - 5.0 * dn * d3s - 2.0 * n * d4s,
-            lambda: -8.0 * d2n * d3s - 7.0 * dn * d4s,
+        return (
+            dn * s - 2.0 * n * ds,
+            d2n * s - dn * ds - 2.0 * n * d2s,
+            -3.0 * dn * d2s - 2.0 * n * d3s,
+            -3.0 * d2n * d2s - 5.0 * dn * d3s - 2.0 * n * d4s,
+            -8.0 * d2n * d3s - 7.0 * dn * d4s,
         )
-        return tuple(d() for d in derivs[order : order + 3])
+
+    return terms
+
+
+def _stationarity_fn(uv, order=0):
+    """``t -> (P^(k), P^(k+1), P^(k+2))``, ``k = order`` (:func:`_stationarity_terms`): an int,
+    or a traced integer in ``{0, 1, 2}`` (the terms then selected elementwise)."""
+    terms = _stationarity_terms(uv)
+    if isinstance(order, int):
+        return lambda t: terms(t)[order : order + 3]
+
+    def fn(t):
+        d = terms(t)
+        return tuple(jnp.where(order == 0, d[j], jnp.where(order == 1, d[j + 1], d[j + 2])) for j in range(3))
 
     return fn
 
@@ -1028,8 +1042,9 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
       uv: power-basis coefficients of ``u, v`` (:func:`power_coefficients`), preferably
         normalised (:func:`normalised_preimage`); n, s: :func:`curvature_polynomials` of ``uv``.
       iterations: Laguerre steps per root (static).
-      small: the intervals of each level stacked and the iteration's state packed in one array
-        (:func:`_monotone_roots_packed`), for a few curves per call; the same steps.
+      small: the intervals of each level stacked, the iteration's state packed in one array
+        (:func:`_monotone_roots_packed`) and the three levels run as one loop
+        (:func:`_chain_levels_packed`), for a few curves per call; the same steps and values.
 
     Returns:
       ``(roots of P, roots of P')``: lists of five and four batch-shaped arrays (a missing root is
@@ -1056,16 +1071,39 @@ def _stationary_roots(uv, n, s, iterations: int, small: bool):
     # a narrow peak sits at the real part of a root of w (near-cusp: kappa ~ 2 |Im z| / (|A|^2
     # ((t - Re z)^2 + Im z^2)^2)): an interval beside it starts at its nearest point
     seeds = preimage_roots(uv)
-    if small:  # intervals stacked: knots and roots are arrays (k,) + batch
-        roots, r3 = _monotone_roots_packed, jnp.stack([r3a, r3b])
-        knots = lambda inner: jnp.concatenate([zero[None], inner, one[None]])  # noqa: E731
-    else:  # knots and roots are lists of batch-shaped arrays
-        roots, r3 = _monotone_roots, [r3a, r3b]
-        knots = lambda inner: [zero, *inner, one]  # noqa: E731
-    r2 = roots(_stationarity_fn(uv, 2), knots(r3), iterations, 3)
-    r1 = roots(_stationarity_fn(uv, 1), knots(r2), iterations, 4)
-    r0 = roots(_stationarity_fn(uv), knots(r1), iterations, 5, seeds)
+    if small:
+        return _chain_levels_packed(uv, jnp.stack([zero, r3a, r3b, one, one, one]), iterations, seeds)
+    knots = lambda inner: [zero, *inner, one]  # noqa: E731
+    r2 = _monotone_roots(_stationarity_fn(uv, 2), knots([r3a, r3b]), iterations, 3)
+    r1 = _monotone_roots(_stationarity_fn(uv, 1), knots(r2), iterations, 4)
+    r0 = _monotone_roots(_stationarity_fn(uv), knots(r1), iterations, 5, seeds)
     return r0, r1
+
+
+def _chain_levels_packed(uv, knots, iterations: int, seeds):
+    """The small layout of the chain of :func:`stationary_points`: its three levels as the
+    iterations of one loop, so that a level's code (its knots' values, brackets and Laguerre
+    loop) is compiled once, not three times.  Every level has five intervals on six knots
+    ``knots (6,) + batch``: the roots of ``P''`` use three of them (the knots ``0, r3a, r3b, 1``)
+    and those of ``P'`` four; the rest are the empty interval ``[1, 1]``, whose root is its knot
+    ``1`` (the next level's last knot anyway).  The seeds act at the last level only (an
+    infinite ``|Im z|`` is never near).  The operations are those of the three levels run one
+    after the other (the single plan's results are bit for bit unchanged; elsewhere XLA may
+    contract them differently, a few ulps).  Returns ``(roots of P (5,) + batch, roots of P'
+    (4,) + batch)``.
+    """
+    zero, one = knots[0], knots[-1]
+    never = jnp.full_like(zero, jnp.inf)
+
+    def level(k, carry):  # k = 0, 1, 2: the roots of P'', P', P
+        knots, r1, _ = carry
+        last = [(re, jnp.where(k == 2, im, never)) for re, im in seeds]
+        roots = _monotone_roots_packed(_stationarity_fn(uv, 2 - k), knots, iterations, k + 3, last)
+        return jnp.concatenate([zero[None], roots[:4], one[None]]), jnp.where(k == 1, roots, r1), roots
+
+    empty = jnp.zeros((5,) + zero.shape, zero.dtype)
+    _, r1, r0 = jax.lax.fori_loop(0, 3, level, (knots, empty, empty))
+    return r0, r1[:4]
 
 
 def max_abs_curvature_poly(uv, n, s, iterations: int, small: bool = False):

@@ -370,3 +370,38 @@ def test_pow2_is_exact_over_the_normal_range(dtype):
     assert got.dtype == dtype
     np.testing.assert_array_equal(got, np.ldexp(np.ones(k.shape, dtype), k))
     assert np.isinf(np.asarray(ph.pow2(jnp.asarray([info.maxexp, 2 * info.maxexp], jnp.int32), dtype))).all()
+
+
+def _three_packed_levels(uv, n, s, iterations):
+    """Reference: the small layout's chain as three packed levels run one after the other."""
+    dn, ds = ph.polynomial_derivative(n), ph.polynomial_derivative(s)
+    p = tuple(x - 2.0 * y for x, y in zip(ph._poly_mul(dn, s), ph._poly_mul(n, ds)))
+    p3 = ph.polynomial_derivative(ph.polynomial_derivative(ph.polynomial_derivative(p)))
+    zero, one = jnp.zeros_like(n[0]), jnp.ones_like(n[0])
+    r3a, r3b = ph._quadratic_roots01(p3)
+    knots = lambda inner: jnp.concatenate([zero[None], inner, one[None]])  # noqa: E731
+    r2 = ph._monotone_roots_packed(ph._stationarity_fn(uv, 2), knots(jnp.stack([r3a, r3b])), iterations, 3)
+    r1 = ph._monotone_roots_packed(ph._stationarity_fn(uv, 1), knots(r2), iterations, 4)
+    r0 = ph._monotone_roots_packed(ph._stationarity_fn(uv), knots(r1), iterations, 5, ph.preimage_roots(uv))
+    return r0, r1
+
+
+@pytest.mark.parametrize("dtype", [F32, F64])
+def test_small_chain_level_loop_equals_three_levels(dtype):
+    """The small layout runs the chain's three levels as one loop over a level index (five
+    intervals each, the unused ones empty): its roots of P and P' are those of the three levels
+    run one after the other, up to how XLA contracts the same operations (a few ulps), on
+    random curves.  (On the fuzz campaign's ill-conditioned curves an ulp can move a knot across
+    a root; there both layouts are certified, test_fuzz_campaign_failures_are_certified.)"""
+    rng = np.random.default_rng(5)
+    w0, w1, w2 = (rng.normal(size=(256, 2)).astype(dtype) for _ in range(3))
+    c = ph.PHQuintic(np.zeros_like(w0), w0, w1, w2, np.ones(len(w0), bool))
+    uv, _ = ph.normalised_preimage(ph.power_coefficients(c))
+    n, s = ph.curvature_polynomials(uv)
+    it = ph.CURVATURE_STEPS[dtype == F64]
+    r0, r1 = (np.stack(r) for r in ph.stationary_points(uv, n, s, it, small=True))
+    e0, e1 = (np.asarray(e) for e in _three_packed_levels(uv, n, s, it))
+    tol = 16 * np.finfo(dtype).eps  # the roots are parameters in [0, 1]
+    np.testing.assert_allclose(r0, e0, rtol=0, atol=tol)
+    np.testing.assert_allclose(r1, e1, rtol=0, atol=tol)
+    assert np.sum((r0 > 0) & (r0 < 1)) > 100 and np.sum((r1 > 0) & (r1 < 1)) > 100  # interior roots
