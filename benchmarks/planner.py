@@ -125,9 +125,12 @@ def _compiled_plans(phjax, problems):
 def _interleaved_ab(phjax, start, goal, S, G, K, args, rounds=10):
     """Certified vs sampled maximum in alternating rounds of the same compiled calls (a single
     plan, ``args.repeat`` calls in all per planner, and ``args.batch_repeat`` batched calls):
-    ``(sampled single s, sampled batch s, certified single s, certified batch s)``, medians.
-    Interleaving cancels the drift of a shared machine that separate blocks of timings take
-    in (the two planners differ by less than that drift)."""
+    ``(sampled single s, sampled batch s, certified single s, certified batch s, single
+    quartiles)``, medians, and the quartiles of the single plan's speed ratio round by round
+    (sampled / certified per-round median times: a pair of rounds sees the same state of a
+    shared machine, so the spread says how far the ratio can be trusted).  Interleaving cancels
+    the drift of a shared machine that separate blocks of timings take in (the two planners
+    differ by less than that drift)."""
     import jax
     from _sampled_max import sampled_planner
 
@@ -139,23 +142,28 @@ def _interleaved_ab(phjax, start, goal, S, G, K, args, rounds=10):
     per = max(1, args.repeat // rounds)
     single = _alternate([s[0] for s in (samp, cert)], lambda r: keys[r * per:(r + 1) * per], rounds)
     batch = _alternate([s[1] for s in (samp, cert)], lambda r: keys[r:r + 1], args.batch_repeat)
-    return single[0], batch[0], single[1], batch[1]
+    paired = np.array(single[2][0]) / np.array(single[2][1])
+    return single[0], batch[0], single[1], batch[1], tuple(np.percentile(paired, [25, 50, 75]))
 
 
 def _alternate(programs, keys_of_round, rounds):
     """Median seconds per call of two compiled plans ``(program, args)``, called with each of
-    ``keys_of_round(r)`` in ``rounds`` rounds whose order alternates (A B, B A, ...)."""
+    ``keys_of_round(r)`` in ``rounds`` rounds whose order alternates (A B, B A, ...), and each
+    program's per-round medians: ``(median A, median B, (rounds A, rounds B))``."""
     import jax
 
-    times = ([], [])
+    times, per_round = ([], []), ([], [])
     for r in range(rounds):
         for which in (0, 1) if r % 2 == 0 else (1, 0):
             program, a = programs[which]
+            this = []
             for k in keys_of_round(r):
                 t0 = time.perf_counter()
                 jax.block_until_ready(program(*a[:3], k, *a[4:]))
-                times[which].append(time.perf_counter() - t0)
-    return statistics.median(times[0]), statistics.median(times[1])
+                this.append(time.perf_counter() - t0)
+            times[which].extend(this)
+            per_round[which].append(statistics.median(this))
+    return statistics.median(times[0]), statistics.median(times[1]), per_round
 
 
 def main(argv=None):
@@ -228,7 +236,8 @@ def main(argv=None):
         print(f"certified vs sampled maximum, interleaved compiled calls: single {1e3 * sampled[2]:.3f} vs "
               f"{1e3 * sampled[0]:.3f} ms, batched {n / sampled[3]:.0f} vs {n / sampled[1]:.0f} plans/s -> "
               f"certified/sampled speed: single {sampled[0] / sampled[2]:.3f}x, batched "
-              f"{sampled[1] / sampled[3]:.3f}x")
+              f"{sampled[1] / sampled[3]:.3f}x; single round by round: median {sampled[4][1]:.3f}x, "
+              f"quartiles {sampled[4][0]:.3f}-{sampled[4][2]:.3f}x")
     if args.json:
         loop = f"per-candidate Python loop, median of {len(bt)} plans"
         rows = [
@@ -247,6 +256,9 @@ def main(argv=None):
                      unit="ms", baseline=1e3 * sampled[0], baseline_what=what),
                 dict(what=f"certified curvature: {n} problems in one call (interleaved)", value=n / sampled[3],
                      unit="plans/s", baseline=n / sampled[1], baseline_what=what),
+                dict(what=(f"certified/sampled single-plan speed, round by round (median; quartiles "
+                           f"{sampled[4][0]:.3f}-{sampled[4][2]:.3f})"), value=sampled[4][1], unit="x",
+                     baseline=None, baseline_what=None),
             ]
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)
