@@ -872,7 +872,7 @@ def _masked_flat_map(fn, block: int, fill: float):
     return run
 
 
-def _laguerre_step(t, f, df, d2f, degree: int, lo, hi):
+def _laguerre_step(t, f, df, d2f, degree, lo, hi):
     """One bracketed Laguerre step for an increasing ``f`` on ``[lo, hi]``: ``(t, lo, hi)`` after it.
 
     Laguerre's step ``t - m f / (df + sqrt((m - 1)((m - 1) df^2 - m f d2f)))`` (``m`` the degree,
@@ -1044,7 +1044,7 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
       iterations: Laguerre steps per root (static).
       small: the intervals of each level stacked, the iteration's state packed in one array
         (:func:`_monotone_roots_packed`) and the three levels run as one loop
-        (:func:`_chain_levels_packed`), for a few curves per call; the same steps and values.
+        (:func:`_chain_levels_packed`), for a few curves per call; the same steps.
 
     Returns:
       ``(roots of P, roots of P')``: lists of five and four batch-shaped arrays (a missing root is
@@ -1058,13 +1058,8 @@ def stationary_points(uv, n, s, iterations: int, small: bool = False):
 def _stationary_roots(uv, n, s, iterations: int, small: bool):
     """The chain of :func:`stationary_points`; with ``small`` its roots stay stacked, arrays
     ``(5,) + batch`` and ``(4,) + batch``."""
-    dn, ds = polynomial_derivative(n), polynomial_derivative(s)
-    p = tuple(x - 2.0 * y for x, y in zip(_poly_mul(dn, s), _poly_mul(n, ds)))  # degree 5
-    p1 = polynomial_derivative(p)
-    p2 = polynomial_derivative(p1)
-    p3 = polynomial_derivative(p2)
     zero, one = jnp.zeros_like(n[0]), jnp.ones_like(n[0])
-    r3a, r3b = _quadratic_roots01(p3)
+    r3a, r3b = _third_derivative_roots(n, s)
     # the knots (roots of P'' and P') get as many steps as the roots of P: with fewer, a knot a
     # little off lets two close roots of P share an interval (float32 campaign curves of
     # tests/test_certified.py under-reported by 1.5 % at 5 steps)
@@ -1080,6 +1075,14 @@ def _stationary_roots(uv, n, s, iterations: int, small: bool):
     return r0, r1
 
 
+def _third_derivative_roots(n, s):
+    """The roots in ``[0, 1]`` of the quadratic third derivative of ``P = n' s - 2 n s'``, in
+    closed form: the first knots of the chain of :func:`stationary_points`."""
+    dn, ds = polynomial_derivative(n), polynomial_derivative(s)
+    p = tuple(x - 2.0 * y for x, y in zip(_poly_mul(dn, s), _poly_mul(n, ds)))  # degree 5
+    return _quadratic_roots01(polynomial_derivative(polynomial_derivative(polynomial_derivative(p))))
+
+
 def _chain_levels_packed(uv, knots, iterations: int, seeds):
     """The small layout of the chain of :func:`stationary_points`: its three levels as the
     iterations of one loop, so that a level's code (its knots' values, brackets and Laguerre
@@ -1088,8 +1091,8 @@ def _chain_levels_packed(uv, knots, iterations: int, seeds):
     and those of ``P'`` four; the rest are the empty interval ``[1, 1]``, whose root is its knot
     ``1`` (the next level's last knot anyway).  The seeds act at the last level only (an
     infinite ``|Im z|`` is never near).  The operations are those of the three levels run one
-    after the other (the single plan's results are bit for bit unchanged; elsewhere XLA may
-    contract them differently, a few ulps).  Returns ``(roots of P (5,) + batch, roots of P'
+    after the other (in the single plan's program the values are theirs bit for bit; elsewhere
+    XLA may contract them differently, a few ulps).  Returns ``(roots of P (5,) + batch, roots of P'
     (4,) + batch)``.
     """
     zero, one = knots[0], knots[-1]

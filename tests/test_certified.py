@@ -374,11 +374,8 @@ def test_pow2_is_exact_over_the_normal_range(dtype):
 
 def _three_packed_levels(uv, n, s, iterations):
     """Reference: the small layout's chain as three packed levels run one after the other."""
-    dn, ds = ph.polynomial_derivative(n), ph.polynomial_derivative(s)
-    p = tuple(x - 2.0 * y for x, y in zip(ph._poly_mul(dn, s), ph._poly_mul(n, ds)))
-    p3 = ph.polynomial_derivative(ph.polynomial_derivative(ph.polynomial_derivative(p)))
     zero, one = jnp.zeros_like(n[0]), jnp.ones_like(n[0])
-    r3a, r3b = ph._quadratic_roots01(p3)
+    r3a, r3b = ph._third_derivative_roots(n, s)
     knots = lambda inner: jnp.concatenate([zero[None], inner, one[None]])  # noqa: E731
     r2 = ph._monotone_roots_packed(ph._stationarity_fn(uv, 2), knots(jnp.stack([r3a, r3b])), iterations, 3)
     r1 = ph._monotone_roots_packed(ph._stationarity_fn(uv, 1), knots(r2), iterations, 4)
