@@ -304,6 +304,53 @@ def test_surrogate_step_finds_the_minimiser_and_respects_the_trust_region():
     np.testing.assert_array_equal(x_none, centre)
 
 
+def test_surrogate_step_of_many_variables_fits_only_when_determined(monkeypatch):
+    """Above ``LAZY_FIT_COEFFICIENTS`` the fit sits in a ``cond`` on the archive's finite count:
+    the same proposals as the fit-and-discard form, bit for bit, alone and under ``vmap``."""
+    from phjax.eda import _local_model
+
+    d = 22
+    n_q = eda.n_quadratic_coefficients(d)
+    assert n_q > _local_model.LAZY_FIT_COEFFICIENTS
+    rng = np.random.default_rng(3)
+    lo, hi = jnp.zeros(d), jnp.full(d, 2.0)
+    x_star = rng.uniform(0.8, 1.2, d)
+    m = rng.normal(size=(d, d))
+    a = m @ m.T / d + np.eye(d)
+
+    def q(x):
+        u = (x - x_star) / 2.0
+        return 1.0 + 0.5 * np.einsum("ki,ij,kj->k", u, a, u)
+
+    ax = rng.uniform(0.7, 1.3, (3 * n_q, d))
+    af = q(ax)
+    af_few = np.where(np.arange(3 * n_q) < n_q - 1, af, np.inf)  # one finite point short
+    af_just = np.where(np.arange(3 * n_q) < n_q, af, np.inf)  # just determined
+    centre = jnp.asarray(ax[np.argmin(af)])
+    args = lambda f: (jnp.asarray(ax), jnp.asarray(f), centre, 10.0, lo, hi)  # noqa: E731
+
+    def step(f):
+        return np.asarray(jax.jit(eda.surrogate_step)(*args(f)))
+
+    x_fit, x_none, x_just = step(af), step(af_few), step(af_just)
+    np.testing.assert_allclose(x_fit, x_star, atol=1e-6)  # determined: the Newton step lands
+    np.testing.assert_array_equal(x_none, np.asarray(centre))  # undetermined: no step
+    fs = jnp.stack([jnp.asarray(af), jnp.asarray(af_few)])
+
+    def pair():  # traced afresh: the threshold is read at trace time
+        batched = jax.vmap(eda.surrogate_step, in_axes=(None, 0, None, None, None, None))
+        return np.asarray(jax.jit(batched)(jnp.asarray(ax), fs, centre, 10.0, lo, hi))
+
+    both = pair()
+    np.testing.assert_allclose(both, np.stack([x_fit, x_none]), rtol=1e-12)  # batched linear algebra
+    monkeypatch.setattr(_local_model, "LAZY_FIT_COEFFICIENTS", n_q)  # the fit always runs
+    np.testing.assert_array_equal(step(af), x_fit)
+    np.testing.assert_array_equal(step(af_few), x_none)
+    np.testing.assert_array_equal(step(af_just), x_just)
+    assert not np.array_equal(x_just, np.asarray(centre))
+    np.testing.assert_array_equal(pair(), both)
+
+
 def test_success_rule_moves_the_scale_the_right_way():
     s = jnp.asarray(0.1)
     assert float(eda.success_rule(s, 0.0, 0.7)) == pytest.approx(0.07)  # no success: shrink

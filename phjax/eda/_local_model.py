@@ -181,7 +181,8 @@ def surrogate_step(archive_x, archive_f, center, radius, lower, upper):
     archive points with log-rank weights; the step is the Newton step :math:`-H^{-1} g` when
     ``H`` is positive definite, else the steepest-descent direction, cut to length ``radius``
     (the trust region), and the proposal is clipped to the box.  With fewer finite points than
-    coefficients the proposal is ``x_b`` itself (no step).
+    coefficients the proposal is ``x_b`` itself (no step); for a quadratic of more than
+    :data:`LAZY_FIT_COEFFICIENTS` coefficients the fit is then skipped, not discarded.
 
     Args:
       archive_x: ``(K, D)``.  archive_f: ``(K,)``.  center: ``(D,)`` (the best).
@@ -190,8 +191,30 @@ def surrogate_step(archive_x, archive_f, center, radius, lower, upper):
     Returns:
       ``(D,)`` proposal.
     """
-    k, d = archive_x.shape
+    d = archive_x.shape[1]
     width = upper - lower
+    enough = jnp.sum(jnp.isfinite(archive_f)) >= n_quadratic_coefficients(d)
+    if n_quadratic_coefficients(d) <= LAZY_FIT_COEFFICIENTS:
+        step = _trust_region_step(archive_x, archive_f, center, radius, width)
+    else:  # a large fit runs only once the archive can determine it
+        step = jax.lax.cond(enough, _trust_region_step, lambda *_: jnp.zeros_like(center),
+                            archive_x, archive_f, center, radius, width)  # fmt: skip
+    ok = enough & jnp.all(jnp.isfinite(step))
+    return jnp.clip(center + jnp.where(ok, step, 0.0) * width, lower, upper)
+
+
+#: Coefficients of the surrogate's quadratic (:func:`n_quadratic_coefficients`) above which
+#: :func:`surrogate_step` fits it only in a generation whose archive holds as many finite points
+#: (a ``cond``): the fit costs ``O(n_q^3)`` (``K = 3 n_q`` archive points), about 0.5 s per
+#: generation for 64 variables (a 32-UAV fleet), whose first generations, mostly infeasible,
+#: cannot determine it.  At or below it the fit always runs and is discarded while undetermined
+#: (the programs of single plans and small fleets keep their form and their bits).
+LAZY_FIT_COEFFICIENTS = 256
+
+
+def _trust_region_step(archive_x, archive_f, center, radius, width):
+    """The step of :func:`surrogate_step` times ``width``, before its check."""
+    k = archive_x.shape[0]
     y = (archive_x - center) / width
     finite = jnp.isfinite(archive_f)
     rank = jnp.argsort(jnp.argsort(archive_f, stable=True), stable=True).astype(y.dtype)
@@ -205,9 +228,7 @@ def surrogate_step(archive_x, archive_f, center, radius, lower, upper):
     newton = -evecs @ ((evecs.T @ g) / jnp.where(pd, evals, 1.0))
     step = jnp.where(pd, newton, -g) * spread
     norm = jnp.sqrt(jnp.sum(step * step))
-    step = step * jnp.minimum(1.0, radius / jnp.maximum(norm, 1e-300))
-    ok = (jnp.sum(finite) >= n_quadratic_coefficients(d)) & jnp.all(jnp.isfinite(step))
-    return jnp.clip(center + jnp.where(ok, step, 0.0) * width, lower, upper)
+    return step * jnp.minimum(1.0, radius / jnp.maximum(norm, 1e-300))
 
 
 def archive_size(d: int, n_pop: int) -> int:
