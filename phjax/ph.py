@@ -691,15 +691,39 @@ def _w_roots_real_parts(uv):
     return computed_once((cdiv(qr, qi, ar, ai), cdiv(cr, ci, qr, qi)))
 
 
-def _cauchy_x(a):
-    """x in (-1, 1) with x / (1 - x^2) = a (the inverse of the map used by :func:`_cauchy_t`)."""
-    return 2.0 * a / (1.0 + jnp.sqrt(1.0 + 4.0 * a * a))
+def _cauchy_end(a):
+    """``(x, 1 - x, 1 + x)`` for the Cauchy variable ``x = 2 a / (1 + sqrt(1 + 4 a^2))`` in
+    ``(-1, 1)``, the solution of ``x / (1 - x^2) = a`` (the map of :func:`_cauchy_node`), with
+    the smaller of ``1 -+ x`` formed without cancellation: ``1 - |x| = (1 + 1 / (r + 2|a|)) /
+    (1 + r)``, ``r = sqrt(1 + 4 a^2)``."""
+    r = jnp.sqrt(1.0 + 4.0 * a * a)
+    x = 2.0 * a / (1.0 + r)
+    near = (1.0 + 1.0 / (r + 2.0 * jnp.abs(a))) / (1.0 + r)
+    return x, jnp.where(a >= 0, near, 1.0 - x), jnp.where(a >= 0, 1.0 + x, near)
 
 
-def _cauchy_t(re, im, x):
-    """t = Re z + |Im z| x / (1 - x^2): a rational map of (-1, 1) onto the line that flattens the
-    peak 1/((t - Re z)^2 + Im z^2) of a nearby pole; returns (t, dt/dx)."""
-    q = 1.0 / (1.0 - x * x)
+def _cauchy_piece(re, im, lo, hi):
+    """The Cauchy variable's interval ``[x0, x0 + dx]`` of the piece ``[lo, hi]`` with its ends'
+    ``1 + x0`` and ``1 - x1`` (:func:`_cauchy_end`) and ``dx`` formed without cancellation, for
+    :func:`_cauchy_node`: ``(x0, dx, 1 + x0, 1 - x1)``."""
+    x0, m0, p0 = _cauchy_end((lo - re) / im)
+    x1, m1, p1 = _cauchy_end((hi - re) / im)
+    dx = jnp.where(x0 >= 0, m0 - m1, jnp.where(x1 <= 0, p1 - p0, x1 - x0))
+    return x0, dx, p0, m1
+
+
+def _cauchy_node(re, im, piece, u):
+    """``(t, dt/dx)`` of the map ``t = Re z + |Im z| x / (1 - x^2)`` (a rational map of
+    ``(-1, 1)`` onto the line that flattens the peak ``1 / ((t - Re z)^2 + Im z^2)`` of a nearby
+    pole) at ``x = x0 + dx u``, ``u`` in ``[0, 1]``, of a piece (:func:`_cauchy_piece`), with
+    ``1 - x^2 = (1 + x)(1 - x)`` from the ends' own ``1 + x0`` and ``1 - x1``.  The Cauchy
+    variable of a root far from its piece relative to ``|Im z|`` sits next to ``+-1``, where
+    ``1 - x^2`` formed from ``x`` loses the rounding of ``x`` relative to ``1 - |x|`` (float32:
+    a root at distance 0.34 with ``|Im z| = 3e-6`` put a piece's 12 nodes on 28 representable
+    values of ``x``, and the energy was 1.7e-4 off)."""
+    x0, dx, p0, m1 = piece
+    x = x0 + dx * u
+    q = 1.0 / ((p0 + dx * u) * (m1 + dx * (1.0 - u)))
     return re + im * x * q, im * (1.0 + x * x) * q * q
 
 
@@ -1337,17 +1361,18 @@ def bending_energy_poly(uv, roots, panels: int, nodes: int, small: bool = False)
     roots = [(re, jnp.maximum(im, floor)) for re, im in roots]
     total = jnp.zeros(uv[0][0].shape, dtype)
     for lo, hi, re, im in _energy_pieces(roots):
-        x0 = _cauchy_x((lo - re) / im)
-        dx = _cauchy_x((hi - re) / im) - x0
+        piece = computed_once(_cauchy_piece(re, im, lo, hi))
+        dx = piece[1]
         if small:
-            t, dtdx = _cauchy_t(re[..., None], im[..., None], x0[..., None] + dx[..., None] * u)
+            ex = tuple(a[..., None] for a in piece)
+            t, dtdx = _cauchy_node(re[..., None], im[..., None], ex, u)
             nv, sv = _ns_at(tuple(tuple(k[..., None] for k in p) for p in uv), t)
             f = jnp.where(sv > 0, nv * nv / (sv * sv * sv), jnp.inf)
             total = total + jnp.where(dx != 0, jnp.sum(wu * f * dtdx, axis=-1) * dx, 0.0)
             continue
 
-        def body(k, acc, re=re, im=im, x0=x0, dx=dx):
-            t, dtdx = _cauchy_t(re, im, x0 + dx * u[k])
+        def body(k, acc, re=re, im=im, piece=piece, dx=dx):
+            t, dtdx = _cauchy_node(re, im, piece, u[k])
             nv, sv = _ns_at(uv, t)
             f = jnp.where(sv > 0, nv * nv / (sv * sv * sv), jnp.inf)
             # an empty piece (dx = 0) contributes nothing, even where the integrand is infinite

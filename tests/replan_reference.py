@@ -32,7 +32,7 @@ def _fast_metrics(c: ph.PHQuintic, samples: int = 32, nodes: int = 8):
     local = []
     xs = jnp.linspace(-0.95, 0.95, 9, dtype=dtype)
     for re, im in roots:
-        t, _ = ph._cauchy_t(re[..., None], im[..., None], xs)
+        t, _ = _cauchy_t(re[..., None], im[..., None], xs)
         local.append(jnp.clip(t, 0.0, 1.0))
     tt = jnp.concatenate([jnp.broadcast_to(tu, c.valid.shape + tu.shape)] + local, axis=-1)
     sv = _poly_t(s, tt)
@@ -49,9 +49,9 @@ def _fast_metrics(c: ph.PHQuintic, samples: int = 32, nodes: int = 8):
     u, wu = jnp.asarray(u, dtype), jnp.asarray(4.0 * wu, dtype)
     energy = jnp.zeros(c.valid.shape, dtype)
     for lo, hi, re, im in ph._energy_pieces(roots):
-        x0 = ph._cauchy_x((lo - re) / im)
-        dx = ph._cauchy_x((hi - re) / im) - x0
-        t, dtdx = ph._cauchy_t(re[..., None], im[..., None], x0[..., None] + dx[..., None] * u)
+        x0 = _cauchy_x((lo - re) / im)
+        dx = _cauchy_x((hi - re) / im) - x0
+        t, dtdx = _cauchy_t(re[..., None], im[..., None], x0[..., None] + dx[..., None] * u)
         nv, svq = _poly_t(n, t), _poly_t(s, t)
         g = jnp.where(svq > 0, nv * nv / (svq * svq * svq), jnp.inf)
         piece = jnp.sum(wu * g * dtdx, axis=-1) * dx
@@ -119,3 +119,14 @@ def _refine_max(uv, t0, lo, hi, iterations):
         return sg * (dn * s - 2.0 * n * ds), sg * (d2n * s - dn * ds - 2.0 * n * d2s)
 
     return ph.bracketed_newton(fn, t0, lo, hi, iterations)
+
+
+def _cauchy_x(a):
+    """x in (-1, 1) with x / (1 - x^2) = a (the inverse of :func:`_cauchy_t`)."""
+    return 2.0 * a / (1.0 + jnp.sqrt(1.0 + 4.0 * a * a))
+
+
+def _cauchy_t(re, im, x):
+    """t = Re z + |Im z| x / (1 - x^2) and dt/dx: the plain form of ``phjax.ph``'s energy map."""
+    q = 1.0 / (1.0 - x * x)
+    return re + im * x * q, im * (1.0 + x * x) * q * q

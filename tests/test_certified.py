@@ -173,6 +173,23 @@ def test_energy_on_the_shared_root_branch():
     assert e[2] == pytest.approx(_quad_energy(w, 2), rel=1e-10)
 
 
+def test_float32_energy_with_a_root_far_from_its_piece_next_to_the_axis():
+    """A float32 curve of the fuzz campaign (seed 23, kind "loops") whose root of w at
+    -0.339 + 3.4e-6 i takes the piece [0, 0.18]: its Cauchy variable is within 5e-6 of 1, and
+    1 - x^2 formed from x put the 12 nodes on 28 representable values (energy 1.7e-4 off).  With
+    1 - x and 1 + x carried from the piece's ends the energy is float32-exact."""
+    w = [(53.1854, 41.97146), (88.59938, 87.62958), (-129.3497, 37.75154)]
+    pair = lambda z: jnp.asarray([z], F32)  # noqa: E731
+    c = P.PHQuintic(jnp.zeros((1, 2), F32), *(pair(z) for z in w), jnp.ones((1,), bool))
+    roots = np.roots([complex(*w[0]) - 2 * complex(*w[1]) + complex(*w[2]),
+                      2 * (complex(*w[1]) - complex(*w[0])), complex(*w[0])])  # fmt: skip
+    near = roots[np.argmin(np.abs(roots.imag))]
+    assert near.real < -0.3 and abs(near.imag) < 1e-5  # far from [0, 1], next to the real axis
+    ref = _quad_energy(_c128(c), 0)
+    assert float(P.bending_energy(c)[0]) == pytest.approx(ref, rel=2e-6)
+    assert float(P.metrics(c, small=True).energy[0]) == pytest.approx(ref, rel=2e-6)
+
+
 @pytest.mark.parametrize("dtype", [F32, F64])
 def test_energy_within_its_stated_tolerance(dtype):
     c = P.from_poses(*(jnp.asarray(x, dtype) for x in random_problems(4, 16)))
