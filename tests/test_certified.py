@@ -201,14 +201,16 @@ def test_energy_within_its_stated_tolerance(dtype):
     dist = np.min(np.hypot(np.maximum(np.maximum(-roots.real, roots.real - 1), 0), roots.imag), axis=-1)
     checked = 0
     for i in range(len(e)):
-        if not np.isfinite(e[i]) or dist[i] < 1e-3:
+        # docs/geometry.md: float64 1e-8 beyond 1e-1 from a cusp and 1e-2 down to 1e-3; float32
+        # 5e-5 beyond 1e-1 (nearer, float32's error follows the curve's conditioning: no bound)
+        if not np.isfinite(e[i]) or dist[i] < (1e-3 if dtype == F64 else 1e-1):
             continue
         ref = _quad_energy(w, i)
         err = abs(e[i] - ref) / max(ref, 1.0 / length[i])
-        tol = (2e-7 if dist[i] >= 0.1 else 1e-2) if dtype == F64 else (5e-5 if dist[i] >= 0.1 else 5e-2)
+        tol = (1e-8 if dist[i] >= 0.1 else 1e-2) if dtype == F64 else 5e-5
         assert err < tol, (i, dist[i], e[i], ref)
         checked += 1
-    assert checked > 30
+    assert checked > (30 if dtype == F64 else 12)
 
 
 @pytest.mark.parametrize("dtype", [F32, F64])
