@@ -174,6 +174,15 @@ def fit_quadratic(y, f, w):
     return c, g, h
 
 
+#: Coefficients of the surrogate's quadratic (:func:`n_quadratic_coefficients`) above which
+#: :func:`surrogate_step` fits it only in a generation whose archive holds as many finite points
+#: (a ``cond``): the fit costs ``O(n_q^3)`` (``K = 3 n_q`` archive points), about 0.5 s per
+#: generation for 64 variables (a 32-UAV fleet), whose first generations, mostly infeasible,
+#: cannot determine it.  At or below it the fit always runs and is discarded while undetermined
+#: (the programs of single plans and small fleets keep their form and their bits).
+LAZY_FIT_COEFFICIENTS = 256
+
+
 def surrogate_step(archive_x, archive_f, center, radius, lower, upper):
     r"""Trust-region step on a quadratic surrogate of the archive (``"improved"`` only).
 
@@ -191,25 +200,16 @@ def surrogate_step(archive_x, archive_f, center, radius, lower, upper):
     Returns:
       ``(D,)`` proposal.
     """
-    d = archive_x.shape[1]
+    n_q = n_quadratic_coefficients(archive_x.shape[1])
     width = upper - lower
-    enough = jnp.sum(jnp.isfinite(archive_f)) >= n_quadratic_coefficients(d)
-    if n_quadratic_coefficients(d) <= LAZY_FIT_COEFFICIENTS:
+    enough = jnp.sum(jnp.isfinite(archive_f)) >= n_q
+    if n_q <= LAZY_FIT_COEFFICIENTS:
         step = _trust_region_step(archive_x, archive_f, center, radius, width)
     else:  # a large fit runs only once the archive can determine it
         step = jax.lax.cond(enough, _trust_region_step, lambda *_: jnp.zeros_like(center),
                             archive_x, archive_f, center, radius, width)  # fmt: skip
     ok = enough & jnp.all(jnp.isfinite(step))
     return jnp.clip(center + jnp.where(ok, step, 0.0) * width, lower, upper)
-
-
-#: Coefficients of the surrogate's quadratic (:func:`n_quadratic_coefficients`) above which
-#: :func:`surrogate_step` fits it only in a generation whose archive holds as many finite points
-#: (a ``cond``): the fit costs ``O(n_q^3)`` (``K = 3 n_q`` archive points), about 0.5 s per
-#: generation for 64 variables (a 32-UAV fleet), whose first generations, mostly infeasible,
-#: cannot determine it.  At or below it the fit always runs and is discarded while undetermined
-#: (the programs of single plans and small fleets keep their form and their bits).
-LAZY_FIT_COEFFICIENTS = 256
 
 
 def _trust_region_step(archive_x, archive_f, center, radius, width):
